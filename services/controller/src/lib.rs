@@ -1,0 +1,127 @@
+//! Controllers: pure functions of the measured state and the reference (no IPC, no clock).
+//!
+//! - [`pid_ftsmc`]: PID on a fixed-time sliding surface, the paper's controller (sheet sec. 5),
+//!   with per-axis clipping and conditional-integration anti-windup (sheet sec. 6).
+//! - [`ctc`] and [`smc`]: the computed-torque and conventional SMC baselines (sheet sec. 7).
+//!
+//! Each tick is split into [`Controller::evaluate`] (no side effects: it can be re-run at
+//! RK4 stages for the paper's stage scheme) and [`Controller::commit`] (the once-per-tick
+//! update of the integrator states). [`service`] wraps them as a 1 kHz process.
+
+pub mod ctc;
+pub mod pid_ftsmc;
+pub mod service;
+pub mod sig;
+pub mod smc;
+pub mod terms;
+
+use auv_shared::limits::ActuatorLimits;
+use auv_shared::model::{Model, Singularity};
+use auv_shared::reference::RefSample;
+use auv_shared::scenario::{ControllerKind, Scenario};
+use auv_shared::{State, Vector6};
+
+pub use ctc::Ctc;
+pub use pid_ftsmc::PidFtsmc;
+pub use smc::Smc;
+
+/// What one evaluation gives: the command and the telemetry behind it.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct ControlOutput {
+    /// The command, clipped to the actuator box.
+    pub tau: Vector6,
+    /// Whether any axis was clipped (then PID-FTSMC integrates nothing this tick).
+    pub saturated: bool,
+    /// `e = eta - eta_ref`.
+    pub e: Vector6,
+    /// The sliding variable `s` (eq. 14; `e_dot + lambda e` for SMC; 0 for CTC).
+    pub s: Vector6,
+    /// `s_PID` (eq. 15; 0 for the baselines).
+    pub s_pid: Vector6,
+    /// The reaching term `u_r,k` used in this evaluation (eq. 26; 0 for the baselines).
+    pub u_r: Vector6,
+}
+
+/// Why no command could be computed.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    #[error(transparent)]
+    Singular(#[from] Singularity),
+    #[error("the command is not finite: the state or the gains are out of range")]
+    NonFinite,
+}
+
+pub trait Controller {
+    /// `tau_k` from the state `x` (at `t_k`, or at an RK4 stage) and the reference, with the
+    /// integrator states held. No side effects.
+    fn evaluate(&self, x: &State, r: &RefSample) -> Result<ControlOutput, ControlError>;
+    /// Advance the integrator states once per tick with this tick's evaluation.
+    fn commit(&mut self, out: &ControlOutput);
+    /// `evaluate` then `commit`: what a controller does once per tick.
+    fn step(&mut self, x: &State, r: &RefSample) -> Result<ControlOutput, ControlError> {
+        let out = self.evaluate(x, r)?;
+        self.commit(&out);
+        Ok(out)
+    }
+}
+
+/// The controllers a scenario can name, as an enum (no box, no vtable on the tick path).
+#[derive(Clone, Debug)]
+pub enum AnyController {
+    PidFtsmc(PidFtsmc),
+    Ctc(Ctc),
+    Smc(Smc),
+}
+
+impl AnyController {
+    /// Build the controller of a scenario (already validated: its gains section is there).
+    pub fn from_scenario(s: &Scenario, model: Model) -> Self {
+        let limits = s.actuator.limits();
+        let c = &s.controller;
+        match c.kind {
+            ControllerKind::PidFtsmc => AnyController::PidFtsmc(PidFtsmc::new(
+                model,
+                limits,
+                c.pid_ftsmc.clone().expect("validated"),
+            )),
+            ControllerKind::Ctc => {
+                AnyController::Ctc(Ctc::new(model, limits, c.ctc.clone().expect("validated")))
+            }
+            ControllerKind::Smc => {
+                AnyController::Smc(Smc::new(model, limits, c.smc.clone().expect("validated")))
+            }
+        }
+    }
+}
+
+impl Controller for AnyController {
+    fn evaluate(&self, x: &State, r: &RefSample) -> Result<ControlOutput, ControlError> {
+        match self {
+            AnyController::PidFtsmc(c) => c.evaluate(x, r),
+            AnyController::Ctc(c) => c.evaluate(x, r),
+            AnyController::Smc(c) => c.evaluate(x, r),
+        }
+    }
+    fn commit(&mut self, out: &ControlOutput) {
+        match self {
+            AnyController::PidFtsmc(c) => c.commit(out),
+            AnyController::Ctc(c) => c.commit(out),
+            AnyController::Smc(c) => c.commit(out),
+        }
+    }
+}
+
+/// Clip `tau` to the limits and refuse a non-finite command.
+pub(crate) fn finish(
+    limits: &ActuatorLimits,
+    mut out: ControlOutput,
+    tau_raw: Vector6,
+) -> Result<ControlOutput, ControlError> {
+    if !tau_raw.iter().all(|v| v.is_finite()) {
+        return Err(ControlError::NonFinite);
+    }
+    let (tau, saturated) = limits.clip(&tau_raw);
+    out.tau = tau;
+    out.saturated = saturated;
+    Ok(out)
+}

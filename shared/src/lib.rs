@@ -1,0 +1,24 @@
+//! The common crate of the auv stack.
+//!
+//! - [`model`]: the BlueROV2 6-DOF model (Fossen kinematics and kinetics), pure functions.
+//! - [`integrator`]: classical fixed-step RK4.
+//! - [`limits`]: the actuator box on `tau`, and the type that proves a command was admitted.
+//! - [`reference`]: reference trajectories (eq. 34 and a hold).
+//! - [`scenario`]: the scenario file (TOML) with errors that name file, line and key.
+//! - [`metrics`]: the comparison measures of the sheet, sec. 8.
+//! - [`trajectory`]: the `trajectory.csv` row format.
+//! - [`messages`] and [`runtime`]: what the services exchange, and the tick runtime.
+
+pub mod integrator;
+pub mod limits;
+pub mod messages;
+pub mod metrics;
+pub mod model;
+pub mod reference;
+pub mod runtime;
+pub mod scenario;
+pub mod summary;
+pub mod trajectory;
+pub mod types;
+
+pub use types::{Matrix3, Matrix6, State, Vector3, Vector6, AXES, DT};

@@ -1,0 +1,1 @@
+//! Messages (see the multi-process runtime).

@@ -1,0 +1,116 @@
+//! Finding, reading and parsing a scenario.
+
+use std::path::Path;
+
+use super::error::ScenarioError;
+use super::schema::Scenario;
+use super::validate::validate;
+
+/// The scenarios of `deploy/scenarios/`, built into the binary so that `--scenario paper`
+/// works from any directory.
+const BUILTIN: &[(&str, &str)] = &[
+    (
+        "paper",
+        include_str!("../../../deploy/scenarios/paper.toml"),
+    ),
+    (
+        "paper-exact",
+        include_str!("../../../deploy/scenarios/paper-exact.toml"),
+    ),
+    (
+        "paper-bad-gains",
+        include_str!("../../../deploy/scenarios/paper-bad-gains.toml"),
+    ),
+    (
+        "paper-no-disturbance",
+        include_str!("../../../deploy/scenarios/paper-no-disturbance.toml"),
+    ),
+    ("ctc", include_str!("../../../deploy/scenarios/ctc.toml")),
+    ("smc", include_str!("../../../deploy/scenarios/smc.toml")),
+];
+
+pub fn builtin_names() -> Vec<&'static str> {
+    BUILTIN.iter().map(|(n, _)| *n).collect()
+}
+
+/// Load a scenario by path (anything that names an existing file, or ends in `.toml`) or
+/// by built-in name.
+pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
+    let path = Path::new(name_or_path);
+    if path.is_file() || name_or_path.ends_with(".toml") {
+        let src = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("scenario");
+        return parse(&src, &path.display().to_string(), stem);
+    }
+    match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+        Some((n, src)) => parse(src, &format!("deploy/scenarios/{n}.toml"), n),
+        None => Err(ScenarioError::NotFound {
+            name: name_or_path.to_string(),
+            builtins: builtin_names().join(", "),
+        }),
+    }
+}
+
+/// Parse and check scenario text. `file` names it in errors; `default_name` is used when
+/// the file has no `name`.
+pub fn parse(src: &str, file: &str, default_name: &str) -> Result<Scenario, ScenarioError> {
+    let de = toml::Deserializer::new(src);
+    let mut scenario: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        let inner = e.into_inner();
+        let line = inner.span().map(|s| line_of(src, s.start)).unwrap_or(1);
+        ScenarioError::Invalid {
+            file: file.to_string(),
+            line,
+            key: if key == "." {
+                "(top level)".into()
+            } else {
+                key
+            },
+            message: inner.message().trim().to_string(),
+        }
+    })?;
+    if scenario.name.is_empty() {
+        scenario.name = default_name.to_string();
+    }
+    validate(&scenario).map_err(|(key, message)| ScenarioError::Invalid {
+        file: file.to_string(),
+        line: line_of_key(src, &key),
+        key,
+        message,
+    })?;
+    Ok(scenario)
+}
+
+/// 1-based line of a byte offset.
+fn line_of(src: &str, offset: usize) -> usize {
+    src[..offset.min(src.len())]
+        .bytes()
+        .filter(|b| *b == b'\n')
+        .count()
+        + 1
+}
+
+/// Line of a dotted key such as `controller.pid_ftsmc.alpha`, or of its deepest section
+/// present in the file.
+fn line_of_key(src: &str, key: &str) -> usize {
+    let Ok(doc) = src.parse::<toml_edit::ImDocument<String>>() else {
+        return 1;
+    };
+    let mut item = doc.as_item();
+    let mut span = None;
+    for part in key.split('.') {
+        let Some(next) = item.get(part) else { break };
+        if let Some(s) = next.span() {
+            span = Some(s);
+        }
+        item = next;
+    }
+    span.map(|s| line_of(src, s.start)).unwrap_or(1)
+}

@@ -1,0 +1,13 @@
+//! Scenarios: TOML files in `deploy/scenarios/`, loadable by name (built in) or by path.
+//!
+//! A scenario declares the vehicle, the actuator limits, the controller and its gains, the
+//! disturbance, the reference, the duration, the evaluation scheme and the runtime options.
+
+mod error;
+mod load;
+mod schema;
+mod validate;
+
+pub use error::ScenarioError;
+pub use load::{builtin_names, load, parse};
+pub use schema::*;

@@ -1,0 +1,289 @@
+//! The scenario file, section by section. Every section but `[controller]` has defaults;
+//! unknown keys are errors.
+
+use serde::Deserialize;
+
+use crate::limits::ActuatorLimits;
+use crate::model::VehicleParams;
+
+/// A whole scenario, as loaded and checked.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Set from the file name when absent.
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Simulated duration (s).
+    pub duration_s: f64,
+    #[serde(default)]
+    pub evaluation: Evaluation,
+    #[serde(default)]
+    pub vehicle: VehicleParams,
+    #[serde(default)]
+    pub actuator: ActuatorSection,
+    pub controller: ControllerSection,
+    #[serde(default)]
+    pub disturbance: DisturbanceSection,
+    #[serde(default)]
+    pub reference: ReferenceSection,
+    #[serde(default)]
+    pub initial: InitialSection,
+    #[serde(default)]
+    pub metrics: MetricsSection,
+    #[serde(default)]
+    pub runtime: RuntimeSection,
+}
+
+/// How the controller meets the integrator (sheet sec. 6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Evaluation {
+    /// Once per tick on the state at `t_k`, `tau_k` and `d_k` held over the RK4 step:
+    /// what a 1 kHz process does.
+    #[default]
+    Tick,
+    /// The smooth part of the controller and the disturbance re-evaluated at RK4 stages
+    /// 2-4 (the paper's Simulink ode4): for reproduction only, in process only.
+    Stage,
+}
+
+impl Evaluation {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Evaluation::Tick => "tick",
+            Evaluation::Stage => "stage",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActuatorSection {
+    /// `false` is the unlimited model of the paper.
+    pub limit: bool,
+    /// Per-axis box on `tau` (N, N m).
+    pub tau_max: [f64; 6],
+}
+
+impl Default for ActuatorSection {
+    fn default() -> Self {
+        Self {
+            limit: true,
+            tau_max: ActuatorLimits::DEFAULT_TAU_MAX,
+        }
+    }
+}
+
+impl ActuatorSection {
+    pub fn limits(&self) -> ActuatorLimits {
+        ActuatorLimits {
+            tau_max: self.limit.then_some(self.tau_max),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    PidFtsmc,
+    Ctc,
+    Smc,
+}
+
+impl ControllerKind {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ControllerKind::PidFtsmc => "pid-ftsmc",
+            ControllerKind::Ctc => "ctc",
+            ControllerKind::Smc => "smc",
+        }
+    }
+}
+
+/// `[controller]`: `kind` picks the gains section that must be present.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSection {
+    pub kind: ControllerKind,
+    pub pid_ftsmc: Option<PidFtsmcGains>,
+    pub ctc: Option<CtcGains>,
+    pub smc: Option<SmcGains>,
+}
+
+/// PID-FTSMC gains (sheet sec. 5), 6-vectors in the order x y z phi theta psi.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidFtsmcGains {
+    pub kp: [f64; 6],
+    pub ki: [f64; 6],
+    pub k1: [f64; 6],
+    pub k2: [f64; 6],
+    pub k3: [f64; 6],
+    pub a: [f64; 6],
+    /// `alpha > 1` (Lemma 1).
+    #[serde(default = "default_alpha")]
+    pub alpha: f64,
+    /// `0 < gamma < 1`.
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    /// Floor of `|e|` in the `|e|^(gamma-1)` factor of eq. 23.
+    #[serde(default = "default_eps")]
+    pub eps: f64,
+}
+
+fn default_alpha() -> f64 {
+    1.5
+}
+fn default_gamma() -> f64 {
+    0.8
+}
+fn default_eps() -> f64 {
+    1e-3
+}
+
+/// Computed-torque gains (sheet sec. 7): `Kp = omega_n^2`, `Kd = 2 zeta omega_n` per axis.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CtcGains {
+    pub kp: [f64; 6],
+    pub kd: [f64; 6],
+}
+
+/// Conventional SMC gains (sheet sec. 7): `s = e_dot + lambda e`, switching gain `K`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SmcGains {
+    pub lambda: [f64; 6],
+    #[serde(rename = "K")]
+    pub k: [f64; 6],
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DisturbanceKind {
+    #[default]
+    None,
+    /// The paper's state-dependent profile (sec. 4 of the paper, sheet sec. 3).
+    Paper,
+    /// A constant body-frame wrench `wrench` (N, N m).
+    Constant,
+}
+
+#[derive(Clone, Debug, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSection {
+    #[serde(default)]
+    pub kind: DisturbanceKind,
+    /// For `kind = "constant"`.
+    pub wrench: Option<[f64; 6]>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceKind {
+    /// Eq. 34.
+    #[default]
+    Paper,
+    /// Hold the pose `eta`.
+    Hold,
+}
+
+#[derive(Clone, Debug, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSection {
+    #[serde(default)]
+    pub kind: ReferenceKind,
+    /// For `kind = "hold"`.
+    pub eta: Option<[f64; 6]>,
+}
+
+/// Initial state; all zeros in the paper.
+#[derive(Clone, Debug, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitialSection {
+    pub eta: [f64; 6],
+    pub nu: [f64; 6],
+}
+
+/// The comparison window and band of the sheet, sec. 8.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsSection {
+    /// RMS, max error and chattering are taken over `[window_s[0], window_s[1]]`.
+    pub window_s: [f64; 2],
+    /// Settled means `|e| <` this for the rest of the run (m or rad).
+    pub settle_band: f64,
+}
+
+impl Default for MetricsSection {
+    fn default() -> Self {
+        Self {
+            window_s: [10.0, 60.0],
+            settle_band: 0.01,
+        }
+    }
+}
+
+/// How the services run as processes (ignored by `auv sim`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuntimeSection {
+    /// Part of every shared-memory service name, so two vehicles can share a machine.
+    pub vehicle_id: String,
+    /// Without a fresh command for this long the plant enters failsafe (tau = 0).
+    pub command_timeout_ms: f64,
+    /// A service that sees no state for this long reports it in its heartbeat.
+    pub state_timeout_ms: f64,
+    /// Ask for SCHED_FIFO at `fifo_priority` (warns and goes on where not permitted).
+    pub sched_fifo: bool,
+    pub fifo_priority: i32,
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)` after start-up.
+    pub lock_memory: bool,
+    /// Pin every service to this CPU (none: let the OS place them).
+    pub cpu: Option<usize>,
+    /// Phase of each service within the 1 ms tick (us), realtime clock only.
+    pub phase_us: PhaseOffsets,
+    /// Start the Zenoh bridge with `auv run`.
+    pub bridge: bool,
+}
+
+impl Default for RuntimeSection {
+    fn default() -> Self {
+        Self {
+            vehicle_id: "rov1".into(),
+            command_timeout_ms: 20.0,
+            state_timeout_ms: 20.0,
+            sched_fifo: false,
+            fifo_priority: 80,
+            lock_memory: false,
+            cpu: None,
+            phase_us: PhaseOffsets::default(),
+            bridge: true,
+        }
+    }
+}
+
+/// Where in the 1 ms tick each service wakes. The plant publishes `x_k` at phase 0, the
+/// controller and the disturbance wake on its arrival in lockstep, or at their phase in
+/// realtime, and the plant integrates with what it has at its next tick.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhaseOffsets {
+    pub plant: u32,
+    pub controller: u32,
+    pub disturbance: u32,
+    pub recorder: u32,
+}
+
+impl Default for PhaseOffsets {
+    fn default() -> Self {
+        Self {
+            plant: 0,
+            controller: 0,
+            disturbance: 0,
+            recorder: 500,
+        }
+    }
+}

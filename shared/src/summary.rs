@@ -1,0 +1,125 @@
+//! `summary.json` and the summary table printed at the end of a run.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use crate::metrics::AxisMetrics;
+use crate::types::AXES;
+
+/// Tick statistics of one service process (multi-process runs only).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ServiceStats {
+    pub ticks: u64,
+    pub deadline_misses: u64,
+    pub lateness_p50_us: f64,
+    pub lateness_p99_us: f64,
+    pub lateness_max_us: f64,
+    pub cpu_s: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    pub controller: String,
+    pub evaluation: String,
+    pub ticks: u64,
+    pub duration_s: f64,
+    /// When the state became non-finite or absurd; `None` if it never did.
+    pub diverged_at_s: Option<f64>,
+    pub axes: [&'static str; 6],
+    #[serde(flatten)]
+    pub metrics: AxisMetrics,
+    pub wall_s: f64,
+    pub ticks_per_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub services: Option<BTreeMap<String, ServiceStats>>,
+}
+
+fn opt(v: Option<f64>, prec: usize) -> String {
+    match v {
+        Some(x) => format!("{x:.prec$}"),
+        None => "never".into(),
+    }
+}
+
+fn sci(v: Option<f64>) -> String {
+    match v {
+        Some(x) => format!("{x:.2e}"),
+        None => "-".into(),
+    }
+}
+
+impl RunSummary {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a summary always serialises")
+    }
+
+    /// The per-axis table of the sheet's sec. 8 measures, and the service table if any.
+    pub fn table(&self) -> String {
+        let m = &self.metrics;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "scenario {} ({}, {} scheme): {} ticks, {:.3} s simulated, {:.3} s wall, {:.0} ticks/s",
+            self.scenario,
+            self.controller,
+            self.evaluation,
+            self.ticks,
+            self.duration_s,
+            self.wall_s,
+            self.ticks_per_s
+        );
+        if let Some(t) = self.diverged_at_s {
+            let _ = writeln!(s, "DIVERGED at t = {t:.3} s");
+        }
+        let _ = writeln!(
+            s,
+            "{:<6} {:>9} {:>10} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10}",
+            "axis",
+            "settle_s",
+            "rms_err",
+            "max_err",
+            "overshoot",
+            "peak_nu",
+            "peak_tau",
+            "rms_dtau",
+            "tv_tau/s"
+        );
+        for i in 0..6 {
+            let _ = writeln!(
+                s,
+                "{:<6} {:>9} {:>10} {:>10} {:>10.2e} {:>9.3} {:>9.2} {:>10} {:>10}",
+                AXES[i],
+                opt(m.settling_time_s[i], 3),
+                sci(m.rms_error[i]),
+                sci(m.max_error[i]),
+                m.overshoot[i],
+                m.peak_nu[i],
+                m.peak_tau[i],
+                sci(m.rms_dtau[i]),
+                sci(m.tv_tau_per_s[i]),
+            );
+        }
+        if let Some(services) = &self.services {
+            let _ = writeln!(
+                s,
+                "{:<12} {:>8} {:>8} {:>10} {:>10} {:>10} {:>8}",
+                "service", "ticks", "misses", "late_p50", "late_p99", "late_max", "cpu_s"
+            );
+            for (name, st) in services {
+                let _ = writeln!(
+                    s,
+                    "{:<12} {:>8} {:>8} {:>8.1}us {:>8.1}us {:>8.1}us {:>8.3}",
+                    name,
+                    st.ticks,
+                    st.deadline_misses,
+                    st.lateness_p50_us,
+                    st.lateness_p99_us,
+                    st.lateness_max_us,
+                    st.cpu_s
+                );
+            }
+        }
+        s
+    }
+}

@@ -1,0 +1,10 @@
+//! The `auv` command line: the in-process simulator (`auv sim`), the supervisor of the
+//! multi-process stack (`auv run`), single services (`auv service`) and the remote
+//! monitor (`auv monitor`).
+//!
+//! This is the root package so that the process tests in `tests/` own the binary they
+//! spawn (`CARGO_BIN_EXE_auv`).
+
+pub mod cli;
+pub mod output;
+pub mod sim;

@@ -1,0 +1,90 @@
+use std::process::ExitCode;
+
+use anyhow::Context;
+use auv::cli::{Cli, Command, EvaluationArg, ScenarioArgs, SimArgs};
+use auv::{output, sim};
+use auv_shared::scenario::{self, Evaluation, Scenario};
+use auv_shared::trajectory::TrajectoryWriter;
+use clap::Parser;
+
+/// Exit status of a run whose state diverged.
+const EXIT_DIVERGED: u8 = 2;
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("AUV_LOG")
+                .unwrap_or_else(|_| "info".into()),
+        )
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sim(args) => run_sim(args),
+        Command::Scenarios => {
+            for name in scenario::builtin_names() {
+                let s = scenario::load(name).expect("built-in scenarios are valid");
+                println!("{name:<22} {}", s.description);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("auv: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn load_scenario(args: &ScenarioArgs) -> anyhow::Result<Scenario> {
+    let mut s = scenario::load(&args.scenario)?;
+    if let Some(d) = args.duration {
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0 && d <= 1e6,
+            "--duration {d}: expected 0 < seconds <= 1e6"
+        );
+        s.duration_s = d;
+    }
+    Ok(s)
+}
+
+fn run_sim(args: SimArgs) -> anyhow::Result<ExitCode> {
+    let mut scenario = load_scenario(&args.common)?;
+    if let Some(e) = args.evaluation {
+        scenario.evaluation = match e {
+            EvaluationArg::Tick => Evaluation::Tick,
+            EvaluationArg::Stage => Evaluation::Stage,
+        };
+    }
+    let dir = args
+        .common
+        .out
+        .clone()
+        .unwrap_or_else(|| output::default_run_dir(&scenario.name));
+    output::create_dir(&dir)?;
+    let mut sim = sim::Simulation::new(scenario)?;
+    let mut writer = TrajectoryWriter::new(output::trajectory_file(&dir)?)?;
+    let mut io_error = None;
+    let outcome = sim.run(|row| {
+        if io_error.is_none() {
+            if let Err(e) = writer.write(row) {
+                io_error = Some(e);
+            }
+        }
+    });
+    if let Some(e) = io_error {
+        return Err(e).context("cannot write trajectory.csv");
+    }
+    writer.finish().context("cannot write trajectory.csv")?;
+    let summary = sim::summary(&sim, &outcome);
+    output::write_summary(&dir, &summary.to_json())?;
+    print!("{}", summary.table());
+    println!("wrote {}", dir.display());
+    if let Some((_, why)) = &outcome.diverged {
+        eprintln!("auv: scenario {} {why}", sim.scenario.name);
+        return Ok(ExitCode::from(EXIT_DIVERGED));
+    }
+    Ok(ExitCode::SUCCESS)
+}

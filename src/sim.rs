@@ -1,0 +1,186 @@
+//! The in-process simulator: the services' step code called in a loop, deterministically
+//! and as fast as the machine goes. The multi-process lockstep run calls the same steps in
+//! the same order and gives the same numbers.
+
+use std::time::Instant;
+
+use auv_controller::{AnyController, ControlError, Controller};
+use auv_disturbance::{AnyDisturbance, Disturbance};
+use auv_plant::{Plant, PlantError};
+use auv_shared::limits::{admit_wrench, ActuatorLimits, AdmittedTau, AdmittedWrench};
+use auv_shared::metrics::{AxisMetrics, MetricsAccumulator};
+use auv_shared::model::{Model, SingularMass};
+use auv_shared::reference::{AnyReference, Hold, PaperTrajectory, Reference};
+use auv_shared::scenario::{Evaluation, ReferenceKind, Scenario};
+use auv_shared::summary::RunSummary;
+use auv_shared::trajectory::TrajectoryRow;
+use auv_shared::{State, Vector6, AXES, DT};
+
+/// Everything one run needs, built once from a scenario.
+pub struct Simulation {
+    pub scenario: Scenario,
+    pub evaluation: Evaluation,
+    pub ticks: u64,
+    plant: Plant,
+    controller: AnyController,
+    disturbance: AnyDisturbance,
+    reference: AnyReference,
+    limits: ActuatorLimits,
+    metrics: MetricsAccumulator,
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// Rows produced (ticks `0..ticks_run`).
+    pub ticks_run: u64,
+    /// `Some((t, why))` if the run diverged at time `t`.
+    pub diverged: Option<(f64, String)>,
+    pub metrics: AxisMetrics,
+    pub wall_s: f64,
+}
+
+/// The reference a scenario names.
+pub fn reference_of(s: &Scenario) -> AnyReference {
+    match s.reference.kind {
+        ReferenceKind::Paper => AnyReference::Paper(PaperTrajectory),
+        ReferenceKind::Hold => AnyReference::Hold(Hold {
+            eta: Vector6::from(s.reference.eta.unwrap_or_default()),
+        }),
+    }
+}
+
+/// The number of ticks of a duration: `round(duration / dt)`.
+pub fn ticks_of(duration_s: f64) -> u64 {
+    (duration_s / DT).round() as u64
+}
+
+impl Simulation {
+    pub fn new(scenario: Scenario) -> Result<Self, SingularMass> {
+        let model = Model::new(scenario.vehicle.clone())?;
+        let limits = scenario.actuator.limits();
+        let x0 = State::new(
+            Vector6::from(scenario.initial.eta),
+            Vector6::from(scenario.initial.nu),
+        );
+        let m = &scenario.metrics;
+        Ok(Self {
+            evaluation: scenario.evaluation,
+            ticks: ticks_of(scenario.duration_s),
+            plant: Plant::new(model.clone(), limits, x0),
+            controller: AnyController::from_scenario(&scenario, model),
+            disturbance: AnyDisturbance::from_scenario(&scenario),
+            reference: reference_of(&scenario),
+            limits,
+            metrics: MetricsAccumulator::new(m.window_s, m.settle_band, DT),
+            scenario,
+        })
+    }
+
+    /// Run every tick, handing each row to `sink` (which must not allocate if the run is to
+    /// stay allocation-free). Divergence ends the run; it is a result, not a panic.
+    pub fn run(&mut self, mut sink: impl FnMut(&TrajectoryRow)) -> Outcome {
+        let start = Instant::now();
+        let mut diverged = None;
+        for k in 0..self.ticks {
+            if let Err((t, why)) = self.tick(k, &mut sink) {
+                diverged = Some((t, why));
+                break;
+            }
+        }
+        Outcome {
+            ticks_run: self.metrics.ticks(),
+            diverged,
+            metrics: self.metrics.finish(),
+            wall_s: start.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Tick k: controller and disturbance on `x_k`, the row of tick k, then the plant
+    /// `x_k -> x_k+1`. This is the order of the multi-process schedule.
+    fn tick(&mut self, k: u64, sink: &mut impl FnMut(&TrajectoryRow)) -> Result<(), (f64, String)> {
+        let t = k as f64 * DT;
+        let x = *self.plant.state();
+        let r = self.reference.sample(t);
+        let out = self
+            .controller
+            .evaluate(&x, &r)
+            .map_err(|e: ControlError| (t, format!("controller failed at t = {t:.3} s: {e}")))?;
+        let d = self.disturbance.wrench(t, &x);
+        let tau = self.limits.admit(&out.tau).unwrap_or(AdmittedTau::ZERO);
+        let d_k = admit_wrench(&d).unwrap_or(AdmittedWrench::ZERO);
+        let row = TrajectoryRow {
+            t,
+            eta: x.eta,
+            nu: x.nu,
+            eta_ref: r.eta,
+            tau: *tau.get(),
+            d: *d_k.get(),
+        };
+        sink(&row);
+        self.metrics.push(t, &out.e, &x.nu, tau.get());
+        let stepped = match self.evaluation {
+            Evaluation::Tick => self.plant.step(&tau, &d_k),
+            Evaluation::Stage => {
+                // Stages 2-4 re-evaluate the smooth part of the controller (I_k and u_r,k
+                // are held: `commit` comes after the step) and the disturbance.
+                let (controller, reference, disturbance, limits) = (
+                    &self.controller,
+                    &self.reference,
+                    &mut self.disturbance,
+                    &self.limits,
+                );
+                let mut stage_fault = false;
+                let stepped = self.plant.step_with(|stage, ts, xs| {
+                    if stage == 0 {
+                        return (tau, d_k);
+                    }
+                    let tau_s = match controller
+                        .evaluate(xs, &reference.sample(ts))
+                        .map(|o| limits.admit(&o.tau))
+                    {
+                        Ok(Ok(a)) => a,
+                        _ => {
+                            stage_fault = true;
+                            tau
+                        }
+                    };
+                    (
+                        tau_s,
+                        admit_wrench(&disturbance.wrench(ts, xs)).unwrap_or(AdmittedWrench::ZERO),
+                    )
+                });
+                if stage_fault {
+                    return Err((
+                        t,
+                        format!("controller failed at an RK4 stage of t = {t:.3} s"),
+                    ));
+                }
+                stepped
+            }
+        };
+        self.controller.commit(&out);
+        stepped.map_err(|e: PlantError| {
+            let t1 = (k + 1) as f64 * DT;
+            (t1, format!("diverged at t = {t1:.3} s: {e}"))
+        })
+    }
+}
+
+/// The summary of a finished in-process run.
+pub fn summary(sim: &Simulation, outcome: &Outcome) -> RunSummary {
+    let ticks = outcome.ticks_run;
+    RunSummary {
+        scenario: sim.scenario.name.clone(),
+        controller: sim.scenario.controller.kind.as_str().to_string(),
+        evaluation: sim.evaluation.as_str().to_string(),
+        ticks,
+        duration_s: ticks as f64 * DT,
+        diverged_at_s: outcome.diverged.as_ref().map(|(t, _)| *t),
+        axes: AXES,
+        metrics: outcome.metrics.clone(),
+        wall_s: outcome.wall_s,
+        ticks_per_s: ticks as f64 / outcome.wall_s.max(1e-9),
+        services: None,
+    }
+}
