@@ -4,7 +4,8 @@ use anyhow::Context;
 use auv::cli::{Cli, Command, EvaluationArg, ScenarioArgs, SimArgs};
 use auv::{output, sim};
 use auv_shared::scenario::{self, Evaluation, Scenario};
-use auv_shared::trajectory::TrajectoryWriter;
+use auv_shared::spool::Spool;
+use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
 use clap::Parser;
 
 /// Exit status of a run whose state diverged.
@@ -65,19 +66,14 @@ fn run_sim(args: SimArgs) -> anyhow::Result<ExitCode> {
         .unwrap_or_else(|| output::default_run_dir(&scenario.name));
     output::create_dir(&dir)?;
     let mut sim = sim::Simulation::new(scenario)?;
+    // Rows go to a writer thread in batches: formatting overlaps the simulation.
     let mut writer = TrajectoryWriter::new(output::trajectory_file(&dir)?)?;
-    let mut io_error = None;
-    let outcome = sim.run(|row| {
-        if io_error.is_none() {
-            if let Err(e) = writer.write(row) {
-                io_error = Some(e);
-            }
-        }
-    });
-    if let Some(e) = io_error {
-        return Err(e).context("cannot write trajectory.csv");
-    }
-    writer.finish().context("cannot write trajectory.csv")?;
+    let mut spool = Spool::start("csv-writer", 4096, 8, move |rows: &[TrajectoryRow]| {
+        rows.iter().try_for_each(|r| writer.write(r))?;
+        writer.flush()
+    })?;
+    let outcome = sim.run(|row| spool.push(*row));
+    spool.finish().context("cannot write trajectory.csv")?;
     let summary = sim::summary(&sim, &outcome);
     output::write_summary(&dir, &summary.to_json())?;
     print!("{}", summary.table());

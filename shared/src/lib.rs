@@ -9,6 +9,7 @@
 //! - [`trajectory`]: the `trajectory.csv` row format.
 //! - [`messages`] and [`runtime`]: what the services exchange, and the tick runtime.
 
+pub mod alloc_count;
 pub mod integrator;
 pub mod limits;
 pub mod messages;
@@ -17,6 +18,7 @@ pub mod model;
 pub mod reference;
 pub mod runtime;
 pub mod scenario;
+pub mod spool;
 pub mod summary;
 pub mod trajectory;
 pub mod types;

@@ -55,6 +55,10 @@ impl<W: Write> TrajectoryWriter<W> {
         self.out.write_all(b"\n")
     }
 
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+
     pub fn finish(mut self) -> io::Result<W> {
         self.out.flush()?;
         Ok(self.out)

@@ -1,0 +1,40 @@
+//! The in-process tick loop (plant, controller, disturbance, metrics, CSV formatting) makes
+//! no heap allocation per tick.
+
+use std::io::{self, BufWriter};
+
+use auv::sim::Simulation;
+use auv_shared::alloc_count::{count_allocations, CountingAllocator};
+use auv_shared::scenario::{self, Evaluation};
+use auv_shared::trajectory::TrajectoryWriter;
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+#[test]
+fn a_counting_allocator_sees_allocations() {
+    let (_, n) = count_allocations(|| std::hint::black_box(vec![1u8; 16]));
+    assert!(
+        n >= 1,
+        "the counter must count, or the test below proves nothing"
+    );
+}
+
+#[test]
+fn simulation_ticks_allocate_nothing() {
+    for (name, evaluation) in [
+        ("paper", Evaluation::Tick),
+        ("paper-exact", Evaluation::Stage),
+        ("ctc", Evaluation::Tick),
+        ("smc", Evaluation::Tick),
+    ] {
+        let mut s = scenario::load(name).unwrap();
+        s.evaluation = evaluation;
+        s.duration_s = 5.0;
+        let mut sim = Simulation::new(s).unwrap();
+        let mut w = TrajectoryWriter::new(BufWriter::new(io::sink())).unwrap();
+        let (out, n) = count_allocations(|| sim.run(|row| w.write(row).unwrap()));
+        assert_eq!(out.ticks_run, 5000);
+        assert_eq!(n, 0, "{name}: {n} allocations in 5000 ticks");
+    }
+}
