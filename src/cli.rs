@@ -19,8 +19,66 @@ pub struct Cli {
 pub enum Command {
     /// Run a scenario in one process, deterministically, as fast as possible.
     Sim(SimArgs),
+    /// Run the scenario on the multi-process stack (plant, controller, disturbance,
+    /// recorder as four processes over iceoryx2), supervise it and report.
+    Run(RunArgs),
+    /// Start one service on its own (what `auv run` starts, and what systemd runs).
+    Service(ServiceArgs),
     /// List the built-in scenarios.
     Scenarios,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub common: ScenarioArgs,
+    /// `realtime`: a hard 1 kHz tick on CLOCK_MONOTONIC; `lockstep`: each service waits for
+    /// its inputs, deterministic and as fast as the machine goes.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub clock: ClockArg,
+    /// Override the scenario's vehicle id (part of every shared-memory name).
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Seconds a service gets to stop after SIGTERM before SIGKILL.
+    #[arg(long, default_value = "3")]
+    pub grace: f64,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClockArg {
+    Realtime,
+    Lockstep,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ServiceName {
+    Plant,
+    Controller,
+    Disturbance,
+    Recorder,
+}
+
+impl ServiceName {
+    pub const ALL: [ServiceName; 4] = [ServiceName::Plant, ServiceName::Controller, ServiceName::Disturbance, ServiceName::Recorder];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ServiceName::Plant => "plant",
+            ServiceName::Controller => "controller",
+            ServiceName::Disturbance => "disturbance",
+            ServiceName::Recorder => "recorder",
+        }
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct ServiceArgs {
+    pub name: ServiceName,
+    #[command(flatten)]
+    pub common: ScenarioArgs,
+    /// Override the scenario's vehicle id.
+    #[arg(long)]
+    pub vehicle: Option<String>,
 }
 
 #[derive(Args, Debug, Clone)]

@@ -7,4 +7,6 @@
 
 pub mod cli;
 pub mod output;
+pub mod service;
 pub mod sim;
+pub mod supervisor;

@@ -1,12 +1,19 @@
 use std::process::ExitCode;
 
 use anyhow::Context;
-use auv::cli::{Cli, Command, EvaluationArg, ScenarioArgs, SimArgs};
-use auv::{output, sim};
+use auv::cli::{ClockArg, Cli, Command, EvaluationArg, RunArgs, ScenarioArgs, ServiceArgs, SimArgs};
+use auv::{output, sim, supervisor};
+use auv_shared::runtime::clock::ClockMode;
 use auv_shared::scenario::{self, Evaluation, Scenario};
 use auv_shared::spool::Spool;
 use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
 use clap::Parser;
+
+/// Counts heap allocations on the services' tick threads after start-up (reported in
+/// their heartbeats and in summary.json); off everywhere else, at the cost of one
+/// thread-local read per allocation.
+#[global_allocator]
+static ALLOC: auv_shared::alloc_count::CountingAllocator = auv_shared::alloc_count::CountingAllocator;
 
 /// Exit status of a run whose state diverged.
 const EXIT_DIVERGED: u8 = 2;
@@ -22,6 +29,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => run_sim(args),
+        Command::Run(args) => run_stack(args),
+        Command::Service(args) => run_service(args),
         Command::Scenarios => {
             for name in scenario::builtin_names() {
                 let s = scenario::load(name).expect("built-in scenarios are valid");
@@ -82,5 +91,41 @@ fn run_sim(args: SimArgs) -> anyhow::Result<ExitCode> {
         eprintln!("auv: scenario {} {why}", sim.scenario.name);
         return Ok(ExitCode::from(EXIT_DIVERGED));
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn with_vehicle(mut s: Scenario, vehicle: &Option<String>) -> anyhow::Result<Scenario> {
+    if let Some(v) = vehicle {
+        anyhow::ensure!(
+            !v.is_empty() && v.len() <= 32 && v.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'),
+            "--vehicle {v:?}: expected 1-32 characters of [A-Za-z0-9_-]"
+        );
+        s.runtime.vehicle_id = v.clone();
+    }
+    Ok(s)
+}
+
+fn run_stack(args: RunArgs) -> anyhow::Result<ExitCode> {
+    let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    anyhow::ensure!(args.grace.is_finite() && args.grace >= 0.0 && args.grace <= 600.0, "--grace: 0 to 600 s");
+    let out = args.common.out.clone().unwrap_or_else(|| output::default_run_dir(&scenario.name));
+    let plan = supervisor::RunPlan {
+        scenario_arg: args.common.scenario.clone(),
+        duration_override: args.common.duration,
+        clock: match args.clock {
+            ClockArg::Realtime => ClockMode::Realtime,
+            ClockArg::Lockstep => ClockMode::Lockstep,
+        },
+        out,
+        grace: std::time::Duration::from_secs_f64(args.grace),
+        scenario,
+    };
+    supervisor::run(plan)
+}
+
+fn run_service(args: ServiceArgs) -> anyhow::Result<ExitCode> {
+    let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    auv::service::run(args.name, &scenario, args.common.out.clone())
+        .with_context(|| format!("{} service", args.name.as_str()))?;
     Ok(ExitCode::SUCCESS)
 }

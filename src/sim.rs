@@ -10,8 +10,8 @@ use auv_plant::{Plant, PlantError};
 use auv_shared::limits::{admit_wrench, ActuatorLimits, AdmittedTau, AdmittedWrench};
 use auv_shared::metrics::{AxisMetrics, MetricsAccumulator};
 use auv_shared::model::{Model, SingularMass};
-use auv_shared::reference::{AnyReference, Hold, PaperTrajectory, Reference};
-use auv_shared::scenario::{Evaluation, ReferenceKind, Scenario};
+use auv_shared::reference::{AnyReference, Reference};
+use auv_shared::scenario::{Evaluation, Scenario};
 use auv_shared::summary::RunSummary;
 use auv_shared::trajectory::TrajectoryRow;
 use auv_shared::{State, Vector6, AXES, DT};
@@ -40,16 +40,6 @@ pub struct Outcome {
     pub wall_s: f64,
 }
 
-/// The reference a scenario names.
-pub fn reference_of(s: &Scenario) -> AnyReference {
-    match s.reference.kind {
-        ReferenceKind::Paper => AnyReference::Paper(PaperTrajectory),
-        ReferenceKind::Hold => AnyReference::Hold(Hold {
-            eta: Vector6::from(s.reference.eta.unwrap_or_default()),
-        }),
-    }
-}
-
 /// The number of ticks of a duration: `round(duration / dt)`.
 pub fn ticks_of(duration_s: f64) -> u64 {
     (duration_s / DT).round() as u64
@@ -70,7 +60,7 @@ impl Simulation {
             plant: Plant::new(model.clone(), limits, x0),
             controller: AnyController::from_scenario(&scenario, model),
             disturbance: AnyDisturbance::from_scenario(&scenario),
-            reference: reference_of(&scenario),
+            reference: AnyReference::from_scenario(&scenario),
             limits,
             metrics: MetricsAccumulator::new(m.window_s, m.settle_band, DT),
             scenario,

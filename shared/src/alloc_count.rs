@@ -50,3 +50,18 @@ pub fn count_allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
     COUNTING.with(|c| c.set(false));
     (r, COUNT.with(|n| n.get()))
 }
+
+/// Start counting this thread's allocations from zero (a service's tick loop after start-up).
+pub fn start_counting() {
+    COUNT.with(|n| n.set(0));
+    COUNTING.with(|c| c.set(true));
+}
+
+/// Allocations counted on this thread since [`start_counting`] (0 if never started).
+pub fn counted() -> u64 {
+    COUNT.with(|n| n.get())
+}
+
+pub fn stop_counting() {
+    COUNTING.with(|c| c.set(false));
+}

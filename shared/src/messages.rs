@@ -1,1 +1,216 @@
-//! Messages (see the multi-process runtime).
+//! What the services exchange over iceoryx2: `#[repr(C)]` plain data, no heap, each with the
+//! tick it belongs to and a status word.
+//!
+//! The layout version [`LAYOUT_VERSION`] is part of every type name and every service name,
+//! so a process built with another layout cannot connect to these services silently: it
+//! opens different ones (and iceoryx2 refuses a type-name or size mismatch on the same one).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Bump on any change of a message below.
+pub const LAYOUT_VERSION: u32 = 1;
+
+/// Status bits of [`PlantState::status`].
+pub mod plant_status {
+    /// The last state of the run (duration reached, divergence, or stop).
+    pub const FINAL: u32 = 1 << 0;
+    /// The state became non-finite or absurd; the run ends here.
+    pub const DIVERGED: u32 = 1 << 1;
+    /// Attitude singularity (theta = +-pi/2).
+    pub const SINGULAR: u32 = 1 << 2;
+}
+
+/// Status bits of [`PlantState::input_status`]: how the inputs of the step that ended at
+/// this state were obtained.
+pub mod input_status {
+    /// No fresh command by the plant's tick: the last one was held (zero-order hold).
+    pub const STALE_COMMAND: u32 = 1 << 0;
+    /// No fresh command for `command_timeout`: tau = 0 was applied.
+    pub const FAILSAFE: u32 = 1 << 1;
+    /// No fresh disturbance: the last one was held.
+    pub const STALE_DISTURBANCE: u32 = 1 << 2;
+    /// No fresh disturbance for `command_timeout`: zero was applied.
+    pub const DISTURBANCE_TIMEOUT: u32 = 1 << 3;
+    /// A command arrived that was refused (non-finite or flagged faulty).
+    pub const COMMAND_REJECTED: u32 = 1 << 4;
+}
+
+/// Status bits of [`Command::status`] and [`Telemetry::status`].
+pub mod command_status {
+    /// At least one axis was clipped to the actuator limits (no integration this tick).
+    pub const SATURATED: u32 = 1 << 0;
+    /// The controller could not compute a command (singularity, non-finite): do not apply.
+    pub const FAULT: u32 = 1 << 1;
+}
+
+/// The plant state `x_k = (eta, nu)` at tick `k`, published by the plant, and the inputs it
+/// applied over the step `[t_k-1, t_k)` that led here.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::PlantState::v1")]
+pub struct PlantState {
+    pub tick: u64,
+    pub status: u32,
+    pub input_status: u32,
+    pub eta: [f64; 6],
+    pub nu: [f64; 6],
+    /// `tau` applied over `[t_k-1, t_k)` (zero at k = 0).
+    pub tau_applied: [f64; 6],
+    /// `d` applied over `[t_k-1, t_k)` (zero at k = 0).
+    pub d_applied: [f64; 6],
+    /// Tick of the command applied over `[t_k-1, t_k)` (`u64::MAX`: none yet).
+    pub command_tick: u64,
+    /// CLOCK_MONOTONIC time of the publish (ns), echoed by the controller.
+    pub publish_ns: u64,
+}
+
+/// `tau_k`, computed by the controller from `x_k`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::Command::v1")]
+pub struct Command {
+    pub tick: u64,
+    pub status: u32,
+    pub _reserved: u32,
+    pub tau: [f64; 6],
+    /// `publish_ns` of the state this command was computed from.
+    pub state_publish_ns: u64,
+    /// CLOCK_MONOTONIC time of this command's publish (ns).
+    pub publish_ns: u64,
+}
+
+/// `d_k`, computed by the disturbance injector from `x_k`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::Disturbance::v1")]
+pub struct DisturbanceWrench {
+    pub tick: u64,
+    pub status: u32,
+    pub _reserved: u32,
+    pub wrench: [f64; 6],
+}
+
+/// What the controller saw and computed at tick `k` (names of the paper).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::Telemetry::v1")]
+pub struct Telemetry {
+    pub tick: u64,
+    pub status: u32,
+    /// 1 if any axis was clipped.
+    pub saturated: u32,
+    pub eta_ref: [f64; 6],
+    pub e: [f64; 6],
+    pub s: [f64; 6],
+    pub s_pid: [f64; 6],
+    pub u_r: [f64; 6],
+    pub tau: [f64; 6],
+}
+
+/// Which service a heartbeat is from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u32)]
+pub enum ServiceKind {
+    Plant = 0,
+    Controller = 1,
+    Disturbance = 2,
+    Recorder = 3,
+    Bridge = 4,
+}
+
+impl ServiceKind {
+    pub const TICKING: [ServiceKind; 4] =
+        [ServiceKind::Plant, ServiceKind::Controller, ServiceKind::Disturbance, ServiceKind::Recorder];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            ServiceKind::Plant => "plant",
+            ServiceKind::Controller => "controller",
+            ServiceKind::Disturbance => "disturbance",
+            ServiceKind::Recorder => "recorder",
+            ServiceKind::Bridge => "bridge",
+        }
+    }
+
+    pub fn from_u32(v: u32) -> Option<Self> {
+        [Self::Plant, Self::Controller, Self::Disturbance, Self::Recorder, Self::Bridge].into_iter().find(|s| *s as u32 == v)
+    }
+
+    pub fn from_name(n: &str) -> Option<Self> {
+        [Self::Plant, Self::Controller, Self::Disturbance, Self::Recorder, Self::Bridge].into_iter().find(|s| s.name() == n)
+    }
+}
+
+/// Phases of a service's life, in [`Heartbeat::phase`].
+pub mod phase {
+    /// Ports open, waiting for the epoch.
+    pub const READY: u32 = 1;
+    pub const RUNNING: u32 = 2;
+    /// The last heartbeat: the loop has ended.
+    pub const FINAL: u32 = 3;
+}
+
+/// Status bits of [`Heartbeat::status`].
+pub mod heartbeat_status {
+    /// No state for `state_timeout` (controller, disturbance, recorder).
+    pub const STATE_MISSING: u32 = 1 << 0;
+    /// The real-time setup asked for (SCHED_FIFO, mlockall, affinity) was refused.
+    pub const RT_DEGRADED: u32 = 1 << 1;
+}
+
+/// Health from the loop itself, published from the tick (PX4's lesson).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::Heartbeat::v1")]
+pub struct Heartbeat {
+    /// [`ServiceKind`] as u32.
+    pub service: u32,
+    pub phase: u32,
+    pub status: u32,
+    pub pid: u32,
+    /// The tick the service is at.
+    pub tick: u64,
+    /// Ticks executed.
+    pub ticks: u64,
+    /// Ticks whose input was not there in time, or whose wake-up came after the next tick.
+    pub deadline_misses: u64,
+    /// Inputs refused (non-finite, faulty).
+    pub rejected: u64,
+    /// Samples missing from a sequence (recorder).
+    pub gaps: u64,
+    /// Heap allocations counted on the tick path after start-up.
+    pub tick_allocations: u64,
+    pub lateness_p50_ns: u64,
+    pub lateness_p99_ns: u64,
+    pub lateness_max_ns: u64,
+    /// CPU time of the process (ns).
+    pub cpu_ns: u64,
+    /// Plant only: state publish to command available back at the plant, p50 / p99 (ns).
+    pub loop_latency_p50_ns: u64,
+    pub loop_latency_p99_ns: u64,
+}
+
+/// Clock mode in [`RunControl::clock`].
+pub mod clock_mode {
+    pub const REALTIME: u32 = 1;
+    pub const LOCKSTEP: u32 = 2;
+}
+
+/// From the supervisor: when tick 0 is (CLOCK_MONOTONIC, ns), how many ticks, which clock.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::RunControl::v1")]
+pub struct RunControl {
+    pub epoch_ns: u64,
+    pub ticks: u64,
+    pub clock: u32,
+    pub _reserved: u32,
+}
+
+/// From the recorder, in lockstep: every tick up to `tick` is recorded (flow control).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::Progress::v1")]
+pub struct Progress {
+    pub tick: u64,
+}

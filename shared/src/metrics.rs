@@ -4,7 +4,7 @@
 use crate::types::Vector6;
 
 /// Per-axis results, in the order x y z phi theta psi.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AxisMetrics {
     /// The first time after which `|e| < band` for the rest of the run; `None`: never.
     pub settling_time_s: [Option<f64>; 6],

@@ -71,3 +71,14 @@ impl Reference for AnyReference {
         }
     }
 }
+
+impl AnyReference {
+    /// The reference a scenario names.
+    pub fn from_scenario(s: &crate::scenario::Scenario) -> Self {
+        use crate::scenario::ReferenceKind;
+        match s.reference.kind {
+            ReferenceKind::Paper => AnyReference::Paper(PaperTrajectory),
+            ReferenceKind::Hold => AnyReference::Hold(Hold { eta: Vector6::from(s.reference.eta.unwrap_or_default()) }),
+        }
+    }
+}

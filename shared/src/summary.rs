@@ -15,9 +15,20 @@ pub struct ServiceStats {
     pub lateness_p99_us: f64,
     pub lateness_max_us: f64,
     pub cpu_s: f64,
+    /// Inputs refused (non-finite or flagged faulty).
+    pub rejected: u64,
+    /// Samples missing from a sequence (recorder).
+    pub gaps: u64,
+    /// Heap allocations counted on the tick path after start-up.
+    pub tick_allocations: u64,
+    /// Plant only: state publish to command available back at the plant (us).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loop_latency_p50_us: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loop_latency_p99_us: Option<f64>,
 }
 
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunSummary {
     pub scenario: String,
     pub controller: String,
@@ -26,6 +37,7 @@ pub struct RunSummary {
     pub duration_s: f64,
     /// When the state became non-finite or absurd; `None` if it never did.
     pub diverged_at_s: Option<f64>,
+    #[serde(skip_deserializing, default = "axes")]
     pub axes: [&'static str; 6],
     #[serde(flatten)]
     pub metrics: AxisMetrics,
@@ -33,6 +45,10 @@ pub struct RunSummary {
     pub ticks_per_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub services: Option<BTreeMap<String, ServiceStats>>,
+}
+
+fn axes() -> [&'static str; 6] {
+    AXES
 }
 
 fn opt(v: Option<f64>, prec: usize) -> String {

@@ -1,1 +1,76 @@
-//! The controller as a 1 kHz service (see the multi-process runtime).
+//! The controller as a 1 kHz process: one tick per plant state `x_k`, publishing `tau_k`
+//! (and its telemetry) at once. A tick whose command cannot be computed publishes a
+//! command flagged `FAULT`, which the plant refuses.
+
+use std::time::Duration;
+
+use anyhow::Result;
+use auv_shared::messages::{command_status, heartbeat_status, Command, ServiceKind, Telemetry};
+use auv_shared::model::Model;
+use auv_shared::reference::Reference;
+use auv_shared::runtime::bus::{publish, Bus};
+use auv_shared::runtime::clock::now_ns;
+use auv_shared::runtime::follower::{follow, StateInput};
+use auv_shared::runtime::handshake::{await_start, ProgressInput};
+use auv_shared::runtime::heart::Heart;
+use auv_shared::runtime::stats::TickStats;
+use auv_shared::runtime::stop::StopFlag;
+use auv_shared::runtime::{names, rt_setup};
+use auv_shared::scenario::Scenario;
+use auv_shared::{State, Vector6, DT};
+
+use crate::{AnyController, Controller};
+
+pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> Result<()> {
+    let rt = &scenario.runtime;
+    let bus = Bus::new(&rt.vehicle_id, "controller")?;
+    let input = StateInput::open(&bus)?;
+    let cmd_pub = bus.publisher::<Command>(names::COMMAND)?;
+    let cmd_ev = bus.notifier(names::COMMAND)?;
+    let tel_pub = bus.publisher::<Telemetry>(names::TELEMETRY)?;
+    let progress = ProgressInput::open(&bus)?;
+    let heart = Heart::new(&bus, ServiceKind::Controller)?;
+    let mut stats = TickStats::new();
+    for w in rt_setup::apply(rt) {
+        tracing::warn!("controller: {w}");
+        stats.status |= heartbeat_status::RT_DEGRADED;
+    }
+    let mut controller = AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
+    let start = await_start(&bus, &heart, &stats, stop, Duration::from_secs(30))?;
+    let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
+
+    follow(&input, &start, stop, &mut stats, &heart, state_timeout_ns, |x| {
+        let t = x.tick as f64 * DT;
+        let r = reference.sample(t);
+        let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
+        let (command, telemetry) = match controller.step(&state, &r) {
+            Ok(out) => {
+                let status = if out.saturated { command_status::SATURATED } else { 0 };
+                (
+                    Command { tick: x.tick, status, tau: out.tau.into(), ..Default::default() },
+                    Telemetry {
+                        tick: x.tick,
+                        status,
+                        saturated: out.saturated as u32,
+                        eta_ref: r.eta.into(),
+                        e: out.e.into(),
+                        s: out.s.into(),
+                        s_pid: out.s_pid.into(),
+                        u_r: out.u_r.into(),
+                        tau: out.tau.into(),
+                    },
+                )
+            }
+            Err(_) => (
+                Command { tick: x.tick, status: command_status::FAULT, ..Default::default() },
+                Telemetry { tick: x.tick, status: command_status::FAULT, eta_ref: r.eta.into(), ..Default::default() },
+            ),
+        };
+        let command = Command { state_publish_ns: x.publish_ns, publish_ns: now_ns(), ..command };
+        publish(&cmd_pub, command);
+        let _ = cmd_ev.notify();
+        publish(&tel_pub, telemetry);
+    });
+    progress.linger(&heart, &stats);
+    Ok(())
+}

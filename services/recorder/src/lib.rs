@@ -1,1 +1,8 @@
-//! recorder
+//! The recorder: subscribes to every topic, never drops a sample (and counts the gaps if
+//! one goes missing anyway), and writes the same `trajectory.csv` and `summary.json` as
+//! `auv sim`, plus `status.csv` (the plant's input status per tick).
+//!
+//! [`assemble`] is the pure part (state messages in, rows out); [`service`] is the process.
+
+pub mod assemble;
+pub mod service;

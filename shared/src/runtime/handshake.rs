@@ -1,0 +1,83 @@
+//! The start handshake: a service opens its ports, says READY in heartbeats, and waits for
+//! the supervisor's [`RunControl`] (epoch, ticks, clock). Nothing ticks before that.
+
+use std::time::Duration;
+
+use anyhow::{bail, Result};
+
+use crate::messages::{clock_mode, phase, RunControl};
+use crate::runtime::bus::Bus;
+use crate::runtime::clock::ClockMode;
+use crate::runtime::heart::Heart;
+use crate::runtime::names;
+use crate::runtime::stats::TickStats;
+use crate::runtime::stop::StopFlag;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Start {
+    pub epoch_ns: u64,
+    pub ticks: u64,
+    pub mode: ClockMode,
+}
+
+pub fn await_start(bus: &Bus, heart: &Heart, stats: &TickStats, stop: &StopFlag, timeout: Duration) -> Result<Start> {
+    let sub = bus.subscriber::<RunControl>(names::CONTROL, 2)?;
+    let t0 = std::time::Instant::now();
+    loop {
+        heart.send(stats, phase::READY);
+        while let Ok(Some(s)) = sub.receive() {
+            let c = *s.payload();
+            let mode = match c.clock {
+                clock_mode::REALTIME => ClockMode::Realtime,
+                clock_mode::LOCKSTEP => ClockMode::Lockstep,
+                other => bail!("run control with an unknown clock mode {other}"),
+            };
+            return Ok(Start { epoch_ns: c.epoch_ns, ticks: c.ticks, mode });
+        }
+        if stop.is_set() {
+            bail!("stopped before the run started");
+        }
+        if t0.elapsed() > timeout {
+            bail!("no run control from a supervisor within {timeout:?} (start the stack with `auv run`)");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// After its loop, a service keeps its publishers alive until the recorder says it has
+/// everything (progress tick `u64::MAX`), or 2 s: the last samples are not lost with the
+/// process.
+pub fn linger_until_recorded(
+    progress_sub: &crate::runtime::bus::Sub<crate::messages::Progress>,
+    progress_ev: &iceoryx2::port::listener::Listener<crate::runtime::bus::Svc>,
+    heart: &Heart,
+    stats: &TickStats,
+) {
+    use crate::runtime::clock::now_ns;
+    let until = now_ns() + 2_000_000_000;
+    while now_ns() < until {
+        while let Ok(Some(s)) = progress_sub.receive() {
+            if s.payload().tick == u64::MAX {
+                return;
+            }
+        }
+        crate::runtime::wait::wait_any(&[progress_ev], (now_ns() + 50_000_000).min(until));
+        heart.send(stats, phase::FINAL);
+    }
+}
+
+/// The recorder's progress topic and its event, opened at start-up.
+pub struct ProgressInput {
+    pub sub: crate::runtime::bus::Sub<crate::messages::Progress>,
+    pub event: iceoryx2::port::listener::Listener<crate::runtime::bus::Svc>,
+}
+
+impl ProgressInput {
+    pub fn open(bus: &Bus) -> Result<Self> {
+        Ok(Self { sub: bus.subscriber(names::PROGRESS, 64)?, event: bus.listener(names::PROGRESS)? })
+    }
+
+    pub fn linger(&self, heart: &Heart, stats: &TickStats) {
+        linger_until_recorded(&self.sub, &self.event, heart, stats)
+    }
+}

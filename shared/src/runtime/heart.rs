@@ -1,0 +1,35 @@
+//! Heartbeats published from the tick loop itself: every 100 ticks, and a final one.
+
+use anyhow::Result;
+
+use crate::alloc_count;
+use crate::messages::{phase, Heartbeat, ServiceKind};
+use crate::runtime::bus::{publish, Bus, Pub};
+use crate::runtime::names;
+use crate::runtime::stats::TickStats;
+
+/// Ticks between two heartbeats (10 Hz).
+pub const EVERY: u64 = 100;
+
+pub struct Heart {
+    publisher: Pub<Heartbeat>,
+    kind: ServiceKind,
+}
+
+impl Heart {
+    pub fn new(bus: &Bus, kind: ServiceKind) -> Result<Self> {
+        Ok(Self { publisher: bus.publisher::<Heartbeat>(names::HEARTBEAT)?, kind })
+    }
+
+    pub fn send(&self, stats: &TickStats, phase: u32) {
+        publish(&self.publisher, stats.heartbeat(self.kind as u32, phase, alloc_count::counted()));
+    }
+
+    /// Call once per tick: publishes every [`EVERY`] ticks.
+    #[inline]
+    pub fn tick(&self, stats: &TickStats) {
+        if stats.ticks % EVERY == 0 {
+            self.send(stats, phase::RUNNING);
+        }
+    }
+}

@@ -1,0 +1,41 @@
+//! One iceoryx2 service-name scheme: `auv/v<layout>/<vehicle_id>/<topic>`, so two vehicles
+//! can share a machine and a layout change opens different services.
+
+use crate::messages::LAYOUT_VERSION;
+
+#[derive(Clone, Debug)]
+pub struct Topics {
+    prefix: String,
+}
+
+impl Topics {
+    pub fn new(vehicle_id: &str) -> Self {
+        Self { prefix: format!("auv/v{LAYOUT_VERSION}/{vehicle_id}") }
+    }
+
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    pub fn topic(&self, name: &str) -> String {
+        format!("{}/{name}", self.prefix)
+    }
+
+    /// The event service that announces new samples of `name`.
+    pub fn event(&self, name: &str) -> String {
+        format!("{}/{name}.event", self.prefix)
+    }
+
+    /// Node names: `auv-<vehicle_id>-<service>`.
+    pub fn node_name(vehicle_id: &str, service: &str) -> String {
+        format!("auv-{vehicle_id}-{service}")
+    }
+}
+
+pub const STATE: &str = "state";
+pub const COMMAND: &str = "command";
+pub const DISTURBANCE: &str = "disturbance";
+pub const TELEMETRY: &str = "telemetry";
+pub const HEARTBEAT: &str = "heartbeat";
+pub const CONTROL: &str = "control";
+pub const PROGRESS: &str = "progress";

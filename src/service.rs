@@ -1,0 +1,24 @@
+//! `auv service <name>`: one service process. It opens its ports, says READY, waits for
+//! the supervisor's epoch, ticks, and exits 0 at the end of the run or on SIGTERM/SIGINT.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use auv_shared::reference::AnyReference;
+use auv_shared::runtime::stop::StopFlag;
+use auv_shared::scenario::Scenario;
+
+use crate::cli::ServiceName;
+
+pub fn run(name: ServiceName, scenario: &Scenario, out: Option<PathBuf>) -> Result<()> {
+    let stop = StopFlag::install()?;
+    match name {
+        ServiceName::Plant => auv_plant::service::run(scenario, &stop),
+        ServiceName::Controller => auv_controller::service::run(scenario, AnyReference::from_scenario(scenario), &stop),
+        ServiceName::Disturbance => auv_disturbance::service::run(scenario, &stop),
+        ServiceName::Recorder => {
+            let out = out.unwrap_or_else(|| crate::output::default_run_dir(&scenario.name));
+            auv_recorder::service::run(scenario, &out, &stop)
+        }
+    }
+}

@@ -1,0 +1,99 @@
+//! What the supervisor watches while the stack runs: heartbeats and telemetry, shown as
+//! a progress line.
+
+use std::io::Write;
+use std::time::{Duration, Instant};
+
+use auv_shared::messages::{phase, Heartbeat, ServiceKind, Telemetry};
+use auv_shared::runtime::bus::Sub;
+use auv_shared::runtime::clock::now_ns;
+
+use super::Child;
+
+pub struct Monitor {
+    heartbeats: Sub<Heartbeat>,
+    telemetry: Sub<Telemetry>,
+    last: [Option<(Heartbeat, Instant)>; 5],
+    tel: Option<Telemetry>,
+    tty: bool,
+    last_print: Instant,
+    printed: bool,
+}
+
+impl Monitor {
+    pub fn new(heartbeats: Sub<Heartbeat>, telemetry: Sub<Telemetry>, tty: bool) -> Self {
+        Self { heartbeats, telemetry, last: [None; 5], tel: None, tty, last_print: Instant::now(), printed: false }
+    }
+
+    pub fn drain(&mut self) {
+        while let Ok(Some(s)) = self.heartbeats.receive() {
+            let hb = *s.payload();
+            if let Some(slot) = self.last.get_mut(hb.service as usize) {
+                // A newer tick or phase means the loop is alive.
+                let advanced = slot.is_none_or(|(old, _)| old.tick != hb.tick || old.phase != hb.phase || old.ticks != hb.ticks);
+                let seen = if advanced { Instant::now() } else { slot.map(|(_, t)| t).unwrap_or_else(Instant::now) };
+                *slot = Some((hb, seen));
+            }
+        }
+        while let Ok(Some(s)) = self.telemetry.receive() {
+            self.tel = Some(*s.payload());
+        }
+    }
+
+    pub fn phase(&self, kind: ServiceKind) -> u32 {
+        self.last[kind as usize].map(|(h, _)| h.phase).unwrap_or(0)
+    }
+
+    /// A running service whose heartbeat has not advanced for `quiet`.
+    pub fn silent_service(&self, kids: &[Child], quiet: Duration) -> Option<(&'static str, i32)> {
+        for k in kids.iter().filter(|k| k.exit.is_none()) {
+            let kind = ServiceKind::from_name(k.name)?;
+            if let Some((hb, seen)) = self.last[kind as usize] {
+                if hb.phase == phase::RUNNING && seen.elapsed() > quiet {
+                    return Some((k.name, k.pid));
+                }
+            }
+        }
+        None
+    }
+
+    /// Once a second: simulated time, the largest tracking error, deadline misses.
+    pub fn progress(&mut self, epoch_ns: u64) {
+        if self.last_print.elapsed() < Duration::from_secs(1) {
+            return;
+        }
+        self.last_print = Instant::now();
+        let plant_tick = self.last[ServiceKind::Plant as usize].map(|(h, _)| h.tick).unwrap_or(0);
+        let wall = now_ns().saturating_sub(epoch_ns) as f64 * 1e-9;
+        let (e_pos, e_att) = self
+            .tel
+            .map(|t| (t.e[..3].iter().fold(0.0_f64, |m, v| m.max(v.abs())), t.e[3..].iter().fold(0.0_f64, |m, v| m.max(v.abs()))))
+            .unwrap_or((0.0, 0.0));
+        let misses: Vec<String> = ServiceKind::TICKING
+            .iter()
+            .map(|k| format!("{} {}", k.name(), self.last[*k as usize].map(|(h, _)| h.deadline_misses).unwrap_or(0)))
+            .collect();
+        let line = format!(
+            "t = {:8.3} s (wall {:7.2} s)  max|e| pos {:.2e} m, att {:.2e} rad  misses: {}",
+            plant_tick as f64 * 1e-3,
+            wall,
+            e_pos,
+            e_att,
+            misses.join(", ")
+        );
+        let mut err = std::io::stderr();
+        if self.tty {
+            let _ = write!(err, "\r{line}");
+        } else {
+            let _ = writeln!(err, "{line}");
+        }
+        let _ = err.flush();
+        self.printed = true;
+    }
+
+    pub fn finish_line(&self) {
+        if self.tty && self.printed {
+            eprintln!();
+        }
+    }
+}
