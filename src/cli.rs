@@ -59,7 +59,12 @@ pub enum ServiceName {
 }
 
 impl ServiceName {
-    pub const ALL: [ServiceName; 4] = [ServiceName::Plant, ServiceName::Controller, ServiceName::Disturbance, ServiceName::Recorder];
+    pub const ALL: [ServiceName; 4] = [
+        ServiceName::Plant,
+        ServiceName::Controller,
+        ServiceName::Disturbance,
+        ServiceName::Recorder,
+    ];
 
     pub fn as_str(&self) -> &'static str {
         match self {

@@ -1,7 +1,9 @@
 use std::process::ExitCode;
 
 use anyhow::Context;
-use auv::cli::{ClockArg, Cli, Command, EvaluationArg, RunArgs, ScenarioArgs, ServiceArgs, SimArgs};
+use auv::cli::{
+    Cli, ClockArg, Command, EvaluationArg, RunArgs, ScenarioArgs, ServiceArgs, SimArgs,
+};
 use auv::{output, sim, supervisor};
 use auv_shared::runtime::clock::ClockMode;
 use auv_shared::scenario::{self, Evaluation, Scenario};
@@ -13,7 +15,8 @@ use clap::Parser;
 /// their heartbeats and in summary.json); off everywhere else, at the cost of one
 /// thread-local read per allocation.
 #[global_allocator]
-static ALLOC: auv_shared::alloc_count::CountingAllocator = auv_shared::alloc_count::CountingAllocator;
+static ALLOC: auv_shared::alloc_count::CountingAllocator =
+    auv_shared::alloc_count::CountingAllocator;
 
 /// Exit status of a run whose state diverged.
 const EXIT_DIVERGED: u8 = 2;
@@ -97,7 +100,10 @@ fn run_sim(args: SimArgs) -> anyhow::Result<ExitCode> {
 fn with_vehicle(mut s: Scenario, vehicle: &Option<String>) -> anyhow::Result<Scenario> {
     if let Some(v) = vehicle {
         anyhow::ensure!(
-            !v.is_empty() && v.len() <= 32 && v.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'),
+            !v.is_empty()
+                && v.len() <= 32
+                && v.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'),
             "--vehicle {v:?}: expected 1-32 characters of [A-Za-z0-9_-]"
         );
         s.runtime.vehicle_id = v.clone();
@@ -107,8 +113,15 @@ fn with_vehicle(mut s: Scenario, vehicle: &Option<String>) -> anyhow::Result<Sce
 
 fn run_stack(args: RunArgs) -> anyhow::Result<ExitCode> {
     let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
-    anyhow::ensure!(args.grace.is_finite() && args.grace >= 0.0 && args.grace <= 600.0, "--grace: 0 to 600 s");
-    let out = args.common.out.clone().unwrap_or_else(|| output::default_run_dir(&scenario.name));
+    anyhow::ensure!(
+        args.grace.is_finite() && args.grace >= 0.0 && args.grace <= 600.0,
+        "--grace: 0 to 600 s"
+    );
+    let out = args
+        .common
+        .out
+        .clone()
+        .unwrap_or_else(|| output::default_run_dir(&scenario.name));
     let plan = supervisor::RunPlan {
         scenario_arg: args.common.scenario.clone(),
         duration_override: args.common.duration,

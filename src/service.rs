@@ -14,7 +14,9 @@ pub fn run(name: ServiceName, scenario: &Scenario, out: Option<PathBuf>) -> Resu
     let stop = StopFlag::install()?;
     match name {
         ServiceName::Plant => auv_plant::service::run(scenario, &stop),
-        ServiceName::Controller => auv_controller::service::run(scenario, AnyReference::from_scenario(scenario), &stop),
+        ServiceName::Controller => {
+            auv_controller::service::run(scenario, AnyReference::from_scenario(scenario), &stop)
+        }
         ServiceName::Disturbance => auv_disturbance::service::run(scenario, &stop),
         ServiceName::Recorder => {
             let out = out.unwrap_or_else(|| crate::output::default_run_dir(&scenario.name));

@@ -172,5 +172,6 @@ pub fn summary(sim: &Simulation, outcome: &Outcome) -> RunSummary {
         wall_s: outcome.wall_s,
         ticks_per_s: ticks as f64 / outcome.wall_s.max(1e-9),
         services: None,
+        recording: None,
     }
 }

@@ -119,8 +119,12 @@ pub enum ServiceKind {
 }
 
 impl ServiceKind {
-    pub const TICKING: [ServiceKind; 4] =
-        [ServiceKind::Plant, ServiceKind::Controller, ServiceKind::Disturbance, ServiceKind::Recorder];
+    pub const TICKING: [ServiceKind; 4] = [
+        ServiceKind::Plant,
+        ServiceKind::Controller,
+        ServiceKind::Disturbance,
+        ServiceKind::Recorder,
+    ];
 
     pub fn name(&self) -> &'static str {
         match self {
@@ -133,11 +137,27 @@ impl ServiceKind {
     }
 
     pub fn from_u32(v: u32) -> Option<Self> {
-        [Self::Plant, Self::Controller, Self::Disturbance, Self::Recorder, Self::Bridge].into_iter().find(|s| *s as u32 == v)
+        [
+            Self::Plant,
+            Self::Controller,
+            Self::Disturbance,
+            Self::Recorder,
+            Self::Bridge,
+        ]
+        .into_iter()
+        .find(|s| *s as u32 == v)
     }
 
     pub fn from_name(n: &str) -> Option<Self> {
-        [Self::Plant, Self::Controller, Self::Disturbance, Self::Recorder, Self::Bridge].into_iter().find(|s| s.name() == n)
+        [
+            Self::Plant,
+            Self::Controller,
+            Self::Disturbance,
+            Self::Recorder,
+            Self::Bridge,
+        ]
+        .into_iter()
+        .find(|s| s.name() == n)
     }
 }
 

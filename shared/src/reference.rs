@@ -78,7 +78,9 @@ impl AnyReference {
         use crate::scenario::ReferenceKind;
         match s.reference.kind {
             ReferenceKind::Paper => AnyReference::Paper(PaperTrajectory),
-            ReferenceKind::Hold => AnyReference::Hold(Hold { eta: Vector6::from(s.reference.eta.unwrap_or_default()) }),
+            ReferenceKind::Hold => AnyReference::Hold(Hold {
+                eta: Vector6::from(s.reference.eta.unwrap_or_default()),
+            }),
         }
     }
 }

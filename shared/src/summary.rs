@@ -9,6 +9,7 @@ use crate::types::AXES;
 /// Tick statistics of one service process (multi-process runs only).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ServiceStats {
+    pub pid: u32,
     pub ticks: u64,
     pub deadline_misses: u64,
     pub lateness_p50_us: f64,
@@ -43,8 +44,18 @@ pub struct RunSummary {
     pub metrics: AxisMetrics,
     pub wall_s: f64,
     pub ticks_per_s: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub services: Option<BTreeMap<String, ServiceStats>>,
+    /// Per topic: samples the recorder received, and ticks missing from the sequence
+    /// (never published, or lost).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<BTreeMap<String, TopicStats>>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TopicStats {
+    pub received: u64,
+    pub gaps: u64,
 }
 
 fn axes() -> [&'static str; 6] {

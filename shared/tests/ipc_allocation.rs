@@ -31,12 +31,22 @@ fn tick_path_ipc_calls_allocate_only_the_rc_of_a_loan() {
         wait_any(&[&l], now_ns());
     }
     let (_, loan) = count_allocations(|| drop(p.loan_uninit().unwrap()));
-    let (_, send) = count_allocations(|| p.loan_uninit().unwrap().write_payload(PlantState::default()).send().unwrap());
+    let (_, send) = count_allocations(|| {
+        p.loan_uninit()
+            .unwrap()
+            .write_payload(PlantState::default())
+            .send()
+            .unwrap()
+    });
     let (_, recv) = count_allocations(|| while let Ok(Some(_)) = s.receive() {});
     let (_, notify) = count_allocations(|| n.notify().unwrap());
     let (_, wait) = count_allocations(|| wait_any(&[&l], now_ns() + 1_000_000));
     assert_eq!((recv, notify, wait), (0, 0, 0), "receive, notify, wait");
     // If iceoryx2 stops allocating per loan, this fails: then the service tests can demand
     // zero allocations per tick.
-    assert_eq!((loan, send), (1, 1), "loan, loan + write + send: one Rc per sample (iceoryx2#101)");
+    assert_eq!(
+        (loan, send),
+        (1, 1),
+        "loan, loan + write + send: one Rc per sample (iceoryx2#101)"
+    );
 }

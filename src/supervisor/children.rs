@@ -54,16 +54,33 @@ impl Child {
     /// which stops the services in order), with SIGTERM sent to it if the supervisor dies.
     pub fn spawn(name: &'static str, exe: &std::path::Path, args: &[String]) -> Result<Self> {
         let mut cmd = Command::new(exe);
-        cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
+        cmd.args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .process_group(0);
         // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
         unsafe {
             cmd.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0);
+                libc::prctl(
+                    libc::PR_SET_PDEATHSIG,
+                    libc::SIGTERM as libc::c_ulong,
+                    0,
+                    0,
+                    0,
+                );
                 Ok(())
             });
         }
-        let child = cmd.spawn().with_context(|| format!("cannot start the {name} service"))?;
-        Ok(Self { name, pid: child.id() as i32, exit: None, exited_at: None, cpu_s: 0.0 })
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("cannot start the {name} service"))?;
+        Ok(Self {
+            name,
+            pid: child.id() as i32,
+            exit: None,
+            exited_at: None,
+            cpu_s: 0.0,
+        })
     }
 
     /// Reap without blocking; true if it has exited (now or before).

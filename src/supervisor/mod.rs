@@ -44,8 +44,17 @@ pub const EXIT_INTERRUPTED: u8 = 130;
 #[derive(Debug)]
 enum Ending {
     Completed,
-    Died { name: &'static str, pid: i32, exit: Exit, t_s: f64 },
-    Hung { name: &'static str, pid: i32, t_s: f64 },
+    Died {
+        name: &'static str,
+        pid: i32,
+        exit: Exit,
+        t_s: f64,
+    },
+    Hung {
+        name: &'static str,
+        pid: i32,
+        t_s: f64,
+    },
     Interrupted,
     Timeout,
 }
@@ -67,10 +76,17 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
     let node_prefix = names::Topics::node_name(vehicle, "");
     let running = bus::live_nodes(&node_prefix);
     if !running.is_empty() {
-        let list: Vec<String> = running.iter().map(|(n, p)| format!("{n} (pid {p})")).collect();
-        bail!("vehicle {vehicle} is already running on this machine: {}", list.join(", "));
+        let list: Vec<String> = running
+            .iter()
+            .map(|(n, p)| format!("{n} (pid {p})"))
+            .collect();
+        bail!(
+            "vehicle {vehicle} is already running on this machine: {}",
+            list.join(", ")
+        );
     }
-    std::fs::create_dir_all(&plan.out).with_context(|| format!("cannot create {}", plan.out.display()))?;
+    std::fs::create_dir_all(&plan.out)
+        .with_context(|| format!("cannot create {}", plan.out.display()))?;
 
     let ending;
     let mut kids;
@@ -92,7 +108,10 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
             if let Some(e) = check_children(&mut kids, &mon, None) {
                 break Err(e);
             }
-            if ServiceKind::TICKING.iter().all(|k| mon.phase(*k) >= phase::READY) {
+            if ServiceKind::TICKING
+                .iter()
+                .all(|k| mon.phase(*k) >= phase::READY)
+            {
                 break Ok(());
             }
             if stop.is_set() {
@@ -104,7 +123,12 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
             std::thread::sleep(Duration::from_millis(5));
         };
         // 2. The epoch, 3. the run.
-        epoch_ns = now_ns() + if plan.clock == ClockMode::Realtime { 20 * TICK_NS } else { 0 };
+        epoch_ns = now_ns()
+            + if plan.clock == ClockMode::Realtime {
+                20 * TICK_NS
+            } else {
+                0
+            };
         ending = match ready {
             Err(e) => e,
             Ok(()) => {
@@ -112,7 +136,15 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
                     ClockMode::Realtime => clock_mode::REALTIME,
                     ClockMode::Lockstep => clock_mode::LOCKSTEP,
                 };
-                publish(&control, RunControl { epoch_ns, ticks, clock: mode, _reserved: 0 });
+                publish(
+                    &control,
+                    RunControl {
+                        epoch_ns,
+                        ticks,
+                        clock: mode,
+                        _reserved: 0,
+                    },
+                );
                 supervise(&mut kids, &mut mon, &stop, epoch_ns, ticks, plan.clock)
             }
         };
@@ -168,15 +200,29 @@ fn check_children(kids: &mut [Child], mon: &Monitor, epoch_ns: Option<u64>) -> O
             let kind = ServiceKind::from_name(k.name).expect("a service name");
             let clean = exit == Exit::Code(0) && mon.phase(kind) == phase::FINAL;
             if !clean {
-                let t_s = epoch_ns.map(|e| now_ns().saturating_sub(e) as f64 * 1e-9).unwrap_or(0.0);
-                return Some(Ending::Died { name: k.name, pid: k.pid, exit, t_s });
+                let t_s = epoch_ns
+                    .map(|e| now_ns().saturating_sub(e) as f64 * 1e-9)
+                    .unwrap_or(0.0);
+                return Some(Ending::Died {
+                    name: k.name,
+                    pid: k.pid,
+                    exit,
+                    t_s,
+                });
             }
         }
     }
     None
 }
 
-fn supervise(kids: &mut [Child], mon: &mut Monitor, stop: &StopFlag, epoch_ns: u64, ticks: u64, clock: ClockMode) -> Ending {
+fn supervise(
+    kids: &mut [Child],
+    mon: &mut Monitor,
+    stop: &StopFlag,
+    epoch_ns: u64,
+    ticks: u64,
+    clock: ClockMode,
+) -> Ending {
     let hard_end = epoch_ns + ticks * TICK_NS + 60_000_000_000;
     loop {
         mon.drain();
@@ -188,7 +234,10 @@ fn supervise(kids: &mut [Child], mon: &mut Monitor, stop: &StopFlag, epoch_ns: u
             return Ending::Completed;
         }
         // The recorder has written the run: the others are on their way out.
-        if kids.iter().any(|k| k.name == "recorder" && k.exit == Some(Exit::Code(0))) {
+        if kids
+            .iter()
+            .any(|k| k.name == "recorder" && k.exit == Some(Exit::Code(0)))
+        {
             return Ending::Completed;
         }
         if stop.is_set() {
@@ -196,7 +245,11 @@ fn supervise(kids: &mut [Child], mon: &mut Monitor, stop: &StopFlag, epoch_ns: u
         }
         if clock == ClockMode::Realtime {
             if let Some((name, pid)) = mon.silent_service(kids, Duration::from_secs(2)) {
-                return Ending::Hung { name, pid, t_s: now_ns().saturating_sub(epoch_ns) as f64 * 1e-9 };
+                return Ending::Hung {
+                    name,
+                    pid,
+                    t_s: now_ns().saturating_sub(epoch_ns) as f64 * 1e-9,
+                };
             }
         }
         if now_ns() > hard_end {
@@ -218,7 +271,9 @@ fn shutdown(kids: &mut [Child], ending: &Ending, s: &Scenario, grace: Duration) 
             }
         }
         Ending::Died { .. } | Ending::Hung { .. } => {
-            std::thread::sleep(Duration::from_secs_f64(s.runtime.command_timeout_ms * 1e-3 + 0.05));
+            std::thread::sleep(Duration::from_secs_f64(
+                s.runtime.command_timeout_ms * 1e-3 + 0.05,
+            ));
         }
         Ending::Interrupted | Ending::Timeout => {}
     }
@@ -238,8 +293,9 @@ fn shutdown(kids: &mut [Child], ending: &Ending, s: &Scenario, grace: Duration) 
 fn report(out: &Path, kids: &[Child], ending: &Ending, epoch_ns: u64) -> Result<ExitCode> {
     let _ = epoch_ns;
     let summary_path = out.join("summary.json");
-    let summary: Option<RunSummary> =
-        std::fs::read_to_string(&summary_path).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let summary: Option<RunSummary> = std::fs::read_to_string(&summary_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
     if let Some(mut sum) = summary.clone() {
         // The kernel's account of each process's CPU time is better than its own.
         if let Some(services) = sum.services.as_mut() {
@@ -253,20 +309,37 @@ fn report(out: &Path, kids: &[Child], ending: &Ending, epoch_ns: u64) -> Result<
         print!("{}", sum.table());
         let cpu: f64 = kids.iter().map(|k| k.cpu_s).sum();
         if sum.wall_s > 0.0 {
-            println!("stack CPU: {:.3} s over {:.3} s wall = {:.1}% of one core", cpu, sum.wall_s, 100.0 * cpu / sum.wall_s);
+            println!(
+                "stack CPU: {:.3} s over {:.3} s wall = {:.1}% of one core",
+                cpu,
+                sum.wall_s,
+                100.0 * cpu / sum.wall_s
+            );
         }
     }
     println!("wrote {}", out.display());
     match ending {
         Ending::Completed => match summary {
             Some(s) if s.diverged_at_s.is_some() => {
-                eprintln!("auv: scenario {} diverged at t = {:.3} s", s.scenario, s.diverged_at_s.unwrap_or(0.0));
+                eprintln!(
+                    "auv: scenario {} diverged at t = {:.3} s",
+                    s.scenario,
+                    s.diverged_at_s.unwrap_or(0.0)
+                );
                 Ok(ExitCode::from(EXIT_DIVERGED))
             }
             Some(_) => Ok(ExitCode::SUCCESS),
-            None => bail!("the recorder wrote no summary to {}", summary_path.display()),
+            None => bail!(
+                "the recorder wrote no summary to {}",
+                summary_path.display()
+            ),
         },
-        Ending::Died { name, pid, exit, t_s } => {
+        Ending::Died {
+            name,
+            pid,
+            exit,
+            t_s,
+        } => {
             eprintln!("auv: the {name} service (pid {pid}) {exit} at t = {t_s:.3} s; the rest of the stack was stopped");
             Ok(ExitCode::from(EXIT_SERVICE_DIED))
         }

@@ -22,7 +22,15 @@ pub struct Monitor {
 
 impl Monitor {
     pub fn new(heartbeats: Sub<Heartbeat>, telemetry: Sub<Telemetry>, tty: bool) -> Self {
-        Self { heartbeats, telemetry, last: [None; 5], tel: None, tty, last_print: Instant::now(), printed: false }
+        Self {
+            heartbeats,
+            telemetry,
+            last: [None; 5],
+            tel: None,
+            tty,
+            last_print: Instant::now(),
+            printed: false,
+        }
     }
 
     pub fn drain(&mut self) {
@@ -30,8 +38,14 @@ impl Monitor {
             let hb = *s.payload();
             if let Some(slot) = self.last.get_mut(hb.service as usize) {
                 // A newer tick or phase means the loop is alive.
-                let advanced = slot.is_none_or(|(old, _)| old.tick != hb.tick || old.phase != hb.phase || old.ticks != hb.ticks);
-                let seen = if advanced { Instant::now() } else { slot.map(|(_, t)| t).unwrap_or_else(Instant::now) };
+                let advanced = slot.is_none_or(|(old, _)| {
+                    old.tick != hb.tick || old.phase != hb.phase || old.ticks != hb.ticks
+                });
+                let seen = if advanced {
+                    Instant::now()
+                } else {
+                    slot.map(|(_, t)| t).unwrap_or_else(Instant::now)
+                };
                 *slot = Some((hb, seen));
             }
         }
@@ -63,15 +77,30 @@ impl Monitor {
             return;
         }
         self.last_print = Instant::now();
-        let plant_tick = self.last[ServiceKind::Plant as usize].map(|(h, _)| h.tick).unwrap_or(0);
+        let plant_tick = self.last[ServiceKind::Plant as usize]
+            .map(|(h, _)| h.tick)
+            .unwrap_or(0);
         let wall = now_ns().saturating_sub(epoch_ns) as f64 * 1e-9;
         let (e_pos, e_att) = self
             .tel
-            .map(|t| (t.e[..3].iter().fold(0.0_f64, |m, v| m.max(v.abs())), t.e[3..].iter().fold(0.0_f64, |m, v| m.max(v.abs()))))
+            .map(|t| {
+                (
+                    t.e[..3].iter().fold(0.0_f64, |m, v| m.max(v.abs())),
+                    t.e[3..].iter().fold(0.0_f64, |m, v| m.max(v.abs())),
+                )
+            })
             .unwrap_or((0.0, 0.0));
         let misses: Vec<String> = ServiceKind::TICKING
             .iter()
-            .map(|k| format!("{} {}", k.name(), self.last[*k as usize].map(|(h, _)| h.deadline_misses).unwrap_or(0)))
+            .map(|k| {
+                format!(
+                    "{} {}",
+                    k.name(),
+                    self.last[*k as usize]
+                        .map(|(h, _)| h.deadline_misses)
+                        .unwrap_or(0)
+                )
+            })
             .collect();
         let line = format!(
             "t = {:8.3} s (wall {:7.2} s)  max|e| pos {:.2e} m, att {:.2e} rad  misses: {}",

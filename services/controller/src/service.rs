@@ -35,42 +35,73 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
         tracing::warn!("controller: {w}");
         stats.status |= heartbeat_status::RT_DEGRADED;
     }
-    let mut controller = AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
+    let mut controller =
+        AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
     let start = await_start(&bus, &heart, &stats, stop, Duration::from_secs(30))?;
     let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
 
-    follow(&input, &start, stop, &mut stats, &heart, state_timeout_ns, |x| {
-        let t = x.tick as f64 * DT;
-        let r = reference.sample(t);
-        let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
-        let (command, telemetry) = match controller.step(&state, &r) {
-            Ok(out) => {
-                let status = if out.saturated { command_status::SATURATED } else { 0 };
-                (
-                    Command { tick: x.tick, status, tau: out.tau.into(), ..Default::default() },
+    follow(
+        &input,
+        &start,
+        stop,
+        &mut stats,
+        &heart,
+        state_timeout_ns,
+        |x| {
+            let t = x.tick as f64 * DT;
+            let r = reference.sample(t);
+            let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
+            let (command, telemetry) = match controller.step(&state, &r) {
+                Ok(out) => {
+                    let status = if out.saturated {
+                        command_status::SATURATED
+                    } else {
+                        0
+                    };
+                    (
+                        Command {
+                            tick: x.tick,
+                            status,
+                            tau: out.tau.into(),
+                            ..Default::default()
+                        },
+                        Telemetry {
+                            tick: x.tick,
+                            status,
+                            saturated: out.saturated as u32,
+                            eta_ref: r.eta.into(),
+                            e: out.e.into(),
+                            s: out.s.into(),
+                            s_pid: out.s_pid.into(),
+                            u_r: out.u_r.into(),
+                            tau: out.tau.into(),
+                        },
+                    )
+                }
+                Err(_) => (
+                    Command {
+                        tick: x.tick,
+                        status: command_status::FAULT,
+                        ..Default::default()
+                    },
                     Telemetry {
                         tick: x.tick,
-                        status,
-                        saturated: out.saturated as u32,
+                        status: command_status::FAULT,
                         eta_ref: r.eta.into(),
-                        e: out.e.into(),
-                        s: out.s.into(),
-                        s_pid: out.s_pid.into(),
-                        u_r: out.u_r.into(),
-                        tau: out.tau.into(),
+                        ..Default::default()
                     },
-                )
-            }
-            Err(_) => (
-                Command { tick: x.tick, status: command_status::FAULT, ..Default::default() },
-                Telemetry { tick: x.tick, status: command_status::FAULT, eta_ref: r.eta.into(), ..Default::default() },
-            ),
-        };
-        let command = Command { state_publish_ns: x.publish_ns, publish_ns: now_ns(), ..command };
-        publish(&cmd_pub, command);
-        let _ = cmd_ev.notify();
-        publish(&tel_pub, telemetry);
-    });
+                ),
+            };
+            let command = Command {
+                state_publish_ns: x.publish_ns,
+                publish_ns: now_ns(),
+                ..command
+            };
+            publish(&cmd_pub, command);
+            let _ = cmd_ev.notify();
+            publish(&tel_pub, telemetry);
+        },
+    );
     progress.linger(&heart, &stats);
     Ok(())
 }

@@ -13,23 +13,34 @@ fn model() -> Model {
 }
 
 fn paper_gains() -> auv_shared::scenario::PidFtsmcGains {
-    scenario::load("paper").unwrap().controller.pid_ftsmc.unwrap()
+    scenario::load("paper")
+        .unwrap()
+        .controller
+        .pid_ftsmc
+        .unwrap()
 }
 
 /// `eta_ddot = J_dot nu + J M^-1 (tau - C nu - D nu - g)` for a given `tau`, no disturbance.
 fn eta_ddot(m: &Model, x: &State, tau: &Vector6) -> Vector6 {
-    jacobian_dot(&x.eta, &x.nu).unwrap() * x.nu + jacobian(&x.eta).unwrap() * (m.m_inv * (tau - m.bias(&x.eta, &x.nu)))
+    jacobian_dot(&x.eta, &x.nu).unwrap() * x.nu
+        + jacobian(&x.eta).unwrap() * (m.m_inv * (tau - m.bias(&x.eta, &x.nu)))
 }
 
 fn some_state() -> (State, RefSample) {
-    let x = State::new(Vector6::new(4.8, 9.9, 5.1, 0.35, 0.42, 0.38), Vector6::new(0.3, -0.2, 0.1, 0.05, -0.04, 0.02));
+    let x = State::new(
+        Vector6::new(4.8, 9.9, 5.1, 0.35, 0.42, 0.38),
+        Vector6::new(0.3, -0.2, 0.1, 0.05, -0.04, 0.02),
+    );
     (x, PaperTrajectory.sample(1.0))
 }
 
 #[test]
 fn ctc_imposes_the_linear_error_dynamics() {
     let m = model();
-    let g = CtcGains { kp: [4.0, 4.0, 4.0, 64.0, 64.0, 64.0], kd: [4.0, 4.0, 4.0, 16.0, 16.0, 16.0] };
+    let g = CtcGains {
+        kp: [4.0, 4.0, 4.0, 64.0, 64.0, 64.0],
+        kd: [4.0, 4.0, 4.0, 16.0, 16.0, 16.0],
+    };
     let c = Ctc::new(m.clone(), ActuatorLimits::UNLIMITED, g.clone());
     let (x, r) = some_state();
     let out = c.evaluate(&x, &r).unwrap();
@@ -38,21 +49,32 @@ fn ctc_imposes_the_linear_error_dynamics() {
     let e_ddot = eta_ddot(&m, &x, &out.tau) - r.eta_ddot;
     for i in 0..6 {
         let want = -g.kd[i] * e_dot[i] - g.kp[i] * e[i];
-        assert!((e_ddot[i] - want).abs() < 1e-9, "axis {i}: {} vs {want}", e_ddot[i]);
+        assert!(
+            (e_ddot[i] - want).abs() < 1e-9,
+            "axis {i}: {} vs {want}",
+            e_ddot[i]
+        );
     }
 }
 
 #[test]
 fn smc_drives_s_at_rate_k() {
     let m = model();
-    let g = SmcGains { lambda: [1.0, 1.0, 1.0, 4.0, 4.0, 4.0], k: [2.0, 2.0, 2.0, 20.0, 20.0, 20.0] };
+    let g = SmcGains {
+        lambda: [1.0, 1.0, 1.0, 4.0, 4.0, 4.0],
+        k: [2.0, 2.0, 2.0, 20.0, 20.0, 20.0],
+    };
     let c = Smc::new(m.clone(), ActuatorLimits::UNLIMITED, g.clone());
     let (x, r) = some_state();
     let out = c.evaluate(&x, &r).unwrap();
     let e_dot = jacobian(&x.eta).unwrap() * x.nu - r.eta_dot;
-    let s_dot = eta_ddot(&m, &x, &out.tau) - r.eta_ddot + Vector6::from_fn(|i, _| g.lambda[i] * e_dot[i]);
+    let s_dot =
+        eta_ddot(&m, &x, &out.tau) - r.eta_ddot + Vector6::from_fn(|i, _| g.lambda[i] * e_dot[i]);
     for i in 0..6 {
-        assert!((s_dot[i] + g.k[i] * out.s[i].signum()).abs() < 1e-9, "axis {i}");
+        assert!(
+            (s_dot[i] + g.k[i] * out.s[i].signum()).abs() < 1e-9,
+            "axis {i}"
+        );
     }
 }
 
@@ -73,25 +95,38 @@ fn pid_ftsmc_tau_solves_eq_25() {
             + g.k1[i] * g.alpha * e[i].abs().powf(g.alpha - 1.0) * e_dot[i]
             + g.k2[i] * g.gamma * e[i].abs().max(g.eps).powf(g.gamma - 1.0) * e_dot[i];
         let want = -(g.kp[i] * out.s[i] + c.u_r[i] + g.ki[i] * c.i[i]);
-        assert!((s_dot - want).abs() < 1e-6 * want.abs().max(1.0), "axis {i}: {s_dot} vs {want}");
+        assert!(
+            (s_dot - want).abs() < 1e-6 * want.abs().max(1.0),
+            "axis {i}: {s_dot} vs {want}"
+        );
     }
 }
 
 #[test]
 fn pid_ftsmc_integrates_only_when_nothing_is_clipped() {
     let m = model();
-    let limits = ActuatorLimits { tau_max: Some(ActuatorLimits::DEFAULT_TAU_MAX) };
+    let limits = ActuatorLimits {
+        tau_max: Some(ActuatorLimits::DEFAULT_TAU_MAX),
+    };
     let mut c = PidFtsmc::new(m, limits, paper_gains());
     // Far from the reference: saturated, so neither I nor u_r moves.
     let far = State::default();
     let r = PaperTrajectory.sample(0.0);
     let out = c.step(&far, &r).unwrap();
     assert!(out.saturated);
-    assert!(out.tau.iter().zip(ActuatorLimits::DEFAULT_TAU_MAX).all(|(t, m)| t.abs() <= m));
+    assert!(out
+        .tau
+        .iter()
+        .zip(ActuatorLimits::DEFAULT_TAU_MAX)
+        .all(|(t, m)| t.abs() <= m));
     assert_eq!((c.i, c.u_r), (Vector6::zeros(), Vector6::zeros()));
     // On the reference, at rest relative to it: nothing clipped, the integrators move.
     let on = State::new(r.eta, Vector6::zeros());
-    let r0 = RefSample { eta_dot: Vector6::zeros(), eta_ddot: Vector6::zeros(), ..r };
+    let r0 = RefSample {
+        eta_dot: Vector6::zeros(),
+        eta_ddot: Vector6::zeros(),
+        ..r
+    };
     let out = c.step(&on, &r0).unwrap();
     assert!(!out.saturated);
     assert_eq!(out.s, Vector6::zeros());
@@ -119,5 +154,8 @@ fn non_finite_state_gives_an_error_not_a_command() {
 fn fixed_time_bound_is_the_sheets() {
     let c = PidFtsmc::new(model(), ActuatorLimits::UNLIMITED, paper_gains());
     let t = c.t_max();
-    assert!((t[0] - 0.4567).abs() < 1e-3 && (t[3] - 0.825).abs() < 1e-3, "{t:?}");
+    assert!(
+        (t[0] - 0.4567).abs() < 1e-3 && (t[3] - 0.825).abs() < 1e-3,
+        "{t:?}"
+    );
 }

@@ -34,12 +34,28 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     let start = await_start(&bus, &heart, &stats, stop, Duration::from_secs(30))?;
     let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
 
-    follow(&input, &start, stop, &mut stats, &heart, state_timeout_ns, |x| {
-        let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
-        let d = disturbance.wrench(x.tick as f64 * DT, &state);
-        publish(&d_pub, DisturbanceWrench { tick: x.tick, status: 0, _reserved: 0, wrench: d.into() });
-        let _ = d_ev.notify();
-    });
+    follow(
+        &input,
+        &start,
+        stop,
+        &mut stats,
+        &heart,
+        state_timeout_ns,
+        |x| {
+            let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
+            let d = disturbance.wrench(x.tick as f64 * DT, &state);
+            publish(
+                &d_pub,
+                DisturbanceWrench {
+                    tick: x.tick,
+                    status: 0,
+                    _reserved: 0,
+                    wrench: d.into(),
+                },
+            );
+            let _ = d_ev.notify();
+        },
+    );
     progress.linger(&heart, &stats);
     Ok(())
 }

@@ -15,7 +15,10 @@ use std::time::Duration;
 use anyhow::Result;
 use auv_shared::alloc_count;
 use auv_shared::limits::{admit_wrench, AdmittedTau, AdmittedWrench};
-use auv_shared::messages::{command_status, input_status, phase, plant_status, Command, DisturbanceWrench, PlantState, Progress, ServiceKind};
+use auv_shared::messages::{
+    command_status, input_status, phase, plant_status, Command, DisturbanceWrench, PlantState,
+    Progress, ServiceKind,
+};
 use auv_shared::model::Model;
 use auv_shared::runtime::bus::{publish, Bus, Sub};
 use auv_shared::runtime::clock::{now_ns, sleep_until_ns, ClockMode, TICK_NS};
@@ -65,16 +68,28 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     }
     let model = Model::new(scenario.vehicle.clone())?;
     let limits = scenario.actuator.limits();
-    let x0 = State::new(Vector6::from(scenario.initial.eta), Vector6::from(scenario.initial.nu));
+    let x0 = State::new(
+        Vector6::from(scenario.initial.eta),
+        Vector6::from(scenario.initial.nu),
+    );
     let mut plant = Plant::new(model, limits, x0);
     let timeout_ticks = (rt.command_timeout_ms * 1e-3 / auv_shared::DT).round() as u64;
     let phase_ns = rt.phase_us.plant as u64 * 1000;
 
     let start = await_start(&bus, &heart, &stats, stop, Duration::from_secs(30))?;
-    let mut cmd = Latest { value: AdmittedTau::ZERO, tick: None };
-    let mut dist = Latest { value: AdmittedWrench::ZERO, tick: None };
+    let mut cmd = Latest {
+        value: AdmittedTau::ZERO,
+        tick: None,
+    };
+    let mut dist = Latest {
+        value: AdmittedWrench::ZERO,
+        tick: None,
+    };
     let mut recorded: Option<u64> = None;
-    let mut msg = PlantState { command_tick: u64::MAX, ..Default::default() };
+    let mut msg = PlantState {
+        command_tick: u64::MAX,
+        ..Default::default()
+    };
     fill(&mut msg, &plant, 0);
     msg.publish_ns = now_ns();
     publish(&state_pub, msg);
@@ -98,16 +113,38 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
                 if now - due > TICK_NS {
                     stats.deadline_misses += 1;
                 }
-                drain(&limits, &cmd_sub, &dist_sub, &progress_sub, &mut cmd, &mut dist, &mut recorded, &mut stats, &mut msg);
+                drain(
+                    &limits,
+                    &cmd_sub,
+                    &dist_sub,
+                    &progress_sub,
+                    &mut cmd,
+                    &mut dist,
+                    &mut recorded,
+                    &mut stats,
+                    &mut msg,
+                );
             }
             ClockMode::Lockstep => loop {
-                drain(&limits, &cmd_sub, &dist_sub, &progress_sub, &mut cmd, &mut dist, &mut recorded, &mut stats, &mut msg);
+                drain(
+                    &limits,
+                    &cmd_sub,
+                    &dist_sub,
+                    &progress_sub,
+                    &mut cmd,
+                    &mut dist,
+                    &mut recorded,
+                    &mut stats,
+                    &mut msg,
+                );
                 let inputs = cmd.tick >= Some(k - 1) && dist.tick >= Some(k - 1);
-                let recorder_ok = k <= RECORDER_WINDOW || recorded.is_some_and(|r| r + RECORDER_WINDOW >= k);
+                let recorder_ok =
+                    k <= RECORDER_WINDOW || recorded.is_some_and(|r| r + RECORDER_WINDOW >= k);
                 if (inputs && recorder_ok) || stop.is_set() {
                     break;
                 }
-                if wait_any(&[&cmd_ev, &dist_ev, &progress_ev], now_ns() + POLL_NS) == Woke::Timeout {
+                if wait_any(&[&cmd_ev, &dist_ev, &progress_ev], now_ns() + POLL_NS) == Woke::Timeout
+                {
                     continue;
                 }
             },
@@ -117,8 +154,24 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         }
         // 2. Choose the inputs of the step k-1 -> k.
         msg.input_status &= input_status::COMMAND_REJECTED;
-        let tau = select(&cmd, k, timeout_ticks, &mut msg.input_status, input_status::STALE_COMMAND, input_status::FAILSAFE, AdmittedTau::ZERO);
-        let d = select(&dist, k, timeout_ticks, &mut msg.input_status, input_status::STALE_DISTURBANCE, input_status::DISTURBANCE_TIMEOUT, AdmittedWrench::ZERO);
+        let tau = select(
+            &cmd,
+            k,
+            timeout_ticks,
+            &mut msg.input_status,
+            input_status::STALE_COMMAND,
+            input_status::FAILSAFE,
+            AdmittedTau::ZERO,
+        );
+        let d = select(
+            &dist,
+            k,
+            timeout_ticks,
+            &mut msg.input_status,
+            input_status::STALE_DISTURBANCE,
+            input_status::DISTURBANCE_TIMEOUT,
+            AdmittedWrench::ZERO,
+        );
         if msg.input_status & (input_status::STALE_COMMAND | input_status::STALE_DISTURBANCE) != 0 {
             stats.deadline_misses += 1;
         }
@@ -131,7 +184,9 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         match result {
             Ok(()) => {}
             Err(PlantError::Diverged) => msg.status |= plant_status::DIVERGED | plant_status::FINAL,
-            Err(PlantError::Singular(_)) => msg.status |= plant_status::SINGULAR | plant_status::DIVERGED | plant_status::FINAL,
+            Err(PlantError::Singular(_)) => {
+                msg.status |= plant_status::SINGULAR | plant_status::DIVERGED | plant_status::FINAL
+            }
         }
         if k == start.ticks {
             msg.status |= plant_status::FINAL;
@@ -187,7 +242,10 @@ fn drain(
         // The plant enforces the actuator box whatever it is told (thrusters cannot do more).
         match limits.admit(&Vector6::from(c.tau)) {
             Ok(tau) if c.status & command_status::FAULT == 0 => {
-                *cmd = Latest { value: tau, tick: Some(c.tick) };
+                *cmd = Latest {
+                    value: tau,
+                    tick: Some(c.tick),
+                };
                 stats.record_loop_latency(c.publish_ns.saturating_sub(c.state_publish_ns));
             }
             _ => {
@@ -205,7 +263,12 @@ fn drain(
             continue;
         }
         match admit_wrench(&Vector6::from(d.wrench)) {
-            Ok(w) => *dist = Latest { value: w, tick: Some(d.tick) },
+            Ok(w) => {
+                *dist = Latest {
+                    value: w,
+                    tick: Some(d.tick),
+                }
+            }
             Err(_) => {
                 stats.rejected += 1;
                 dist.tick = Some(d.tick);
@@ -219,7 +282,15 @@ fn drain(
 
 /// The input for the step k-1 -> k: fresh if it belongs to tick k-1, else held, else (after
 /// the timeout) `zero`.
-fn select<T: Copy>(latest: &Latest<T>, k: u64, timeout_ticks: u64, status: &mut u32, stale: u32, timed_out: u32, zero: T) -> T {
+fn select<T: Copy>(
+    latest: &Latest<T>,
+    k: u64,
+    timeout_ticks: u64,
+    status: &mut u32,
+    stale: u32,
+    timed_out: u32,
+    zero: T,
+) -> T {
     match latest.tick {
         Some(t) if t + 1 == k => latest.value,
         Some(t) if k - 1 - t.min(k - 1) <= timeout_ticks => {
@@ -236,4 +307,3 @@ fn select<T: Copy>(latest: &Latest<T>, k: u64, timeout_ticks: u64, status: &mut 
         }
     }
 }
-

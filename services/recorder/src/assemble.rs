@@ -28,6 +28,7 @@ pub struct Assembler {
     /// Tick of the next state message expected.
     next: u64,
     pub gaps: u64,
+    pub received: u64,
     pub finished: bool,
     /// Set from a DIVERGED state: the time of that state.
     pub diverged_at_s: Option<f64>,
@@ -35,13 +36,27 @@ pub struct Assembler {
 
 impl Assembler {
     pub fn new(reference: AnyReference) -> Self {
-        Self { reference, pending: None, next: 0, gaps: 0, finished: false, diverged_at_s: None }
+        Self {
+            reference,
+            pending: None,
+            next: 0,
+            gaps: 0,
+            received: 0,
+            finished: false,
+            diverged_at_s: None,
+        }
     }
 
     /// Feed one state message; returns the completed row of the previous tick, if any.
     pub fn push(&mut self, x: &PlantState) -> Option<(TrajectoryRow, StatusRow)> {
+        self.received += 1;
         if x.tick < self.next {
-            return None; // a duplicate or an old sample
+            // A duplicate or an old sample; the plant repeats its last state flagged FINAL
+            // when it is stopped early.
+            if x.status & plant_status::FINAL != 0 && x.tick + 1 == self.next {
+                self.finished = true;
+            }
+            return None;
         }
         if x.tick > self.next {
             self.gaps += x.tick - self.next;
@@ -65,7 +80,11 @@ impl Assembler {
                     tau: Vector6::from(x.tau_applied),
                     d: Vector6::from(x.d_applied),
                 },
-                StatusRow { tick: p.tick, input_status: x.input_status, command_tick: x.command_tick },
+                StatusRow {
+                    tick: p.tick,
+                    input_status: x.input_status,
+                    command_tick: x.command_tick,
+                },
             )
         });
         if x.status & (plant_status::DIVERGED | plant_status::FINAL) == 0 {
@@ -81,7 +100,13 @@ mod tests {
     use auv_shared::reference::PaperTrajectory;
 
     fn state(tick: u64, status: u32) -> PlantState {
-        PlantState { tick, status, eta: [tick as f64; 6], tau_applied: [tick as f64 * 10.0; 6], ..Default::default() }
+        PlantState {
+            tick,
+            status,
+            eta: [tick as f64; 6],
+            tau_applied: [tick as f64 * 10.0; 6],
+            ..Default::default()
+        }
     }
 
     #[test]
@@ -89,7 +114,10 @@ mod tests {
         let mut a = Assembler::new(AnyReference::Paper(PaperTrajectory));
         assert!(a.push(&state(0, 0)).is_none());
         let (row, st) = a.push(&state(1, 0)).unwrap();
-        assert_eq!((row.t, row.eta[0], row.tau[0], st.tick), (0.0, 0.0, 10.0, 0));
+        assert_eq!(
+            (row.t, row.eta[0], row.tau[0], st.tick),
+            (0.0, 0.0, 10.0, 0)
+        );
         let (row, _) = a.push(&state(2, plant_status::FINAL)).unwrap();
         assert_eq!((row.eta[0], row.tau[0]), (1.0, 20.0));
         assert!(a.finished && a.gaps == 0);
@@ -103,5 +131,15 @@ mod tests {
         assert_eq!(a.gaps, 2);
         assert!(a.push(&state(3, 0)).is_none(), "duplicates are ignored");
         assert_eq!(a.push(&state(4, 0)).unwrap().0.eta[0], 3.0);
+    }
+
+    #[test]
+    fn a_repeated_last_state_flagged_final_ends_the_recording() {
+        let mut a = Assembler::new(AnyReference::Paper(PaperTrajectory));
+        a.push(&state(0, 0));
+        a.push(&state(1, 0));
+        assert!(!a.finished);
+        assert!(a.push(&state(1, plant_status::FINAL)).is_none());
+        assert!(a.finished && a.gaps == 0);
     }
 }

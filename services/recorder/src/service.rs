@@ -12,7 +12,8 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use auv_shared::alloc_count;
 use auv_shared::messages::{
-    heartbeat_status, input_status, phase, Command, DisturbanceWrench, Heartbeat, PlantState, Progress, ServiceKind, Telemetry,
+    heartbeat_status, input_status, phase, Command, DisturbanceWrench, Heartbeat, PlantState,
+    Progress, ServiceKind, Telemetry,
 };
 use auv_shared::metrics::MetricsAccumulator;
 use auv_shared::reference::AnyReference;
@@ -26,7 +27,7 @@ use auv_shared::runtime::wait::wait_any;
 use auv_shared::runtime::{names, rt_setup};
 use auv_shared::scenario::Scenario;
 use auv_shared::spool::Spool;
-use auv_shared::summary::{RunSummary, ServiceStats};
+use auv_shared::summary::{RunSummary, ServiceStats, TopicStats};
 use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
 use auv_shared::{AXES, DT};
 
@@ -45,7 +46,11 @@ struct Sequence {
 
 impl Sequence {
     fn new() -> Self {
-        Self { next: None, gaps: 0, received: 0 }
+        Self {
+            next: None,
+            gaps: 0,
+            received: 0,
+        }
     }
     fn see(&mut self, tick: u64) {
         if let Some(n) = self.next {
@@ -56,7 +61,11 @@ impl Sequence {
     }
 }
 
-fn drain_seq<T: std::fmt::Debug + auv_shared::runtime::bus::ZeroCopySend>(sub: &Sub<T>, seq: &mut Sequence, tick: impl Fn(&T) -> u64) {
+fn drain_seq<T: std::fmt::Debug + auv_shared::runtime::bus::ZeroCopySend>(
+    sub: &Sub<T>,
+    seq: &mut Sequence,
+    tick: impl Fn(&T) -> u64,
+) {
     while let Ok(Some(s)) = sub.receive() {
         seq.see(tick(s.payload()));
     }
@@ -64,30 +73,42 @@ fn drain_seq<T: std::fmt::Debug + auv_shared::runtime::bus::ZeroCopySend>(sub: &
 
 pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     let rt = &scenario.runtime;
-    std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
-    let csv = File::create(out_dir.join("trajectory.csv")).context("cannot create trajectory.csv")?;
-    let status_csv = File::create(out_dir.join("status.csv")).context("cannot create status.csv")?;
+    std::fs::create_dir_all(out_dir)
+        .with_context(|| format!("cannot create {}", out_dir.display()))?;
+    let csv =
+        File::create(out_dir.join("trajectory.csv")).context("cannot create trajectory.csv")?;
+    let status_csv =
+        File::create(out_dir.join("status.csv")).context("cannot create status.csv")?;
     let mut traj = TrajectoryWriter::new(BufWriter::with_capacity(1 << 20, csv))?;
     let mut status_out = BufWriter::with_capacity(1 << 18, status_csv);
     writeln!(status_out, "{}", StatusRow::HEADER)?;
-    let mut spool = Spool::start("recorder-writer", 1024, 16, move |rows: &[(TrajectoryRow, StatusRow)]| {
-        let mut fmt = ryu::Buffer::new();
-        for (r, s) in rows {
-            traj.write(r)?;
-            writeln!(
-                status_out,
-                "{},{},{},{},{},{}",
-                s.tick,
-                fmt.format(r.t),
-                s.input_status,
-                s.failsafe() as u8,
-                (s.input_status & input_status::STALE_COMMAND != 0) as u8,
-                if s.command_tick == u64::MAX { -1 } else { s.command_tick as i64 }
-            )?;
-        }
-        traj.flush()?;
-        status_out.flush()
-    })?;
+    let mut spool = Spool::start(
+        "recorder-writer",
+        1024,
+        16,
+        move |rows: &[(TrajectoryRow, StatusRow)]| {
+            let mut fmt = ryu::Buffer::new();
+            for (r, s) in rows {
+                traj.write(r)?;
+                writeln!(
+                    status_out,
+                    "{},{},{},{},{},{}",
+                    s.tick,
+                    fmt.format(r.t),
+                    s.input_status,
+                    s.failsafe() as u8,
+                    (s.input_status & input_status::STALE_COMMAND != 0) as u8,
+                    if s.command_tick == u64::MAX {
+                        -1
+                    } else {
+                        s.command_tick as i64
+                    }
+                )?;
+            }
+            traj.flush()?;
+            status_out.flush()
+        },
+    )?;
 
     let bus = Bus::new(&rt.vehicle_id, "recorder")?;
     let state_sub = bus.subscriber::<PlantState>(names::STATE, 4096)?;
@@ -108,7 +129,8 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     let mut assembler = Assembler::new(reference);
     let m = &scenario.metrics;
     let mut metrics = MetricsAccumulator::new(m.window_s, m.settle_band, DT);
-    let (mut cmd_seq, mut dist_seq, mut tel_seq) = (Sequence::new(), Sequence::new(), Sequence::new());
+    let (mut cmd_seq, mut dist_seq, mut tel_seq) =
+        (Sequence::new(), Sequence::new(), Sequence::new());
     // The last heartbeat of each service, indexed by ServiceKind.
     let mut beats: [Option<Heartbeat>; 5] = [None; 5];
     let phase_ns = rt.phase_us.recorder as u64 * 1000;
@@ -162,7 +184,12 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
         }
         if start.mode == ClockMode::Lockstep && rows >= last_progress + PROGRESS_EVERY {
             last_progress = rows;
-            publish(&progress_pub, Progress { tick: rows.saturating_sub(1) });
+            publish(
+                &progress_pub,
+                Progress {
+                    tick: rows.saturating_sub(1),
+                },
+            );
             let _ = progress_ev.notify();
         }
         stats.ticks += 1;
@@ -175,7 +202,11 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
 
     // Collect the final heartbeats (the services wait for our "done" to exit).
     let until = now_ns() + 1_000_000_000;
-    let wanted = [ServiceKind::Plant, ServiceKind::Controller, ServiceKind::Disturbance];
+    let wanted = [
+        ServiceKind::Plant,
+        ServiceKind::Controller,
+        ServiceKind::Disturbance,
+    ];
     while now_ns() < until {
         while let Ok(Some(s)) = hb_sub.receive() {
             let hb = *s.payload();
@@ -183,7 +214,10 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
                 *slot = Some(hb);
             }
         }
-        if wanted.iter().all(|w| beats[*w as usize].is_some_and(|b| b.phase == phase::FINAL)) {
+        if wanted
+            .iter()
+            .all(|w| beats[*w as usize].is_some_and(|b| b.phase == phase::FINAL))
+        {
             break;
         }
         std::thread::sleep(Duration::from_millis(5));
@@ -192,7 +226,11 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     drain_seq(&dist_sub, &mut dist_seq, |d| d.tick);
     drain_seq(&tel_sub, &mut tel_seq, |t| t.tick);
     stats.gaps = assembler.gaps + cmd_seq.gaps + dist_seq.gaps + tel_seq.gaps;
-    beats[ServiceKind::Recorder as usize] = Some(stats.heartbeat(ServiceKind::Recorder as u32, phase::FINAL, alloc_count::counted()));
+    beats[ServiceKind::Recorder as usize] = Some(stats.heartbeat(
+        ServiceKind::Recorder as u32,
+        phase::FINAL,
+        alloc_count::counted(),
+    ));
     heart.send(&stats, phase::FINAL);
     publish(&progress_pub, Progress { tick: u64::MAX });
     let _ = progress_ev.notify();
@@ -200,10 +238,13 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     let written = spool.finish().context("cannot write the recording")?;
     let mut services = BTreeMap::new();
     for hb in beats.iter().flatten() {
-        let Some(kind) = ServiceKind::from_u32(hb.service) else { continue };
+        let Some(kind) = ServiceKind::from_u32(hb.service) else {
+            continue;
+        };
         services.insert(
             kind.name().to_string(),
             ServiceStats {
+                pid: hb.pid,
                 ticks: hb.ticks,
                 deadline_misses: hb.deadline_misses,
                 lateness_p50_us: hb.lateness_p50_ns as f64 / 1e3,
@@ -213,8 +254,10 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
                 rejected: hb.rejected,
                 gaps: hb.gaps,
                 tick_allocations: hb.tick_allocations,
-                loop_latency_p50_us: (hb.loop_latency_p50_ns > 0).then(|| hb.loop_latency_p50_ns as f64 / 1e3),
-                loop_latency_p99_us: (hb.loop_latency_p99_ns > 0).then(|| hb.loop_latency_p99_ns as f64 / 1e3),
+                loop_latency_p50_us: (hb.loop_latency_p50_ns > 0)
+                    .then(|| hb.loop_latency_p50_ns as f64 / 1e3),
+                loop_latency_p99_us: (hb.loop_latency_p99_ns > 0)
+                    .then(|| hb.loop_latency_p99_ns as f64 / 1e3),
             },
         );
     }
@@ -230,11 +273,25 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
         wall_s,
         ticks_per_s: written as f64 / wall_s.max(1e-9),
         services: Some(services),
+        recording: Some(
+            [
+                ("state", assembler.received, assembler.gaps),
+                ("command", cmd_seq.received, cmd_seq.gaps),
+                ("disturbance", dist_seq.received, dist_seq.gaps),
+                ("telemetry", tel_seq.received, tel_seq.gaps),
+            ]
+            .into_iter()
+            .map(|(n, received, gaps)| (n.to_string(), TopicStats { received, gaps }))
+            .collect(),
+        ),
     };
-    std::fs::write(out_dir.join("summary.json"), summary.to_json()).context("cannot write summary.json")?;
-    if stats.gaps > 0 {
-        tracing::warn!("recorder: {} samples missing from the sequences", stats.gaps);
+    std::fs::write(out_dir.join("summary.json"), summary.to_json())
+        .context("cannot write summary.json")?;
+    if assembler.gaps > 0 {
+        tracing::warn!(
+            "recorder: {} plant states missing from the recording",
+            assembler.gaps
+        );
     }
     Ok(())
 }
-

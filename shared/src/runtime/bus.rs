@@ -27,10 +27,30 @@ pub struct TopicSpec {
 
 /// Data topics at 1 kHz: room for a recorder that never drops a sample (4 s of buffer),
 /// safe overflow so that a slow subscriber never blocks a publisher.
-pub const DATA: TopicSpec = TopicSpec { history: 0, max_buffer: 4096, max_publishers: 2, max_subscribers: 8 };
-pub const HEARTBEAT: TopicSpec = TopicSpec { history: 0, max_buffer: 256, max_publishers: 8, max_subscribers: 8 };
-pub const CONTROL: TopicSpec = TopicSpec { history: 1, max_buffer: 2, max_publishers: 2, max_subscribers: 16 };
-pub const PROGRESS: TopicSpec = TopicSpec { history: 0, max_buffer: 64, max_publishers: 2, max_subscribers: 16 };
+pub const DATA: TopicSpec = TopicSpec {
+    history: 0,
+    max_buffer: 4096,
+    max_publishers: 2,
+    max_subscribers: 8,
+};
+pub const HEARTBEAT: TopicSpec = TopicSpec {
+    history: 0,
+    max_buffer: 256,
+    max_publishers: 8,
+    max_subscribers: 8,
+};
+pub const CONTROL: TopicSpec = TopicSpec {
+    history: 1,
+    max_buffer: 2,
+    max_publishers: 2,
+    max_subscribers: 16,
+};
+pub const PROGRESS: TopicSpec = TopicSpec {
+    history: 0,
+    max_buffer: 64,
+    max_publishers: 2,
+    max_subscribers: 16,
+};
 
 pub fn spec_of(topic: &str) -> TopicSpec {
     match topic {
@@ -59,7 +79,11 @@ impl Bus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
             .map_err(|e| anyhow::anyhow!("cannot create the iceoryx2 node {name}: {e}"))?;
-        Ok(Self { node, topics: Topics::new(vehicle_id), vehicle_id: vehicle_id.to_string() })
+        Ok(Self {
+            node,
+            topics: Topics::new(vehicle_id),
+            vehicle_id: vehicle_id.to_string(),
+        })
     }
 
     fn pubsub<T: std::fmt::Debug + ZeroCopySend>(
@@ -68,7 +92,8 @@ impl Bus {
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
         let spec = spec_of(topic);
         let name = self.topics.topic(topic);
-        let service_name = ServiceName::new(&name).map_err(|e| anyhow::anyhow!("service name {name}: {e:?}"))?;
+        let service_name =
+            ServiceName::new(&name).map_err(|e| anyhow::anyhow!("service name {name}: {e:?}"))?;
         let mut last = None;
         // open_or_create can report SystemInFlux while another process creates it: retry.
         for _ in 0..50 {
@@ -91,7 +116,10 @@ impl Bus {
                 }
             }
         }
-        Err(anyhow::anyhow!("cannot open the iceoryx2 service {name}: {:?}", last.expect("tried")))
+        Err(anyhow::anyhow!(
+            "cannot open the iceoryx2 service {name}: {:?}",
+            last.expect("tried")
+        ))
     }
 
     pub fn publisher<T: std::fmt::Debug + ZeroCopySend>(&self, topic: &str) -> Result<Pub<T>> {
@@ -106,7 +134,11 @@ impl Bus {
     }
 
     /// A subscriber holding up to `buffer` samples (at most the topic's `max_buffer`).
-    pub fn subscriber<T: std::fmt::Debug + ZeroCopySend>(&self, topic: &str, buffer: usize) -> Result<Sub<T>> {
+    pub fn subscriber<T: std::fmt::Debug + ZeroCopySend>(
+        &self,
+        topic: &str,
+        buffer: usize,
+    ) -> Result<Sub<T>> {
         let spec = spec_of(topic);
         self.pubsub::<T>(topic)?
             .subscriber_builder()
@@ -115,9 +147,13 @@ impl Bus {
             .map_err(|e| anyhow::anyhow!("subscriber on {topic}: {e}"))
     }
 
-    fn event(&self, topic: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
+    fn event(
+        &self,
+        topic: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
         let name = self.topics.event(topic);
-        let service_name = ServiceName::new(&name).map_err(|e| anyhow::anyhow!("service name {name}: {e:?}"))?;
+        let service_name =
+            ServiceName::new(&name).map_err(|e| anyhow::anyhow!("service name {name}: {e:?}"))?;
         let mut last = None;
         for _ in 0..50 {
             match self
@@ -136,15 +172,24 @@ impl Bus {
                 }
             }
         }
-        Err(anyhow::anyhow!("cannot open the iceoryx2 event {name}: {:?}", last.expect("tried")))
+        Err(anyhow::anyhow!(
+            "cannot open the iceoryx2 event {name}: {:?}",
+            last.expect("tried")
+        ))
     }
 
     pub fn notifier(&self, topic: &str) -> Result<Notifier<Svc>> {
-        self.event(topic)?.notifier_builder().create().with_context(|| format!("notifier on {topic}"))
+        self.event(topic)?
+            .notifier_builder()
+            .create()
+            .with_context(|| format!("notifier on {topic}"))
     }
 
     pub fn listener(&self, topic: &str) -> Result<Listener<Svc>> {
-        self.event(topic)?.listener_builder().create().with_context(|| format!("listener on {topic}"))
+        self.event(topic)?
+            .listener_builder()
+            .create()
+            .with_context(|| format!("listener on {topic}"))
     }
 }
 

@@ -31,7 +31,10 @@ pub struct StateInput {
 
 impl StateInput {
     pub fn open(bus: &Bus) -> Result<Self> {
-        Ok(Self { sub: bus.subscriber::<PlantState>(names::STATE, 64)?, event: bus.listener(names::STATE)? })
+        Ok(Self {
+            sub: bus.subscriber::<PlantState>(names::STATE, 64)?,
+            event: bus.listener(names::STATE)?,
+        })
     }
 }
 
@@ -92,7 +95,8 @@ pub fn follow(
             ClockMode::Realtime => (start.epoch_ns + (expected + 1) * TICK_NS).max(now_ns() + 1000),
             ClockMode::Lockstep => now_ns() + POLL_NS,
         };
-        if wait_any(&[&input.event], deadline) == Woke::Timeout && start.mode == ClockMode::Realtime {
+        if wait_any(&[&input.event], deadline) == Woke::Timeout && start.mode == ClockMode::Realtime
+        {
             let now = now_ns();
             if now >= start.epoch_ns + (expected + 1) * TICK_NS {
                 // Declared missed only if nothing arrived in the meantime.

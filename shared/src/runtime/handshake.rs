@@ -20,7 +20,13 @@ pub struct Start {
     pub mode: ClockMode,
 }
 
-pub fn await_start(bus: &Bus, heart: &Heart, stats: &TickStats, stop: &StopFlag, timeout: Duration) -> Result<Start> {
+pub fn await_start(
+    bus: &Bus,
+    heart: &Heart,
+    stats: &TickStats,
+    stop: &StopFlag,
+    timeout: Duration,
+) -> Result<Start> {
     let sub = bus.subscriber::<RunControl>(names::CONTROL, 2)?;
     let t0 = std::time::Instant::now();
     loop {
@@ -32,7 +38,11 @@ pub fn await_start(bus: &Bus, heart: &Heart, stats: &TickStats, stop: &StopFlag,
                 clock_mode::LOCKSTEP => ClockMode::Lockstep,
                 other => bail!("run control with an unknown clock mode {other}"),
             };
-            return Ok(Start { epoch_ns: c.epoch_ns, ticks: c.ticks, mode });
+            return Ok(Start {
+                epoch_ns: c.epoch_ns,
+                ticks: c.ticks,
+                mode,
+            });
         }
         if stop.is_set() {
             bail!("stopped before the run started");
@@ -74,7 +84,10 @@ pub struct ProgressInput {
 
 impl ProgressInput {
     pub fn open(bus: &Bus) -> Result<Self> {
-        Ok(Self { sub: bus.subscriber(names::PROGRESS, 64)?, event: bus.listener(names::PROGRESS)? })
+        Ok(Self {
+            sub: bus.subscriber(names::PROGRESS, 64)?,
+            event: bus.listener(names::PROGRESS)?,
+        })
     }
 
     pub fn linger(&self, heart: &Heart, stats: &TickStats) {

@@ -18,11 +18,17 @@ pub struct Heart {
 
 impl Heart {
     pub fn new(bus: &Bus, kind: ServiceKind) -> Result<Self> {
-        Ok(Self { publisher: bus.publisher::<Heartbeat>(names::HEARTBEAT)?, kind })
+        Ok(Self {
+            publisher: bus.publisher::<Heartbeat>(names::HEARTBEAT)?,
+            kind,
+        })
     }
 
     pub fn send(&self, stats: &TickStats, phase: u32) {
-        publish(&self.publisher, stats.heartbeat(self.kind as u32, phase, alloc_count::counted()));
+        publish(
+            &self.publisher,
+            stats.heartbeat(self.kind as u32, phase, alloc_count::counted()),
+        );
     }
 
     /// Call once per tick: publishes every [`EVERY`] ticks.

@@ -10,7 +10,9 @@ pub struct Topics {
 
 impl Topics {
     pub fn new(vehicle_id: &str) -> Self {
-        Self { prefix: format!("auv/v{LAYOUT_VERSION}/{vehicle_id}") }
+        Self {
+            prefix: format!("auv/v{LAYOUT_VERSION}/{vehicle_id}"),
+        }
     }
 
     pub fn prefix(&self) -> &str {

@@ -9,7 +9,8 @@ use crate::scenario::RuntimeSection;
 pub fn apply(rt: &RuntimeSection) -> Vec<String> {
     let mut warnings = Vec::new();
     if !set_timer_slack_1ns() {
-        warnings.push("cannot set the timer slack to 1 ns: sleeps wake up to 50 us late".to_string());
+        warnings
+            .push("cannot set the timer slack to 1 ns: sleeps wake up to 50 us late".to_string());
     }
     if let Some(cpu) = rt.cpu {
         // SAFETY: a zeroed cpu_set_t is valid; CPU_SET writes inside it.
@@ -19,17 +20,25 @@ pub fn apply(rt: &RuntimeSection) -> Vec<String> {
             libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
         };
         if r != 0 {
-            warnings.push(format!("cannot pin to CPU {cpu}: {}", std::io::Error::last_os_error()));
+            warnings.push(format!(
+                "cannot pin to CPU {cpu}: {}",
+                std::io::Error::last_os_error()
+            ));
         }
     }
     if rt.lock_memory {
         // SAFETY: plain syscall.
         if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
-            warnings.push(format!("mlockall refused ({}): pages may fault on the tick", std::io::Error::last_os_error()));
+            warnings.push(format!(
+                "mlockall refused ({}): pages may fault on the tick",
+                std::io::Error::last_os_error()
+            ));
         }
     }
     if rt.sched_fifo {
-        let param = libc::sched_param { sched_priority: rt.fifo_priority };
+        let param = libc::sched_param {
+            sched_priority: rt.fifo_priority,
+        };
         // SAFETY: a valid sched_param for this thread.
         if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
             warnings.push(format!(

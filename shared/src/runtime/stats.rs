@@ -60,7 +60,11 @@ impl TickStats {
         let (p50, p99, max) = if self.lateness.is_empty() {
             (0, 0, 0)
         } else {
-            (self.lateness.value_at_quantile(0.5), self.lateness.value_at_quantile(0.99), self.lateness.max())
+            (
+                self.lateness.value_at_quantile(0.5),
+                self.lateness.value_at_quantile(0.99),
+                self.lateness.max(),
+            )
         };
         Heartbeat {
             service,

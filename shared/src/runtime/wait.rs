@@ -20,7 +20,11 @@ pub enum Woke {
 /// Wait until any of `listeners` has an event or CLOCK_MONOTONIC reaches `deadline_ns`.
 /// At most 4 listeners. Drains every listener before returning.
 pub fn wait_any(listeners: &[&Listener<Svc>], deadline_ns: u64) -> Woke {
-    let mut fds = [libc::pollfd { fd: -1, events: libc::POLLIN, revents: 0 }; 4];
+    let mut fds = [libc::pollfd {
+        fd: -1,
+        events: libc::POLLIN,
+        revents: 0,
+    }; 4];
     let n = listeners.len().min(4);
     for (i, l) in listeners.iter().take(n).enumerate() {
         // SAFETY: the descriptor belongs to the listener, which outlives this call; it is
@@ -29,7 +33,10 @@ pub fn wait_any(listeners: &[&Listener<Svc>], deadline_ns: u64) -> Woke {
     }
     let now = now_ns();
     let rem = deadline_ns.saturating_sub(now);
-    let ts = libc::timespec { tv_sec: (rem / 1_000_000_000) as libc::time_t, tv_nsec: (rem % 1_000_000_000) as libc::c_long };
+    let ts = libc::timespec {
+        tv_sec: (rem / 1_000_000_000) as libc::time_t,
+        tv_nsec: (rem % 1_000_000_000) as libc::c_long,
+    };
     // SAFETY: fds points to n valid pollfd entries; ts is a valid timespec.
     let r = unsafe { libc::ppoll(fds.as_mut_ptr(), n as libc::nfds_t, &ts, std::ptr::null()) };
     let woke = if r > 0 {

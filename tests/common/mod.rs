@@ -1,0 +1,85 @@
+//! Helpers of the process-level tests: the real `auv` binary, unique vehicle ids (so tests
+//! running in parallel never share shared memory), and readers of a run directory.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+pub fn auv() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_auv"));
+    c.env("AUV_LOG", "warn");
+    c
+}
+
+/// A vehicle id of its own for each test.
+pub fn vehicle(test: &str) -> String {
+    format!("t{}-{test}", std::process::id())
+}
+
+pub fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("auv-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json"))
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+pub fn csv_lines(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect()
+}
+
+/// The pid of `auv service <name> ... --vehicle <vehicle>`, found in /proc.
+pub fn service_pid(vehicle: &str, name: &str) -> Option<i32> {
+    for entry in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmd
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let has = |w: &str| args.iter().any(|a| a == w);
+        if args.len() > 3 && args[1] == "service" && args[2] == name && has(vehicle) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+pub fn wait_for_pid(vehicle: &str, name: &str, timeout: Duration) -> i32 {
+    let t0 = Instant::now();
+    loop {
+        if let Some(p) = service_pid(vehicle, name) {
+            return p;
+        }
+        assert!(
+            t0.elapsed() < timeout,
+            "the {name} service of {vehicle} did not start"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// No iceoryx2 service of this vehicle is left.
+pub fn assert_no_leftovers(vehicle: &str) {
+    let prefix = auv_shared::runtime::names::Topics::new(vehicle);
+    let left = auv_shared::runtime::bus::services_with_prefix(prefix.prefix());
+    assert!(left.is_empty(), "iceoryx2 services left behind: {left:?}");
+    let nodes = auv_shared::runtime::bus::live_nodes(
+        &auv_shared::runtime::names::Topics::node_name(vehicle, ""),
+    );
+    assert!(nodes.is_empty(), "nodes left: {nodes:?}");
+}

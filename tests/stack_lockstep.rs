@@ -1,0 +1,146 @@
+//! `auv run --clock lockstep`: four processes, the numbers of `auv sim` to the byte.
+
+mod common;
+use common::*;
+
+fn sim_vs_lockstep(scenario: &str, duration: &str) {
+    let v = vehicle(&format!("ls-{scenario}"));
+    let (sim_dir, run_dir) = (
+        tmp(&format!("sim-{scenario}")),
+        tmp(&format!("ls-{scenario}")),
+    );
+    let sim = auv()
+        .args([
+            "sim",
+            "--scenario",
+            scenario,
+            "--duration",
+            duration,
+            "--out",
+        ])
+        .arg(&sim_dir)
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let run = auv()
+        .args([
+            "run",
+            "--clock",
+            "lockstep",
+            "--scenario",
+            scenario,
+            "--duration",
+            duration,
+            "--vehicle",
+            &v,
+            "--out",
+        ])
+        .arg(&run_dir)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let a = std::fs::read(sim_dir.join("trajectory.csv")).unwrap();
+    let b = std::fs::read(run_dir.join("trajectory.csv")).unwrap();
+    assert!(a.len() > 1000);
+    assert!(
+        a == b,
+        "{scenario}: the lockstep trajectory differs from auv sim"
+    );
+
+    let s = summary(&run_dir);
+    let services = s["services"].as_object().expect("services in the summary");
+    let pids: std::collections::BTreeSet<u64> = ["plant", "controller", "disturbance", "recorder"]
+        .iter()
+        .map(|n| services[*n]["pid"].as_u64().unwrap())
+        .collect();
+    assert_eq!(pids.len(), 4, "four distinct processes");
+    for topic in ["state", "command", "disturbance", "telemetry"] {
+        assert_eq!(s["recording"][topic]["gaps"], 0, "{topic}");
+    }
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        stdout.contains("settle_s") && stdout.contains("late_p99"),
+        "{stdout}"
+    );
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&sim_dir);
+    let _ = std::fs::remove_dir_all(&run_dir);
+}
+
+#[test]
+fn lockstep_paper_is_byte_identical_to_sim() {
+    sim_vs_lockstep("paper", "4");
+}
+
+#[test]
+fn lockstep_ctc_is_byte_identical_to_sim() {
+    sim_vs_lockstep("ctc", "2");
+}
+
+#[test]
+fn lockstep_tick_loops_allocate_only_what_iceoryx2_loans_do() {
+    let v = vehicle("alloc");
+    let dir = tmp("alloc");
+    let run = auv()
+        .args([
+            "run",
+            "--clock",
+            "lockstep",
+            "--duration",
+            "3",
+            "--vehicle",
+            &v,
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let s = summary(&dir);
+    // Publishes per tick: plant 1 (state), controller 2 (command, telemetry), disturbance 1,
+    // plus one heartbeat every 100 ticks. iceoryx2 0.10 allocates one Rc per loaned sample
+    // (see shared/tests/ipc_allocation.rs); the loops themselves must add nothing.
+    for (name, publishes_per_tick) in [("plant", 1.0), ("controller", 2.0), ("disturbance", 1.0)] {
+        let st = &s["services"][name];
+        let ticks = st["ticks"].as_f64().unwrap();
+        let allocs = st["tick_allocations"].as_f64().unwrap();
+        let bound = ticks * (publishes_per_tick + 0.01) + 10.0;
+        assert!(ticks >= 2990.0, "{name}: {ticks} ticks");
+        assert!(
+            allocs <= bound,
+            "{name}: {allocs} allocations in {ticks} ticks (bound {bound})"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_stage_scheme_is_refused_on_the_stack() {
+    let out = auv()
+        .args([
+            "run",
+            "--clock",
+            "lockstep",
+            "--scenario",
+            "paper-exact",
+            "--vehicle",
+            &vehicle("stage"),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("auv sim"));
+}
