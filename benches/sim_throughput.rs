@@ -1,5 +1,6 @@
-//! In-process speed of the `paper` scenario: ticks per second, median of repeated 60 s runs,
-//! with the CSV formatted into a sink and without any output.
+//! In-process speed of the `paper` scenario: ticks per second, median of repeated 60 s runs:
+//! without output, with the CSV formatted on the tick thread, and with the CSV formatted on
+//! a writer thread as `auv sim` does (rows spooled in batches).
 //!
 //! `cargo bench --bench sim_throughput`
 
@@ -7,7 +8,8 @@ use std::io::{self, BufWriter};
 
 use auv::sim::Simulation;
 use auv_shared::scenario;
-use auv_shared::trajectory::TrajectoryWriter;
+use auv_shared::spool::Spool;
+use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -16,18 +18,27 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let repeats = 7;
-    for (label, csv) in [("no output", false), ("CSV formatted", true)] {
+    for (label, mode) in [("no output", 0), ("CSV inline", 1), ("CSV spooled", 2)] {
         let mut rates = Vec::new();
         let mut walls = Vec::new();
         for _ in 0..repeats {
             let mut sim = Simulation::new(scenario::load("paper").unwrap()).unwrap();
             let mut w = TrajectoryWriter::new(BufWriter::new(io::sink())).unwrap();
-            let out = if csv {
-                sim.run(|row| w.write(row).unwrap())
-            } else {
-                sim.run(|row| {
+            let out = match mode {
+                0 => sim.run(|row| {
                     std::hint::black_box(row);
-                })
+                }),
+                1 => sim.run(|row| w.write(row).unwrap()),
+                _ => {
+                    let mut spool =
+                        Spool::start("csv", 4096, 8, move |rows: &[TrajectoryRow]| {
+                            rows.iter().try_for_each(|r| w.write(r))
+                        })
+                        .unwrap();
+                    let out = sim.run(|row| spool.push(*row));
+                    spool.finish().unwrap();
+                    out
+                }
             };
             assert!(out.diverged.is_none());
             rates.push(out.ticks_run as f64 / out.wall_s);
