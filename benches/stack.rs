@@ -41,6 +41,7 @@ fn realtime(label: &str, scenario: &str, seconds: &str) {
     run(
         &[
             "run",
+            "--no-bridge",
             "--clock",
             "realtime",
             "--scenario",
@@ -96,6 +97,7 @@ fn main() {
         let wall = run(
             &[
                 "run",
+                "--no-bridge",
                 "--clock",
                 "lockstep",
                 "--duration",

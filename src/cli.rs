@@ -24,8 +24,50 @@ pub enum Command {
     Run(RunArgs),
     /// Start one service on its own (what `auv run` starts, and what systemd runs).
     Service(ServiceArgs),
+    /// Watch a running vehicle over Zenoh: a live dashboard, or JSON lines for scripts.
+    Monitor(MonitorArgs),
     /// List the built-in scenarios.
     Scenarios,
+}
+
+/// How the bridge reaches Zenoh.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ZenohArgs {
+    /// Zenoh configuration (json5, Zenoh's format; see deploy/zenoh/). Default: a peer
+    /// listening on tcp/127.0.0.1:7447 only, scouting off.
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+    /// Replace the configuration's listen endpoints with this one.
+    #[arg(long)]
+    pub zenoh_listen: Option<String>,
+    /// Forward state, command, disturbance and telemetry at this rate (Hz, up to 1000).
+    #[arg(long)]
+    pub bridge_rate: Option<f64>,
+}
+
+#[derive(Args, Debug)]
+pub struct MonitorArgs {
+    /// A Zenoh endpoint to connect to (repeatable). Default: tcp/127.0.0.1:7447.
+    #[arg(long)]
+    pub connect: Option<String>,
+    /// The vehicle to watch. Without it: list the vehicles that can be seen.
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Zenoh configuration (json5), e.g. deploy/zenoh/remote-client.json5.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print N decoded samples as JSON lines and exit.
+    #[arg(long, value_name = "N")]
+    pub json: Option<u64>,
+    /// With --json: the topic (state, command, disturbance, telemetry, health/*, or ** for all).
+    #[arg(long, default_value = "state")]
+    pub topic: String,
+    /// With --json: also print liveliness changes of the services.
+    #[arg(long)]
+    pub alive: bool,
+    /// With --json: give up after this many seconds.
+    #[arg(long, default_value = "30")]
+    pub timeout: f64,
 }
 
 #[derive(Args, Debug)]
@@ -42,6 +84,11 @@ pub struct RunArgs {
     /// Seconds a service gets to stop after SIGTERM before SIGKILL.
     #[arg(long, default_value = "3")]
     pub grace: f64,
+    /// Do not start the Zenoh bridge.
+    #[arg(long)]
+    pub no_bridge: bool,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,6 +103,7 @@ pub enum ServiceName {
     Controller,
     Disturbance,
     Recorder,
+    Bridge,
 }
 
 impl ServiceName {
@@ -72,6 +120,7 @@ impl ServiceName {
             ServiceName::Controller => "controller",
             ServiceName::Disturbance => "disturbance",
             ServiceName::Recorder => "recorder",
+            ServiceName::Bridge => "bridge",
         }
     }
 }
@@ -84,6 +133,8 @@ pub struct ServiceArgs {
     /// Override the scenario's vehicle id.
     #[arg(long)]
     pub vehicle: Option<String>,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
 }
 
 #[derive(Args, Debug, Clone)]

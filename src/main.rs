@@ -25,8 +25,9 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("AUV_LOG")
-                .unwrap_or_else(|_| "info".into()),
+            tracing_subscriber::EnvFilter::try_from_env("AUV_LOG").unwrap_or_else(|_| {
+                "info,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error".into()
+            }),
         )
         .init();
     let cli = Cli::parse();
@@ -34,6 +35,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => run_sim(args),
         Command::Run(args) => run_stack(args),
         Command::Service(args) => run_service(args),
+        Command::Monitor(args) => auv::monitor::run(args),
         Command::Scenarios => {
             for name in scenario::builtin_names() {
                 let s = scenario::load(name).expect("built-in scenarios are valid");
@@ -131,6 +133,7 @@ fn run_stack(args: RunArgs) -> anyhow::Result<ExitCode> {
         },
         out,
         grace: std::time::Duration::from_secs_f64(args.grace),
+        bridge: (scenario.bridge.enabled && !args.no_bridge).then_some(args.zenoh.clone()),
         scenario,
     };
     supervisor::run(plan)
@@ -138,7 +141,7 @@ fn run_stack(args: RunArgs) -> anyhow::Result<ExitCode> {
 
 fn run_service(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
-    auv::service::run(args.name, &scenario, args.common.out.clone())
+    auv::service::run(args.name, &scenario, args.common.out.clone(), &args.zenoh)
         .with_context(|| format!("{} service", args.name.as_str()))?;
     Ok(ExitCode::SUCCESS)
 }

@@ -8,9 +8,14 @@ use auv_shared::reference::AnyReference;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::scenario::Scenario;
 
-use crate::cli::ServiceName;
+use crate::cli::{ServiceName, ZenohArgs};
 
-pub fn run(name: ServiceName, scenario: &Scenario, out: Option<PathBuf>) -> Result<()> {
+pub fn run(
+    name: ServiceName,
+    scenario: &Scenario,
+    out: Option<PathBuf>,
+    zenoh: &ZenohArgs,
+) -> Result<()> {
     let stop = StopFlag::install()?;
     match name {
         ServiceName::Plant => auv_plant::service::run(scenario, &stop),
@@ -21,6 +26,31 @@ pub fn run(name: ServiceName, scenario: &Scenario, out: Option<PathBuf>) -> Resu
         ServiceName::Recorder => {
             let out = out.unwrap_or_else(|| crate::output::default_run_dir(&scenario.name));
             auv_recorder::service::run(scenario, &out, &stop)
+        }
+        ServiceName::Bridge => {
+            let mut rates = scenario.bridge.rates.clone();
+            if let Some(r) = zenoh.bridge_rate {
+                anyhow::ensure!(
+                    r.is_finite() && (0.0..=1000.0).contains(&r),
+                    "--bridge-rate {r}: 0 to 1000 Hz"
+                );
+                (
+                    rates.state,
+                    rates.command,
+                    rates.disturbance,
+                    rates.telemetry,
+                ) = (r, r, r, r);
+            }
+            let opts = auv_bridge::service::BridgeOptions {
+                vehicle: scenario.runtime.vehicle_id.clone(),
+                scenario: scenario.name.clone(),
+                rates,
+                zenoh: auv_bridge::zconfig::bridge(
+                    zenoh.zenoh_config.as_deref(),
+                    zenoh.zenoh_listen.as_deref(),
+                )?,
+            };
+            auv_bridge::service::run(opts, &stop)
         }
     }
 }

@@ -29,6 +29,7 @@ fn sim_vs_lockstep(scenario: &str, duration: &str) {
     let run = auv()
         .args([
             "run",
+            "--no-bridge",
             "--clock",
             "lockstep",
             "--scenario",
@@ -93,6 +94,7 @@ fn lockstep_tick_loops_allocate_only_what_iceoryx2_loans_do() {
     let run = auv()
         .args([
             "run",
+            "--no-bridge",
             "--clock",
             "lockstep",
             "--duration",
@@ -132,6 +134,7 @@ fn the_stage_scheme_is_refused_on_the_stack() {
     let out = auv()
         .args([
             "run",
+            "--no-bridge",
             "--clock",
             "lockstep",
             "--scenario",

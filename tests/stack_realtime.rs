@@ -14,6 +14,7 @@ fn realtime_run_of_10_s_records_every_tick() {
     let out = auv()
         .args([
             "run",
+            "--no-bridge",
             "--clock",
             "realtime",
             "--duration",
@@ -69,6 +70,7 @@ fn a_killed_controller_puts_the_plant_in_failsafe_and_is_reported() {
     let child = auv()
         .args([
             "run",
+            "--no-bridge",
             "--clock",
             "realtime",
             "--duration",
@@ -144,6 +146,7 @@ fn a_killed_controller_puts_the_plant_in_failsafe_and_is_reported() {
     let again = auv()
         .args([
             "run",
+            "--no-bridge",
             "--clock",
             "lockstep",
             "--duration",
@@ -173,6 +176,7 @@ fn sigint_stops_the_stack_cleanly() {
     let child = auv()
         .args([
             "run",
+            "--no-bridge",
             "--clock",
             "realtime",
             "--duration",

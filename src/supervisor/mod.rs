@@ -32,6 +32,8 @@ pub struct RunPlan {
     pub clock: ClockMode,
     pub out: PathBuf,
     pub grace: Duration,
+    /// Start the Zenoh bridge with these options (None: no bridge).
+    pub bridge: Option<crate::cli::ZenohArgs>,
 }
 
 /// Exit status when a service died during the run.
@@ -188,12 +190,55 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
             }
         }
     }
+    if let Some(z) = &plan.bridge {
+        let mut args = vec![
+            "service".to_string(),
+            "bridge".to_string(),
+            "--scenario".to_string(),
+            plan.scenario_arg.clone(),
+            "--vehicle".to_string(),
+            plan.scenario.runtime.vehicle_id.clone(),
+        ];
+        if let Some(f) = &z.zenoh_config {
+            args.extend(["--zenoh-config".to_string(), f.display().to_string()]);
+        }
+        if let Some(l) = &z.zenoh_listen {
+            args.extend(["--zenoh-listen".to_string(), l.clone()]);
+        }
+        if let Some(r) = z.bridge_rate {
+            args.extend(["--bridge-rate".to_string(), r.to_string()]);
+        }
+        match Child::spawn("bridge", &exe, &args) {
+            Ok(c) => kids.push(c),
+            Err(e) => {
+                tracing::warn!("the Zenoh bridge did not start ({e:#}); the stack runs without it")
+            }
+        }
+    }
     Ok(kids)
+}
+
+/// The bridge may die without stopping the vehicle: say so once.
+fn check_bridge(kids: &mut [Child], epoch_ns: Option<u64>) {
+    if let Some(b) = kids.iter_mut().find(|k| k.name == "bridge") {
+        let was_running = b.exit.is_none();
+        if b.poll() && was_running {
+            let t = epoch_ns
+                .map(|e| format!(" at t = {:.3} s", now_ns().saturating_sub(e) as f64 * 1e-9))
+                .unwrap_or_default();
+            eprintln!(
+                "auv: the Zenoh bridge (pid {}) {}{t}; the 1 kHz services go on without remote monitoring",
+                b.pid,
+                b.exit.expect("polled")
+            );
+        }
+    }
 }
 
 /// A child that exited before its final heartbeat, or with a non-zero status, has died.
 fn check_children(kids: &mut [Child], mon: &Monitor, epoch_ns: Option<u64>) -> Option<Ending> {
-    for k in kids.iter_mut() {
+    check_bridge(kids, epoch_ns);
+    for k in kids.iter_mut().filter(|k| k.name != "bridge") {
         let was_running = k.exit.is_none();
         if k.poll() && was_running {
             let exit = k.exit.expect("polled");
@@ -230,7 +275,11 @@ fn supervise(
         if let Some(e) = check_children(kids, mon, Some(epoch_ns)) {
             return e;
         }
-        if kids.iter().all(|k| k.exit.is_some()) {
+        if kids
+            .iter()
+            .filter(|k| k.name != "bridge")
+            .all(|k| k.exit.is_some())
+        {
             return Ending::Completed;
         }
         // The recorder has written the run: the others are on their way out.
@@ -266,7 +315,12 @@ fn shutdown(kids: &mut [Child], ending: &Ending, s: &Scenario, grace: Duration) 
     match ending {
         Ending::Completed => {
             let until = Instant::now() + grace;
-            while Instant::now() < until && kids.iter_mut().any(|k| !k.poll()) {
+            while Instant::now() < until
+                && kids
+                    .iter_mut()
+                    .filter(|k| k.name != "bridge")
+                    .any(|k| !k.poll())
+            {
                 std::thread::sleep(Duration::from_millis(5));
             }
         }
@@ -283,7 +337,7 @@ fn shutdown(kids: &mut [Child], ending: &Ending, s: &Scenario, grace: Duration) 
             k.signal(libc::SIGKILL);
         }
     }
-    for name in ["plant", "controller", "disturbance", "recorder"] {
+    for name in ["plant", "controller", "disturbance", "recorder", "bridge"] {
         if let Some(k) = kids.iter_mut().find(|k| k.name == name) {
             k.stop(grace);
         }

@@ -60,7 +60,10 @@ impl Monitor {
 
     /// A running service whose heartbeat has not advanced for `quiet`.
     pub fn silent_service(&self, kids: &[Child], quiet: Duration) -> Option<(&'static str, i32)> {
-        for k in kids.iter().filter(|k| k.exit.is_none()) {
+        for k in kids
+            .iter()
+            .filter(|k| k.exit.is_none() && k.name != "bridge")
+        {
             let kind = ServiceKind::from_name(k.name)?;
             if let Some((hb, seen)) = self.last[kind as usize] {
                 if hb.phase == phase::RUNNING && seen.elapsed() > quiet {

@@ -34,6 +34,48 @@ pub struct Scenario {
     pub metrics: MetricsSection,
     #[serde(default)]
     pub runtime: RuntimeSection,
+    #[serde(default)]
+    pub bridge: BridgeSection,
+}
+
+/// `[bridge]`: the Zenoh bridge that `auv run` starts with the services.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgeSection {
+    pub enabled: bool,
+    /// Forwarding rate per topic (Hz, at most 1000).
+    pub rates: BridgeRates,
+}
+
+impl Default for BridgeSection {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            rates: BridgeRates::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgeRates {
+    pub state: f64,
+    pub command: f64,
+    pub disturbance: f64,
+    pub telemetry: f64,
+    pub health: f64,
+}
+
+impl Default for BridgeRates {
+    fn default() -> Self {
+        Self {
+            state: 50.0,
+            command: 50.0,
+            disturbance: 50.0,
+            telemetry: 50.0,
+            health: 1.0,
+        }
+    }
 }
 
 /// How the controller meets the integrator (sheet sec. 6).
@@ -245,8 +287,6 @@ pub struct RuntimeSection {
     pub cpu: Option<usize>,
     /// Phase of each service within the 1 ms tick (us), realtime clock only.
     pub phase_us: PhaseOffsets,
-    /// Start the Zenoh bridge with `auv run`.
-    pub bridge: bool,
 }
 
 impl Default for RuntimeSection {
@@ -260,7 +300,6 @@ impl Default for RuntimeSection {
             lock_memory: false,
             cpu: None,
             phase_us: PhaseOffsets::default(),
-            bridge: true,
         }
     }
 }

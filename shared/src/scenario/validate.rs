@@ -187,5 +187,20 @@ pub(super) fn validate(s: &Scenario) -> Check {
             "every phase must be < 1000 us (within the tick)",
         );
     }
+    let b = &s.bridge.rates;
+    for (k, v) in [
+        ("state", b.state),
+        ("command", b.command),
+        ("disturbance", b.disturbance),
+        ("telemetry", b.telemetry),
+        ("health", b.health),
+    ] {
+        if !(v.is_finite() && (0.0..=1000.0).contains(&v)) {
+            return fail(
+                &format!("bridge.rates.{k}"),
+                format!("{v}: expected 0 to 1000 Hz"),
+            );
+        }
+    }
     Ok(())
 }

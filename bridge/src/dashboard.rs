@@ -1,0 +1,239 @@
+//! `auv monitor`: a live terminal dashboard (ratatui) of one vehicle: per DOF the pose,
+//! reference, error and tau; per service alive/dead, tick rate, deadline misses and
+//! lateness; a plot of the tracking error over the last seconds. `q` or Esc quits.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use ratatui::crossterm::event::{self, Event as TermEvent, KeyCode, KeyModifiers};
+use ratatui::layout::{Constraint, Layout};
+use ratatui::style::{Color, Style};
+use ratatui::symbols;
+use ratatui::text::Line;
+use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, Row, Table};
+use ratatui::Frame;
+
+use crate::envelope::Payload;
+use crate::monitor::{Event, Feed};
+
+const DOF: [&str; 6] = ["x", "y", "z", "phi", "theta", "psi"];
+const HISTORY_S: f64 = 20.0;
+
+#[derive(Default)]
+struct View {
+    tick: u64,
+    eta: [f64; 6],
+    eta_ref: [f64; 6],
+    e: [f64; 6],
+    tau: [f64; 6],
+    health: BTreeMap<String, (u64, f64, u64, f64)>,
+    alive: BTreeMap<String, bool>,
+    errors: VecDeque<(f64, f64, f64)>,
+    samples: u64,
+}
+
+impl View {
+    fn apply(&mut self, ev: Event) {
+        match ev {
+            Event::Alive { service, alive } => {
+                self.alive.insert(service, alive);
+            }
+            Event::Sample { env, .. } => {
+                self.samples += 1;
+                match env.payload {
+                    Payload::State { eta, .. } => {
+                        self.tick = env.tick;
+                        self.eta = eta;
+                    }
+                    Payload::Telemetry { eta_ref, e, .. } => {
+                        self.eta_ref = eta_ref;
+                        self.e = e;
+                        let t = env.tick as f64 * 1e-3;
+                        let pos = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+                        let att = (e[3] * e[3] + e[4] * e[4] + e[5] * e[5]).sqrt();
+                        self.errors.push_back((t, pos, att));
+                        while self
+                            .errors
+                            .front()
+                            .is_some_and(|(t0, _, _)| t - t0 > HISTORY_S)
+                        {
+                            self.errors.pop_front();
+                        }
+                    }
+                    Payload::Command { tau, .. } => self.tau = tau,
+                    Payload::Health {
+                        service,
+                        deadline_misses,
+                        lateness_p99_us,
+                        tick_rate_hz,
+                        ticks,
+                        ..
+                    } => {
+                        self.health.insert(
+                            service,
+                            (ticks, tick_rate_hz, deadline_misses, lateness_p99_us),
+                        );
+                    }
+                    Payload::Disturbance { .. } => {}
+                }
+            }
+        }
+    }
+
+    fn draw(&self, f: &mut Frame, vehicle: &str, bad: u64) {
+        let [top, mid, bottom] = Layout::vertical([
+            Constraint::Length(9),
+            Constraint::Length(8),
+            Constraint::Min(8),
+        ])
+        .areas(f.area());
+        let rows = (0..6).map(|i| {
+            Row::new(vec![
+                DOF[i].to_string(),
+                format!("{:>10.4}", self.eta[i]),
+                format!("{:>10.4}", self.eta_ref[i]),
+                format!("{:>11.3e}", self.e[i]),
+                format!("{:>9.2}", self.tau[i]),
+            ])
+        });
+        let title = format!(
+            " auv {vehicle}  t = {:.3} s  ({} samples, {} bad) ",
+            self.tick as f64 * 1e-3,
+            self.samples,
+            bad
+        );
+        f.render_widget(
+            Table::new(
+                rows,
+                [
+                    Constraint::Length(6),
+                    Constraint::Length(12),
+                    Constraint::Length(12),
+                    Constraint::Length(13),
+                    Constraint::Length(11),
+                ],
+            )
+            .header(
+                Row::new(vec!["DOF", "eta", "eta_ref", "e", "tau"])
+                    .style(Style::default().fg(Color::Yellow)),
+            )
+            .block(Block::bordered().title(title)),
+            top,
+        );
+        let services = ["plant", "controller", "disturbance", "recorder", "bridge"]
+            .iter()
+            .map(|s| {
+                let alive = self.alive.get(*s).copied().unwrap_or(false);
+                let (ticks, rate, misses, p99) = self.health.get(*s).copied().unwrap_or_default();
+                Row::new(vec![
+                    s.to_string(),
+                    if alive {
+                        "alive".into()
+                    } else {
+                        "DEAD".to_string()
+                    },
+                    format!("{ticks}"),
+                    format!("{rate:.0} Hz"),
+                    format!("{misses}"),
+                    format!("{p99:.1} us"),
+                ])
+                .style(Style::default().fg(if alive {
+                    Color::Green
+                } else {
+                    Color::Red
+                }))
+            });
+        f.render_widget(
+            Table::new(
+                services,
+                [
+                    Constraint::Length(12),
+                    Constraint::Length(7),
+                    Constraint::Length(9),
+                    Constraint::Length(9),
+                    Constraint::Length(8),
+                    Constraint::Length(11),
+                ],
+            )
+            .header(
+                Row::new(vec!["service", "", "ticks", "rate", "misses", "late p99"])
+                    .style(Style::default().fg(Color::Yellow)),
+            )
+            .block(Block::bordered().title(" services ")),
+            mid,
+        );
+        let pos: Vec<(f64, f64)> = self
+            .errors
+            .iter()
+            .map(|(t, p, _)| (*t, p.max(1e-9).log10()))
+            .collect();
+        let att: Vec<(f64, f64)> = self
+            .errors
+            .iter()
+            .map(|(t, _, a)| (*t, a.max(1e-9).log10()))
+            .collect();
+        let t1 = self.errors.back().map(|e| e.0).unwrap_or(0.0);
+        let data = vec![
+            Dataset::default()
+                .name("|e| position")
+                .marker(symbols::Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(Style::default().fg(Color::Cyan))
+                .data(&pos),
+            Dataset::default()
+                .name("|e| attitude")
+                .marker(symbols::Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(Style::default().fg(Color::Magenta))
+                .data(&att),
+        ];
+        f.render_widget(
+            Chart::new(data)
+                .block(Block::bordered().title(" tracking error, log10 (m, rad)  [q quits] "))
+                .x_axis(Axis::default().bounds([t1 - HISTORY_S, t1]).labels([
+                    Line::from(format!("{:.0}", t1 - HISTORY_S)),
+                    Line::from(format!("{t1:.0} s")),
+                ]))
+                .y_axis(Axis::default().bounds([-7.0, 1.0]).labels([
+                    Line::from("1e-7"),
+                    Line::from("1e-3"),
+                    Line::from("10"),
+                ])),
+            bottom,
+        );
+    }
+}
+
+pub fn run(mut feed: Feed, vehicle: &str) -> Result<()> {
+    let mut terminal = ratatui::init();
+    let mut view = View::default();
+    let result = (|| -> Result<()> {
+        let mut last_draw = Instant::now() - Duration::from_secs(1);
+        loop {
+            let until = Instant::now() + Duration::from_millis(30);
+            while let Some(ev) = feed.next(until.saturating_duration_since(Instant::now())) {
+                view.apply(ev);
+                if Instant::now() >= until {
+                    break;
+                }
+            }
+            if last_draw.elapsed() >= Duration::from_millis(100) {
+                last_draw = Instant::now();
+                let bad = feed.bad;
+                terminal.draw(|f| view.draw(f, vehicle, bad))?;
+            }
+            if event::poll(Duration::ZERO)? {
+                if let TermEvent::Key(k) = event::read()? {
+                    let ctrl_c =
+                        k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
+                    if k.code == KeyCode::Char('q') || k.code == KeyCode::Esc || ctrl_c {
+                        return Ok(());
+                    }
+                }
+            }
+        }
+    })();
+    ratatui::restore();
+    result
+}

@@ -1,0 +1,96 @@
+//! Zenoh configuration: a json5 file (Zenoh's own format, `deploy/zenoh/`), or the built-in
+//! loopback peer, with endpoint overrides from the command line.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use zenoh::Config;
+
+use crate::zerr;
+
+/// `deploy/zenoh/peer-loopback.json5`, built in.
+pub const DEFAULT: &str = include_str!("../../deploy/zenoh/peer-loopback.json5");
+/// The endpoint the default bridge listens on, and a default monitor connects to.
+pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+fn load(file: Option<&Path>) -> Result<Config> {
+    match file {
+        Some(p) => Config::from_file(p)
+            .map_err(zerr)
+            .with_context(|| format!("zenoh config {}", p.display())),
+        None => Config::from_json5(DEFAULT)
+            .map_err(zerr)
+            .context("built-in zenoh config"),
+    }
+}
+
+fn set(c: &mut Config, key: &str, json5: &str) -> Result<()> {
+    c.insert_json5(key, json5)
+        .map_err(zerr)
+        .with_context(|| format!("zenoh config {key} = {json5}"))
+}
+
+fn endpoint_list(e: &str) -> Result<String> {
+    anyhow::ensure!(
+        e.contains('/') && !e.contains('"') && !e.contains('\\'),
+        "endpoint {e:?}: expected <protocol>/<address>:<port>, e.g. tcp/127.0.0.1:7447"
+    );
+    Ok(format!("[\"{e}\"]"))
+}
+
+/// The bridge's configuration; `listen` replaces the file's listen endpoints.
+pub fn bridge(file: Option<&Path>, listen: Option<&str>) -> Result<Config> {
+    let mut c = load(file)?;
+    if let Some(l) = listen {
+        set(&mut c, "listen/endpoints", &endpoint_list(l)?)?;
+    }
+    Ok(c)
+}
+
+/// A monitor's configuration. Without a file: a peer that listens nowhere and connects to
+/// `connect` (default the local bridge). With a file: the file, and `connect` if given.
+pub fn monitor(file: Option<&Path>, connect: Option<&str>) -> Result<Config> {
+    let mut c = load(file)?;
+    if file.is_none() {
+        set(&mut c, "listen/endpoints", "[]")?;
+        set(
+            &mut c,
+            "connect/endpoints",
+            &endpoint_list(connect.unwrap_or(DEFAULT_ENDPOINT))?,
+        )?;
+    } else if let Some(e) = connect {
+        set(&mut c, "connect/endpoints", &endpoint_list(e)?)?;
+    }
+    Ok(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_configs_parse_and_the_default_listens_on_loopback_only() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/zenoh/");
+        for f in [
+            "peer-loopback.json5",
+            "router.json5",
+            "remote-client.json5",
+            "tls-usrpwd.json5",
+        ] {
+            Config::from_file(format!("{root}{f}")).unwrap_or_else(|e| panic!("{f}: {e}"));
+        }
+        let c = bridge(None, None).unwrap();
+        assert_eq!(
+            c.get_json("listen/endpoints").unwrap().replace(' ', ""),
+            "[\"tcp/127.0.0.1:7447\"]"
+        );
+        assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+        assert_eq!(c.get_json("scouting/gossip/enabled").unwrap(), "false");
+        let m = monitor(None, Some("tcp/127.0.0.1:9000")).unwrap();
+        assert_eq!(
+            m.get_json("listen/endpoints").unwrap().replace(' ', ""),
+            "[]"
+        );
+        assert!(monitor(None, Some("not an endpoint")).is_err());
+    }
+}
