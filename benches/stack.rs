@@ -10,7 +10,10 @@ use std::time::Instant;
 
 fn auv() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_auv"));
-    c.env("AUV_LOG", "warn");
+    c.env(
+        "AUV_LOG",
+        "warn,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error",
+    );
     c
 }
 
@@ -89,7 +92,109 @@ fn realtime(label: &str, scenario: &str, seconds: &str) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The bridge at 1000 Hz: plant publish -> monitor receipt, samples lost, bridge CPU, and
+/// the stack's lateness with the bridge beside it.
+fn bridge(seconds: &str) {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let dir = out("bridge");
+    let secs: f64 = seconds.parse().unwrap();
+    let run = auv()
+        .args([
+            "run",
+            "--clock",
+            "realtime",
+            "--duration",
+            seconds,
+            "--vehicle",
+            "bench-bridge",
+            "--bridge-rate",
+            "1000",
+            "--zenoh-listen",
+            &ep,
+            "--out",
+        ])
+        .arg(&dir)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let n = ((secs - 2.0) * 1000.0) as u64;
+    let mon = auv()
+        .args([
+            "monitor",
+            "--connect",
+            &ep,
+            "--vehicle",
+            "bench-bridge",
+            "--json",
+            &n.to_string(),
+            "--topic",
+            "state",
+            "--timeout",
+            &(secs + 15.0).to_string(),
+        ])
+        .output()
+        .unwrap();
+    assert!(run.wait_with_output().unwrap().status.success());
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&mon.stdout)
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    let ticks: Vec<u64> = lines.iter().filter_map(|l| l["tick"].as_u64()).collect();
+    let mut lat: Vec<f64> = lines
+        .iter()
+        .filter_map(|l| l["same_host_latency_us"].as_f64())
+        .collect();
+    lat.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let (first, last) = (
+        ticks.first().copied().unwrap_or(0),
+        ticks.last().copied().unwrap_or(0),
+    );
+    let expected = last - first + 1;
+    let received: std::collections::BTreeSet<u64> = ticks.iter().copied().collect();
+    println!(
+        "bridge 1000 Hz, {seconds} s: monitor received {} states, ticks {first}..{last}: {} lost; plant publish -> monitor receipt p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+        ticks.len(),
+        expected - received.len() as u64,
+        lat[lat.len() / 2],
+        lat[(lat.len() as f64 * 0.99) as usize],
+        lat[lat.len() - 1]
+    );
+    let s = summary(&dir);
+    let wall = s["wall_s"].as_f64().unwrap();
+    for name in ["bridge", "plant", "controller", "disturbance", "recorder"] {
+        let st = &s["services"][name];
+        println!(
+            "  {name:<12} lateness p50 {:>7.1} us  p99 {:>7.1} us  max {:>8.1} us  deadline misses {:>4}  cpu {:.2}% of a core",
+            st["lateness_p50_us"].as_f64().unwrap_or(0.0),
+            st["lateness_p99_us"].as_f64().unwrap_or(0.0),
+            st["lateness_max_us"].as_f64().unwrap_or(0.0),
+            st["deadline_misses"],
+            100.0 * st["cpu_s"].as_f64().unwrap_or(0.0) / wall
+        );
+    }
+    let status = std::fs::read_to_string(dir.join("status.csv")).unwrap();
+    let stale = status
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(4) == Some("1"))
+        .count();
+    println!(
+        "  stale commands {stale} ({:.3}% of ticks)",
+        100.0 * stale as f64 / s["ticks"].as_f64().unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 fn main() {
+    if std::env::var("AUV_BENCH_ONLY").as_deref() == Ok("bridge") {
+        bridge(&std::env::var("AUV_BENCH_SECONDS").unwrap_or_else(|_| "60".into()));
+        return;
+    }
     // Lockstep throughput, 60 s of simulated time, against auv sim on the same machine.
     let (mut ls, mut sim) = (Vec::new(), Vec::new());
     for i in 0..3 {
@@ -136,4 +241,5 @@ fn main() {
     )
     .unwrap();
     realtime("sched_fifo", fifo.to_str().unwrap(), &seconds);
+    bridge(&seconds);
 }

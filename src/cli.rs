@@ -24,6 +24,9 @@ pub enum Command {
     Run(RunArgs),
     /// Start one service on its own (what `auv run` starts, and what systemd runs).
     Service(ServiceArgs),
+    /// Start a run of services that were started one by one (systemd): wait until all four
+    /// are ready, then fix the epoch.
+    Start(StartArgs),
     /// Watch a running vehicle over Zenoh: a live dashboard, or JSON lines for scripts.
     Monitor(MonitorArgs),
     /// List the built-in scenarios.
@@ -91,6 +94,24 @@ pub struct RunArgs {
     pub zenoh: ZenohArgs,
 }
 
+#[derive(Args, Debug)]
+pub struct StartArgs {
+    /// A built-in scenario name or a path to a TOML file.
+    #[arg(long, short, default_value = "paper")]
+    pub scenario: String,
+    /// Override the scenario's duration (s).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub clock: ClockArg,
+    /// Override the scenario's vehicle id.
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Seconds to wait for the services (0: forever).
+    #[arg(long, default_value = "0")]
+    pub wait: f64,
+}
+
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ClockArg {
     Realtime,
@@ -133,6 +154,10 @@ pub struct ServiceArgs {
     /// Override the scenario's vehicle id.
     #[arg(long)]
     pub vehicle: Option<String>,
+    /// Seconds to wait for `auv run` or `auv start` to start the run (0: forever, as under
+    /// systemd). Default: the scenario's runtime.start_timeout_s (30).
+    #[arg(long)]
+    pub wait_start: Option<f64>,
     #[command(flatten)]
     pub zenoh: ZenohArgs,
 }

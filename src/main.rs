@@ -2,7 +2,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use auv::cli::{
-    Cli, ClockArg, Command, EvaluationArg, RunArgs, ScenarioArgs, ServiceArgs, SimArgs,
+    Cli, ClockArg, Command, EvaluationArg, RunArgs, ScenarioArgs, ServiceArgs, SimArgs, StartArgs,
 };
 use auv::{output, sim, supervisor};
 use auv_shared::runtime::clock::ClockMode;
@@ -36,6 +36,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run_stack(args),
         Command::Service(args) => run_service(args),
         Command::Monitor(args) => auv::monitor::run(args),
+        Command::Start(args) => run_start(args),
         Command::Scenarios => {
             for name in scenario::builtin_names() {
                 let s = scenario::load(name).expect("built-in scenarios are valid");
@@ -139,8 +140,34 @@ fn run_stack(args: RunArgs) -> anyhow::Result<ExitCode> {
     supervisor::run(plan)
 }
 
+fn run_start(args: StartArgs) -> anyhow::Result<ExitCode> {
+    let common = ScenarioArgs {
+        scenario: args.scenario.clone(),
+        duration: args.duration,
+        out: None,
+    };
+    let scenario = with_vehicle(load_scenario(&common)?, &args.vehicle)?;
+    anyhow::ensure!(
+        args.wait.is_finite() && args.wait >= 0.0,
+        "--wait: seconds >= 0"
+    );
+    let clock = match args.clock {
+        ClockArg::Realtime => ClockMode::Realtime,
+        ClockArg::Lockstep => ClockMode::Lockstep,
+    };
+    supervisor::start(
+        &scenario,
+        clock,
+        std::time::Duration::from_secs_f64(args.wait),
+    )
+}
+
 fn run_service(args: ServiceArgs) -> anyhow::Result<ExitCode> {
-    let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    let mut scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    if let Some(w) = args.wait_start {
+        anyhow::ensure!(w.is_finite() && w >= 0.0, "--wait-start: seconds >= 0");
+        scenario.runtime.start_timeout_s = w;
+    }
     auv::service::run(args.name, &scenario, args.common.out.clone(), &args.zenoh)
         .with_context(|| format!("{} service", args.name.as_str()))?;
     Ok(ExitCode::SUCCESS)

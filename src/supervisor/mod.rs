@@ -104,26 +104,19 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
         let mut mon = Monitor::new(heartbeats, telemetry, std::io::stderr().is_terminal());
 
         // 1. Everyone ready.
-        let t0 = Instant::now();
-        let ready = loop {
-            mon.drain();
-            if let Some(e) = check_children(&mut kids, &mon, None) {
-                break Err(e);
-            }
-            if ServiceKind::TICKING
-                .iter()
-                .all(|k| mon.phase(*k) >= phase::READY)
-            {
-                break Ok(());
-            }
-            if stop.is_set() {
-                break Err(Ending::Interrupted);
-            }
-            if t0.elapsed() > Duration::from_secs(30) {
-                break Err(Ending::Timeout);
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        };
+        let with_bridge = kids.iter().any(|k| k.name == "bridge");
+        let ready = wait_ready(
+            &mut mon,
+            &stop,
+            Duration::from_secs(30),
+            with_bridge,
+            |mon| {
+                check_children(&mut kids, mon, None).or_else(|| {
+                    // A bridge that died while starting is not waited for.
+                    None
+                })
+            },
+        );
         // 2. The epoch, 3. the run.
         epoch_ns = now_ns()
             + if plan.clock == ClockMode::Realtime {
@@ -160,6 +153,96 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
         tracing::warn!("iceoryx2 services left behind: {}", leftovers.join(", "));
     }
     report(&plan.out, &kids, &ending, epoch_ns)
+}
+
+fn run_control(epoch_ns: u64, ticks: u64, clock: ClockMode) -> RunControl {
+    let mode = match clock {
+        ClockMode::Realtime => clock_mode::REALTIME,
+        ClockMode::Lockstep => clock_mode::LOCKSTEP,
+    };
+    RunControl {
+        epoch_ns,
+        ticks,
+        clock: mode,
+        _reserved: 0,
+    }
+}
+
+/// Wait until every ticking service says READY (and the bridge, for at most 5 s, if one is
+/// expected). `check` reports a failure seen meanwhile (a child that died).
+fn wait_ready(
+    mon: &mut Monitor,
+    stop: &StopFlag,
+    timeout: Duration,
+    bridge: bool,
+    mut check: impl FnMut(&Monitor) -> Option<Ending>,
+) -> Result<(), Ending> {
+    let t0 = Instant::now();
+    loop {
+        mon.drain();
+        if let Some(e) = check(mon) {
+            return Err(e);
+        }
+        let bridge_pending = bridge
+            && mon.phase(ServiceKind::Bridge) < phase::READY
+            && t0.elapsed() < Duration::from_secs(5);
+        if ServiceKind::TICKING
+            .iter()
+            .all(|k| mon.phase(*k) >= phase::READY)
+            && !bridge_pending
+        {
+            return Ok(());
+        }
+        if stop.is_set() {
+            return Err(Ending::Interrupted);
+        }
+        if !timeout.is_zero() && t0.elapsed() > timeout {
+            return Err(Ending::Timeout);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// `auv start`: for services started one by one (systemd), wait until all four are READY,
+/// then fix the epoch and exit. `timeout` zero waits forever.
+pub fn start(s: &Scenario, clock: ClockMode, timeout: Duration) -> Result<ExitCode> {
+    let vehicle = &s.runtime.vehicle_id;
+    let bus = Bus::new(vehicle, "starter")?;
+    let control = bus.publisher::<RunControl>(names::CONTROL)?;
+    let heartbeats = bus.subscriber::<Heartbeat>(names::HEARTBEAT, 256)?;
+    let telemetry = bus.subscriber::<Telemetry>(names::TELEMETRY, 8)?;
+    let stop = StopFlag::install()?;
+    let mut mon = Monitor::new(heartbeats, telemetry, false);
+    match wait_ready(&mut mon, &stop, timeout, false, |_| None) {
+        Ok(()) => {}
+        Err(Ending::Interrupted) => return Ok(ExitCode::from(EXIT_INTERRUPTED)),
+        Err(_) => {
+            bail!("vehicle {vehicle}: the four services were not all ready within {timeout:?}")
+        }
+    }
+    let ticks = crate::sim::ticks_of(s.duration_s);
+    let epoch_ns = now_ns()
+        + if clock == ClockMode::Realtime {
+            20 * TICK_NS
+        } else {
+            0
+        };
+    publish(&control, run_control(epoch_ns, ticks, clock));
+    // Keep the publisher until every service has taken the sample.
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(2)
+        && !ServiceKind::TICKING
+            .iter()
+            .all(|k| mon.phase(*k) >= phase::RUNNING)
+    {
+        mon.drain();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    println!(
+        "vehicle {vehicle}: scenario {} started, {ticks} ticks",
+        s.name
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {

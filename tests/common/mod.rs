@@ -8,7 +8,10 @@ use std::time::{Duration, Instant};
 
 pub fn auv() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_auv"));
-    c.env("AUV_LOG", "warn");
+    c.env(
+        "AUV_LOG",
+        "warn,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error",
+    );
     c
 }
 

@@ -37,7 +37,13 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
     }
     let mut controller =
         AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
-    let start = await_start(&bus, &heart, &stats, stop, Duration::from_secs(30))?;
+    let start = await_start(
+        &bus,
+        &heart,
+        &stats,
+        stop,
+        Duration::from_secs_f64(rt.start_timeout_s),
+    )?;
     let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
 
     follow(

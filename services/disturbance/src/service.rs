@@ -31,7 +31,13 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         stats.status |= heartbeat_status::RT_DEGRADED;
     }
     let mut disturbance = AnyDisturbance::from_scenario(scenario);
-    let start = await_start(&bus, &heart, &stats, stop, Duration::from_secs(30))?;
+    let start = await_start(
+        &bus,
+        &heart,
+        &stats,
+        stop,
+        Duration::from_secs_f64(rt.start_timeout_s),
+    )?;
     let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
 
     follow(

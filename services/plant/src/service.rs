@@ -76,7 +76,13 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     let timeout_ticks = (rt.command_timeout_ms * 1e-3 / auv_shared::DT).round() as u64;
     let phase_ns = rt.phase_us.plant as u64 * 1000;
 
-    let start = await_start(&bus, &heart, &stats, stop, Duration::from_secs(30))?;
+    let start = await_start(
+        &bus,
+        &heart,
+        &stats,
+        stop,
+        Duration::from_secs_f64(rt.start_timeout_s),
+    )?;
     let mut cmd = Latest {
         value: AdmittedTau::ZERO,
         tick: None,

@@ -135,7 +135,13 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     let mut beats: [Option<Heartbeat>; 5] = [None; 5];
     let phase_ns = rt.phase_us.recorder as u64 * 1000;
 
-    let start = await_start(&bus, &heart, &stats, stop, Duration::from_secs(30))?;
+    let start = await_start(
+        &bus,
+        &heart,
+        &stats,
+        stop,
+        Duration::from_secs_f64(rt.start_timeout_s),
+    )?;
     let end_ns = start.epoch_ns + (start.ticks + 500) * TICK_NS;
     let mut k = 0u64;
     let mut rows = 0u64;

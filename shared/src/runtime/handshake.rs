@@ -47,8 +47,8 @@ pub fn await_start(
         if stop.is_set() {
             bail!("stopped before the run started");
         }
-        if t0.elapsed() > timeout {
-            bail!("no run control from a supervisor within {timeout:?} (start the stack with `auv run`)");
+        if !timeout.is_zero() && t0.elapsed() > timeout {
+            bail!("no run control from a supervisor within {timeout:?} (start the stack with `auv run`, or `auv start` for services started one by one)");
         }
         std::thread::sleep(Duration::from_millis(20));
     }

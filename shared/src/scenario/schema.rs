@@ -287,6 +287,8 @@ pub struct RuntimeSection {
     pub cpu: Option<usize>,
     /// Phase of each service within the 1 ms tick (us), realtime clock only.
     pub phase_us: PhaseOffsets,
+    /// How long a service waits for the run to be started (s); 0: forever (systemd).
+    pub start_timeout_s: f64,
 }
 
 impl Default for RuntimeSection {
@@ -300,6 +302,7 @@ impl Default for RuntimeSection {
             lock_memory: false,
             cpu: None,
             phase_us: PhaseOffsets::default(),
+            start_timeout_s: 30.0,
         }
     }
 }

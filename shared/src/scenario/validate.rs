@@ -187,6 +187,12 @@ pub(super) fn validate(s: &Scenario) -> Check {
             "every phase must be < 1000 us (within the tick)",
         );
     }
+    if !(r.start_timeout_s.is_finite() && r.start_timeout_s >= 0.0) {
+        return fail(
+            "runtime.start_timeout_s",
+            "expected seconds >= 0 (0: wait forever)",
+        );
+    }
     let b = &s.bridge.rates;
     for (k, v) in [
         ("state", b.state),
