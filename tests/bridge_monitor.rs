@@ -199,22 +199,30 @@ fn a_killed_bridge_leaves_the_vehicle_running() {
     let s = summary(&dir);
     assert_eq!(s["recording"]["state"]["gaps"], 0);
     // The plant's misses (ticks with a stale command) do not rise after the kill: the 2 s
-    // after it against the 2 s before it.
+    // after it against the 2 s before it, and no stall (a run of stale ticks) around it.
     let stale: Vec<bool> = csv_lines(&dir.join("status.csv"))
         .iter()
         .map(|l| l.split(',').nth(4) == Some("1"))
         .collect();
-    let count = |a: usize, b: usize| {
-        stale[a.min(stale.len())..b.min(stale.len())]
-            .iter()
-            .filter(|s| **s)
-            .count()
-    };
+    let window = |a: usize, b: usize| &stale[a.min(stale.len())..b.min(stale.len())];
     let k = kill_tick as usize;
-    let (before, after) = (count(k.saturating_sub(2000), k), count(k, k + 2000));
+    let before = window(k.saturating_sub(2000), k)
+        .iter()
+        .filter(|s| **s)
+        .count();
+    let after = window(k, k + 2000).iter().filter(|s| **s).count();
+    let longest = window(k.saturating_sub(100), k + 2000)
+        .split(|s| !*s)
+        .map(<[bool]>::len)
+        .max()
+        .unwrap_or(0);
     assert!(
-        after <= before + 10,
+        after <= before + 20,
         "stale commands: {before} in the 2 s before the kill, {after} in the 2 s after"
+    );
+    assert!(
+        longest <= 10,
+        "a stall of {longest} ticks with stale commands around the kill"
     );
     let misses = s["services"]["plant"]["deadline_misses"].as_u64().unwrap();
     assert!(misses < 400, "{misses} plant deadline misses in 8000 ticks");
