@@ -2,20 +2,17 @@
 //! (and its telemetry) at once. A tick whose command cannot be computed publishes a
 //! command flagged `FAULT`, which the plant refuses.
 
-use std::time::Duration;
-
 use anyhow::Result;
-use auv_shared::messages::{command_status, heartbeat_status, Command, ServiceKind, Telemetry};
+use auv_shared::messages::{command_status, Command, ServiceKind, Telemetry};
 use auv_shared::model::Model;
 use auv_shared::reference::Reference;
-use auv_shared::runtime::bus::{publish, Bus};
+use auv_shared::runtime::bus::publish;
 use auv_shared::runtime::clock::now_ns;
+use auv_shared::runtime::core::ServiceCore;
 use auv_shared::runtime::follower::{follow, StateInput};
-use auv_shared::runtime::handshake::{await_start, ProgressInput};
-use auv_shared::runtime::heart::Heart;
-use auv_shared::runtime::stats::TickStats;
+use auv_shared::runtime::handshake::ProgressInput;
+use auv_shared::runtime::names;
 use auv_shared::runtime::stop::StopFlag;
-use auv_shared::runtime::{names, rt_setup};
 use auv_shared::scenario::Scenario;
 use auv_shared::{State, Vector6, DT};
 
@@ -23,35 +20,24 @@ use crate::{AnyController, Controller};
 
 pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> Result<()> {
     let rt = &scenario.runtime;
-    let bus = Bus::new(&rt.vehicle_id, "controller")?;
-    let input = StateInput::open(&bus)?;
+    let mut core = ServiceCore::new(rt, ServiceKind::Controller)?;
+    let bus = &core.bus;
+    let input = StateInput::open(bus)?;
     let cmd_pub = bus.publisher::<Command>(names::COMMAND)?;
     let cmd_ev = bus.notifier(names::COMMAND)?;
     let tel_pub = bus.publisher::<Telemetry>(names::TELEMETRY)?;
-    let progress = ProgressInput::open(&bus)?;
-    let heart = Heart::new(&bus, ServiceKind::Controller)?;
-    let mut stats = TickStats::new();
-    for w in rt_setup::apply(rt) {
-        tracing::warn!("controller: {w}");
-        stats.status |= heartbeat_status::RT_DEGRADED;
-    }
+    let progress = ProgressInput::open(bus)?;
     let mut controller =
         AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
-    let start = await_start(
-        &bus,
-        &heart,
-        &stats,
-        stop,
-        Duration::from_secs_f64(rt.start_timeout_s),
-    )?;
+    let start = core.await_start(stop)?;
     let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
 
     follow(
         &input,
         &start,
         stop,
-        &mut stats,
-        &heart,
+        &mut core.stats,
+        &core.heart,
         state_timeout_ns,
         |x| {
             let t = x.tick as f64 * DT;
@@ -108,6 +94,6 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
             publish(&tel_pub, telemetry);
         },
     );
-    progress.linger(&heart, &stats);
+    progress.linger(&core.heart, &core.stats);
     Ok(())
 }

@@ -10,26 +10,25 @@
 //!   commands return. A stale disturbance becomes zero after the same timeout. A command
 //!   that is non-finite or flagged faulty is rejected and counted, never integrated.
 
-use std::time::Duration;
-
 use anyhow::Result;
 use auv_shared::alloc_count;
-use auv_shared::limits::{admit_wrench, AdmittedTau, AdmittedWrench};
+use auv_shared::limits::{admit_wrench, ActuatorLimits, AdmittedTau, AdmittedWrench};
 use auv_shared::messages::{
     command_status, input_status, phase, plant_status, Command, DisturbanceWrench, PlantState,
-    Progress, ServiceKind,
+    ServiceKind,
 };
 use auv_shared::model::Model;
-use auv_shared::runtime::bus::{publish, Bus, Sub};
-use auv_shared::runtime::clock::{now_ns, sleep_until_ns, ClockMode, TICK_NS};
-use auv_shared::runtime::handshake::{await_start, linger_until_recorded};
-use auv_shared::runtime::heart::Heart;
+use auv_shared::runtime::bus::{publish, Bus, Sub, Svc};
+use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
+use auv_shared::runtime::core::ServiceCore;
+use auv_shared::runtime::handshake::ProgressInput;
+use auv_shared::runtime::names;
 use auv_shared::runtime::stats::TickStats;
 use auv_shared::runtime::stop::StopFlag;
-use auv_shared::runtime::wait::{wait_any, Woke};
-use auv_shared::runtime::{names, rt_setup};
+use auv_shared::runtime::wait::wait_any;
 use auv_shared::scenario::Scenario;
-use auv_shared::{State, Vector6};
+use auv_shared::{State, Vector6, DT};
+use iceoryx2::port::listener::Listener;
 
 use crate::{Plant, PlantError};
 
@@ -43,29 +42,112 @@ const POLL_NS: u64 = 100_000_000;
 /// Ticks after which allocation counting starts (connections are set up by then).
 const WARMUP_TICKS: u64 = 3;
 
-/// The latest admitted input of one kind and the tick it belongs to.
+/// The latest admitted input of one kind and the tick it belongs to (the tick of a refused
+/// one too: it ends the lockstep wait for that tick, and the last admitted value is held).
 struct Latest<T> {
     value: T,
     tick: Option<u64>,
 }
 
+/// The plant's inputs: commands, disturbances, and the recorder's progress.
+struct Inputs {
+    cmd_sub: Sub<Command>,
+    cmd_ev: Listener<Svc>,
+    dist_sub: Sub<DisturbanceWrench>,
+    dist_ev: Listener<Svc>,
+    progress: ProgressInput,
+    cmd: Latest<AdmittedTau>,
+    dist: Latest<AdmittedWrench>,
+    recorded: Option<u64>,
+}
+
+impl Inputs {
+    fn open(bus: &Bus) -> Result<Self> {
+        Ok(Self {
+            cmd_sub: bus.subscriber::<Command>(names::COMMAND, 64)?,
+            cmd_ev: bus.listener(names::COMMAND)?,
+            dist_sub: bus.subscriber::<DisturbanceWrench>(names::DISTURBANCE, 64)?,
+            dist_ev: bus.listener(names::DISTURBANCE)?,
+            progress: ProgressInput::open(bus)?,
+            cmd: Latest {
+                value: AdmittedTau::ZERO,
+                tick: None,
+            },
+            dist: Latest {
+                value: AdmittedWrench::ZERO,
+                tick: None,
+            },
+            recorded: None,
+        })
+    }
+
+    /// Take every queued input; keep the newest admitted one of each kind. The plant
+    /// enforces the actuator box whatever it is told (thrusters cannot do more).
+    fn drain(&mut self, limits: &ActuatorLimits, stats: &mut TickStats, msg: &mut PlantState) {
+        while let Ok(Some(s)) = self.cmd_sub.receive() {
+            let c = s.payload();
+            if self.cmd.tick.is_some_and(|t| c.tick <= t) {
+                continue;
+            }
+            match limits.admit(&Vector6::from(c.tau)) {
+                Ok(tau) if c.status & command_status::FAULT == 0 => {
+                    self.cmd = Latest {
+                        value: tau,
+                        tick: Some(c.tick),
+                    };
+                    stats.record_loop_latency(c.publish_ns.saturating_sub(c.state_publish_ns));
+                }
+                _ => {
+                    stats.rejected += 1;
+                    msg.input_status |= input_status::COMMAND_REJECTED;
+                    self.cmd.tick = Some(c.tick);
+                }
+            }
+        }
+        while let Ok(Some(s)) = self.dist_sub.receive() {
+            let d = s.payload();
+            if self.dist.tick.is_some_and(|t| d.tick <= t) {
+                continue;
+            }
+            match admit_wrench(&Vector6::from(d.wrench)) {
+                Ok(w) => {
+                    self.dist = Latest {
+                        value: w,
+                        tick: Some(d.tick),
+                    }
+                }
+                Err(_) => {
+                    stats.rejected += 1;
+                    self.dist.tick = Some(d.tick);
+                }
+            }
+        }
+        while let Ok(Some(s)) = self.progress.sub.receive() {
+            self.recorded = Some(s.payload().tick);
+        }
+    }
+
+    /// Lockstep: the command and the disturbance of tick k-1 are in, and the recorder is
+    /// at most [`RECORDER_WINDOW`] ticks behind.
+    fn ready_for(&self, k: u64) -> bool {
+        let inputs = self.cmd.tick >= Some(k - 1) && self.dist.tick >= Some(k - 1);
+        inputs && (k <= RECORDER_WINDOW || self.recorded.is_some_and(|r| r + RECORDER_WINDOW >= k))
+    }
+
+    fn wait(&self, deadline_ns: u64) {
+        wait_any(
+            &[&self.cmd_ev, &self.dist_ev, &self.progress.event],
+            deadline_ns,
+        );
+    }
+}
+
 pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     let rt = &scenario.runtime;
-    let bus = Bus::new(&rt.vehicle_id, "plant")?;
-    let state_pub = bus.publisher::<PlantState>(names::STATE)?;
-    let state_ev = bus.notifier(names::STATE)?;
-    let cmd_sub = bus.subscriber::<Command>(names::COMMAND, 64)?;
-    let cmd_ev = bus.listener(names::COMMAND)?;
-    let dist_sub = bus.subscriber::<DisturbanceWrench>(names::DISTURBANCE, 64)?;
-    let dist_ev = bus.listener(names::DISTURBANCE)?;
-    let progress_sub = bus.subscriber::<Progress>(names::PROGRESS, 64)?;
-    let progress_ev = bus.listener(names::PROGRESS)?;
-    let heart = Heart::new(&bus, ServiceKind::Plant)?;
-    let mut stats = TickStats::new();
-    for w in rt_setup::apply(rt) {
-        tracing::warn!("plant: {w}");
-        stats.status |= auv_shared::messages::heartbeat_status::RT_DEGRADED;
-    }
+    let mut core = ServiceCore::new(rt, ServiceKind::Plant)?;
+    let state_pub = core.bus.publisher::<PlantState>(names::STATE)?;
+    let state_ev = core.bus.notifier(names::STATE)?;
+    let mut inputs = Inputs::open(&core.bus)?;
     let model = Model::new(scenario.vehicle.clone())?;
     let limits = scenario.actuator.limits();
     let x0 = State::new(
@@ -73,25 +155,11 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         Vector6::from(scenario.initial.nu),
     );
     let mut plant = Plant::new(model, limits, x0);
-    let timeout_ticks = (rt.command_timeout_ms * 1e-3 / auv_shared::DT).round() as u64;
+    let timeout_ticks = (rt.command_timeout_ms * 1e-3 / DT).round() as u64;
     let phase_ns = rt.phase_us.plant as u64 * 1000;
+    let start = core.await_start(stop)?;
+    let stats = &mut core.stats;
 
-    let start = await_start(
-        &bus,
-        &heart,
-        &stats,
-        stop,
-        Duration::from_secs_f64(rt.start_timeout_s),
-    )?;
-    let mut cmd = Latest {
-        value: AdmittedTau::ZERO,
-        tick: None,
-    };
-    let mut dist = Latest {
-        value: AdmittedWrench::ZERO,
-        tick: None,
-    };
-    let mut recorded: Option<u64> = None;
     let mut msg = PlantState {
         command_tick: u64::MAX,
         ..Default::default()
@@ -109,50 +177,17 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         // 1. Wait for tick k: the wall clock, or the inputs of tick k-1.
         match start.mode {
             ClockMode::Realtime => {
-                let due = start.epoch_ns + k * TICK_NS + phase_ns;
-                sleep_until_ns(due);
-                let now = now_ns();
-                if now < due {
+                if !stats.sleep_to_tick(start.epoch_ns + k * TICK_NS + phase_ns) {
                     continue; // woken by a signal: look at the stop flag
                 }
-                stats.record_lateness(now - due);
-                if now - due > TICK_NS {
-                    stats.deadline_misses += 1;
-                }
-                drain(
-                    &limits,
-                    &cmd_sub,
-                    &dist_sub,
-                    &progress_sub,
-                    &mut cmd,
-                    &mut dist,
-                    &mut recorded,
-                    &mut stats,
-                    &mut msg,
-                );
+                inputs.drain(&limits, stats, &mut msg);
             }
             ClockMode::Lockstep => loop {
-                drain(
-                    &limits,
-                    &cmd_sub,
-                    &dist_sub,
-                    &progress_sub,
-                    &mut cmd,
-                    &mut dist,
-                    &mut recorded,
-                    &mut stats,
-                    &mut msg,
-                );
-                let inputs = cmd.tick >= Some(k - 1) && dist.tick >= Some(k - 1);
-                let recorder_ok =
-                    k <= RECORDER_WINDOW || recorded.is_some_and(|r| r + RECORDER_WINDOW >= k);
-                if (inputs && recorder_ok) || stop.is_set() {
+                inputs.drain(&limits, stats, &mut msg);
+                if inputs.ready_for(k) || stop.is_set() {
                     break;
                 }
-                if wait_any(&[&cmd_ev, &dist_ev, &progress_ev], now_ns() + POLL_NS) == Woke::Timeout
-                {
-                    continue;
-                }
+                inputs.wait(now_ns() + POLL_NS);
             },
         }
         if stop.is_set() {
@@ -161,7 +196,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         // 2. Choose the inputs of the step k-1 -> k.
         msg.input_status &= input_status::COMMAND_REJECTED;
         let tau = select(
-            &cmd,
+            &inputs.cmd,
             k,
             timeout_ticks,
             &mut msg.input_status,
@@ -170,7 +205,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
             AdmittedTau::ZERO,
         );
         let d = select(
-            &dist,
+            &inputs.dist,
             k,
             timeout_ticks,
             &mut msg.input_status,
@@ -181,7 +216,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         if msg.input_status & (input_status::STALE_COMMAND | input_status::STALE_DISTURBANCE) != 0 {
             stats.deadline_misses += 1;
         }
-        msg.command_tick = cmd.tick.unwrap_or(u64::MAX);
+        msg.command_tick = inputs.cmd.tick.unwrap_or(u64::MAX);
         msg.tau_applied = (*tau.get()).into();
         msg.d_applied = (*d.get()).into();
         // 3. Integrate and publish x_k.
@@ -202,7 +237,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         let _ = state_ev.notify();
         stats.ticks += 1;
         stats.tick = k;
-        heart.tick(&stats);
+        core.heart.tick(stats);
         msg.input_status &= !input_status::COMMAND_REJECTED;
         if msg.status & plant_status::FINAL != 0 {
             break;
@@ -216,8 +251,8 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         publish(&state_pub, msg);
         let _ = state_ev.notify();
     }
-    heart.send(&stats, phase::FINAL);
-    linger_until_recorded(&progress_sub, &progress_ev, &heart, &stats);
+    core.heart.send(stats, phase::FINAL);
+    inputs.progress.linger(&core.heart, stats);
     Ok(())
 }
 
@@ -226,66 +261,6 @@ fn fill(msg: &mut PlantState, plant: &Plant, k: u64) {
     msg.eta = plant.state().eta.into();
     msg.nu = plant.state().nu.into();
 }
-
-/// Take every queued input; keep the newest admitted one of each kind.
-#[allow(clippy::too_many_arguments)]
-fn drain(
-    limits: &auv_shared::limits::ActuatorLimits,
-    cmd_sub: &Sub<Command>,
-    dist_sub: &Sub<DisturbanceWrench>,
-    progress_sub: &Sub<Progress>,
-    cmd: &mut Latest<AdmittedTau>,
-    dist: &mut Latest<AdmittedWrench>,
-    recorded: &mut Option<u64>,
-    stats: &mut TickStats,
-    msg: &mut PlantState,
-) {
-    while let Ok(Some(s)) = cmd_sub.receive() {
-        let c = s.payload();
-        if cmd.tick.is_some_and(|t| c.tick <= t) {
-            continue;
-        }
-        // The plant enforces the actuator box whatever it is told (thrusters cannot do more).
-        match limits.admit(&Vector6::from(c.tau)) {
-            Ok(tau) if c.status & command_status::FAULT == 0 => {
-                *cmd = Latest {
-                    value: tau,
-                    tick: Some(c.tick),
-                };
-                stats.record_loop_latency(c.publish_ns.saturating_sub(c.state_publish_ns));
-            }
-            _ => {
-                stats.rejected += 1;
-                msg.input_status |= input_status::COMMAND_REJECTED;
-                // A refused command still ends the lockstep wait for its tick; the last
-                // admitted command is held.
-                cmd.tick = Some(c.tick);
-            }
-        }
-    }
-    while let Ok(Some(s)) = dist_sub.receive() {
-        let d = s.payload();
-        if dist.tick.is_some_and(|t| d.tick <= t) {
-            continue;
-        }
-        match admit_wrench(&Vector6::from(d.wrench)) {
-            Ok(w) => {
-                *dist = Latest {
-                    value: w,
-                    tick: Some(d.tick),
-                }
-            }
-            Err(_) => {
-                stats.rejected += 1;
-                dist.tick = Some(d.tick);
-            }
-        }
-    }
-    while let Ok(Some(s)) = progress_sub.receive() {
-        *recorded = Some(s.payload().tick);
-    }
-}
-
 /// The input for the step k-1 -> k: fresh if it belongs to tick k-1, else held, else (after
 /// the timeout) `zero`.
 fn select<T: Copy>(

@@ -12,19 +12,17 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use auv_shared::alloc_count;
 use auv_shared::messages::{
-    heartbeat_status, input_status, phase, Command, DisturbanceWrench, Heartbeat, PlantState,
-    Progress, ServiceKind, Telemetry,
+    input_status, phase, Command, DisturbanceWrench, Heartbeat, PlantState, Progress, ServiceKind,
+    Telemetry,
 };
 use auv_shared::metrics::MetricsAccumulator;
 use auv_shared::reference::AnyReference;
-use auv_shared::runtime::bus::{publish, Bus, Sub};
-use auv_shared::runtime::clock::{now_ns, sleep_until_ns, ClockMode, TICK_NS};
-use auv_shared::runtime::handshake::await_start;
-use auv_shared::runtime::heart::Heart;
-use auv_shared::runtime::stats::TickStats;
+use auv_shared::runtime::bus::{publish, Sub};
+use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
+use auv_shared::runtime::core::ServiceCore;
+use auv_shared::runtime::names;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::runtime::wait::wait_any;
-use auv_shared::runtime::{names, rt_setup};
 use auv_shared::scenario::Scenario;
 use auv_shared::spool::Spool;
 use auv_shared::summary::{RunSummary, ServiceStats, TopicStats};
@@ -110,7 +108,8 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
         },
     )?;
 
-    let bus = Bus::new(&rt.vehicle_id, "recorder")?;
+    let core = ServiceCore::new(rt, ServiceKind::Recorder)?;
+    let (bus, heart) = (&core.bus, &core.heart);
     let state_sub = bus.subscriber::<PlantState>(names::STATE, 4096)?;
     let state_ev = bus.listener(names::STATE)?;
     let cmd_sub = bus.subscriber::<Command>(names::COMMAND, 4096)?;
@@ -119,12 +118,6 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     let hb_sub = bus.subscriber::<Heartbeat>(names::HEARTBEAT, 256)?;
     let progress_pub = bus.publisher::<Progress>(names::PROGRESS)?;
     let progress_ev = bus.notifier(names::PROGRESS)?;
-    let heart = Heart::new(&bus, ServiceKind::Recorder)?;
-    let mut stats = TickStats::new();
-    for w in rt_setup::apply(rt) {
-        tracing::warn!("recorder: {w}");
-        stats.status |= heartbeat_status::RT_DEGRADED;
-    }
     let reference = AnyReference::from_scenario(scenario);
     let mut assembler = Assembler::new(reference);
     let m = &scenario.metrics;
@@ -135,13 +128,8 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     let mut beats: [Option<Heartbeat>; 5] = [None; 5];
     let phase_ns = rt.phase_us.recorder as u64 * 1000;
 
-    let start = await_start(
-        &bus,
-        &heart,
-        &stats,
-        stop,
-        Duration::from_secs_f64(rt.start_timeout_s),
-    )?;
+    let start = core.await_start(stop)?;
+    let mut stats = core.stats;
     let end_ns = start.epoch_ns + (start.ticks + 500) * TICK_NS;
     let mut k = 0u64;
     let mut rows = 0u64;
@@ -152,18 +140,11 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
         }
         match start.mode {
             ClockMode::Realtime => {
-                let due = start.epoch_ns + k * TICK_NS + phase_ns;
-                sleep_until_ns(due);
-                let now = now_ns();
-                if now < due {
+                if !stats.sleep_to_tick(start.epoch_ns + k * TICK_NS + phase_ns) {
                     continue;
                 }
-                stats.record_lateness(now - due);
-                if now - due > TICK_NS {
-                    stats.deadline_misses += 1;
-                }
                 k += 1;
-                if now > end_ns {
+                if now_ns() > end_ns {
                     break;
                 }
             }

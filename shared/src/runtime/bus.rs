@@ -94,11 +94,9 @@ impl Bus {
         let name = self.topics.topic(topic);
         let service_name =
             ServiceName::new(&name).map_err(|e| anyhow::anyhow!("service name {name}: {e:?}"))?;
-        let mut last = None;
         // open_or_create can report SystemInFlux while another process creates it: retry.
-        for _ in 0..50 {
-            match self
-                .node
+        retry(&name, || {
+            self.node
                 .service_builder(&service_name)
                 .publish_subscribe::<T>()
                 .history_size(spec.history)
@@ -108,18 +106,7 @@ impl Bus {
                 .max_nodes(32)
                 .enable_safe_overflow(true)
                 .open_or_create()
-            {
-                Ok(f) => return Ok(f),
-                Err(e) => {
-                    last = Some(e);
-                    std::thread::sleep(std::time::Duration::from_millis(10));
-                }
-            }
-        }
-        Err(anyhow::anyhow!(
-            "cannot open the iceoryx2 service {name}: {:?}",
-            last.expect("tried")
-        ))
+        })
     }
 
     pub fn publisher<T: std::fmt::Debug + ZeroCopySend>(&self, topic: &str) -> Result<Pub<T>> {
@@ -154,28 +141,15 @@ impl Bus {
         let name = self.topics.event(topic);
         let service_name =
             ServiceName::new(&name).map_err(|e| anyhow::anyhow!("service name {name}: {e:?}"))?;
-        let mut last = None;
-        for _ in 0..50 {
-            match self
-                .node
+        retry(&name, || {
+            self.node
                 .service_builder(&service_name)
                 .event()
                 .max_notifiers(4)
                 .max_listeners(16)
                 .max_nodes(32)
                 .open_or_create()
-            {
-                Ok(f) => return Ok(f),
-                Err(e) => {
-                    last = Some(e);
-                    std::thread::sleep(std::time::Duration::from_millis(10));
-                }
-            }
-        }
-        Err(anyhow::anyhow!(
-            "cannot open the iceoryx2 event {name}: {:?}",
-            last.expect("tried")
-        ))
+        })
     }
 
     pub fn notifier(&self, topic: &str) -> Result<Notifier<Svc>> {
@@ -191,6 +165,22 @@ impl Bus {
             .create()
             .with_context(|| format!("listener on {topic}"))
     }
+}
+
+/// Open or create, retrying for half a second while another process is creating it.
+fn retry<F, E: std::fmt::Debug>(name: &str, mut open: impl FnMut() -> Result<F, E>) -> Result<F> {
+    let mut last = None;
+    for _ in 0..50 {
+        match open() {
+            Ok(f) => return Ok(f),
+            Err(e) => last = Some(e),
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    Err(anyhow::anyhow!(
+        "cannot open the iceoryx2 service {name}: {:?}",
+        last.expect("tried")
+    ))
 }
 
 /// Write `value` into a loaned sample and send it: the zero copy. Errors are counted by the

@@ -11,6 +11,7 @@
 
 pub mod bus;
 pub mod clock;
+pub mod core;
 pub mod follower;
 pub mod handshake;
 pub mod heart;

@@ -4,7 +4,7 @@
 use hdrhistogram::Histogram;
 
 use crate::messages::Heartbeat;
-use crate::runtime::clock::process_cpu_ns;
+use crate::runtime::clock::{now_ns, process_cpu_ns, sleep_until_ns, TICK_NS};
 
 pub struct TickStats {
     lateness: Histogram<u64>,
@@ -36,6 +36,22 @@ impl TickStats {
     #[inline]
     pub fn record_lateness(&mut self, ns: u64) {
         self.lateness.saturating_record(ns.max(1));
+    }
+
+    /// Realtime: sleep until the absolute time `due_ns`, record the lateness, and count a
+    /// deadline miss when the wake-up is past the next tick. False when a signal woke the
+    /// thread early (the caller looks at its stop flag and tries again).
+    pub fn sleep_to_tick(&mut self, due_ns: u64) -> bool {
+        sleep_until_ns(due_ns);
+        let now = now_ns();
+        if now < due_ns {
+            return false;
+        }
+        self.record_lateness(now - due_ns);
+        if now - due_ns > TICK_NS {
+            self.deadline_misses += 1;
+        }
+        true
     }
 
     /// Record one state-to-command round trip (plant only).
