@@ -228,9 +228,6 @@ pub fn run(opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
             let Some(kind) = ServiceKind::from_u32(hb.service) else {
                 continue;
             };
-            if kind == ServiceKind::Bridge {
-                continue;
-            }
             let now = Instant::now();
             let (sent_at, prev_ticks, prev_at) = last_health.get(&hb.service).copied().unwrap_or((
                 now - Duration::from_secs(3600),
