@@ -148,8 +148,8 @@ fn run_start(args: StartArgs) -> anyhow::Result<ExitCode> {
     };
     let scenario = with_vehicle(load_scenario(&common)?, &args.vehicle)?;
     anyhow::ensure!(
-        args.wait.is_finite() && args.wait >= 0.0,
-        "--wait: seconds >= 0"
+        args.wait.is_finite() && (0.0..=1e6).contains(&args.wait),
+        "--wait: 0 to 1e6 seconds"
     );
     let clock = match args.clock {
         ClockArg::Realtime => ClockMode::Realtime,
@@ -165,7 +165,10 @@ fn run_start(args: StartArgs) -> anyhow::Result<ExitCode> {
 fn run_service(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     let mut scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
     if let Some(w) = args.wait_start {
-        anyhow::ensure!(w.is_finite() && w >= 0.0, "--wait-start: seconds >= 0");
+        anyhow::ensure!(
+            w.is_finite() && (0.0..=1e6).contains(&w),
+            "--wait-start: 0 to 1e6 seconds"
+        );
         scenario.runtime.start_timeout_s = w;
     }
     auv::service::run(args.name, &scenario, args.common.out.clone(), &args.zenoh)

@@ -11,8 +11,8 @@ use crate::cli::MonitorArgs;
 
 pub fn run(args: MonitorArgs) -> Result<ExitCode> {
     anyhow::ensure!(
-        args.timeout.is_finite() && args.timeout > 0.0,
-        "--timeout: seconds > 0"
+        args.timeout.is_finite() && args.timeout > 0.0 && args.timeout <= 1e6,
+        "--timeout: more than 0, at most 1e6 seconds"
     );
     let config = zconfig::monitor(args.config.as_deref(), args.connect.as_deref())?;
     let session = monitor::open_session(config)?;

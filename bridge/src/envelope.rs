@@ -79,8 +79,12 @@ pub enum DecodeError {
     Version(u16),
 }
 
-fn config() -> bincode::config::Configuration {
-    bincode::config::standard()
+/// The largest envelope decoded. Without a limit, a length prefix from the network could
+/// make the decoder try to allocate gigabytes before it reads a byte of data.
+pub const MAX_ENVELOPE_BYTES: usize = 64 * 1024;
+
+fn config() -> impl bincode::config::Config {
+    bincode::config::standard().with_limit::<MAX_ENVELOPE_BYTES>()
 }
 
 pub fn encode(e: &Envelope) -> Vec<u8> {
@@ -144,6 +148,14 @@ mod tests {
         let mut trailing = good.clone();
         trailing.push(0);
         assert!(decode(&trailing).is_err());
+        // A length prefix claiming 2^60 bytes for vehicle_id: refused, not allocated.
+        let mut huge = vec![FORMAT_VERSION as u8, 0xfd];
+        huge.extend_from_slice(&(1u64 << 60).to_le_bytes());
+        assert!(matches!(decode(&huge), Err(DecodeError::Garbage(_))));
+        let mut huge = vec![FORMAT_VERSION as u8, 0xfc];
+        huge.extend_from_slice(&(1u32 << 30).to_le_bytes());
+        huge.extend_from_slice(&[0u8; 64]);
+        assert!(matches!(decode(&huge), Err(DecodeError::Garbage(_))));
         // Any byte string: an error or an envelope, never a panic.
         let mut x: u64 = 0x9e3779b97f4a7c15;
         for len in 0..400 {

@@ -152,7 +152,7 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
     if !leftovers.is_empty() {
         tracing::warn!("iceoryx2 services left behind: {}", leftovers.join(", "));
     }
-    report(&plan.out, &kids, &ending, epoch_ns)
+    report(&plan.out, &kids, &ending, ticks)
 }
 
 fn run_control(epoch_ns: u64, ticks: u64, clock: ClockMode) -> RunControl {
@@ -427,8 +427,7 @@ fn shutdown(kids: &mut [Child], ending: &Ending, s: &Scenario, grace: Duration) 
     }
 }
 
-fn report(out: &Path, kids: &[Child], ending: &Ending, epoch_ns: u64) -> Result<ExitCode> {
-    let _ = epoch_ns;
+fn report(out: &Path, kids: &[Child], ending: &Ending, planned_ticks: u64) -> Result<ExitCode> {
     let summary_path = out.join("summary.json");
     let summary: Option<RunSummary> = std::fs::read_to_string(&summary_path)
         .ok()
@@ -457,6 +456,25 @@ fn report(out: &Path, kids: &[Child], ending: &Ending, epoch_ns: u64) -> Result<
     println!("wrote {}", out.display());
     match ending {
         Ending::Completed => match summary {
+            _ if kids
+                .iter()
+                .any(|k| k.name != "bridge" && k.exit != Some(Exit::Code(0))) =>
+            {
+                for k in kids
+                    .iter()
+                    .filter(|k| k.name != "bridge" && k.exit != Some(Exit::Code(0)))
+                {
+                    let how = k
+                        .exit
+                        .map(|e| e.to_string())
+                        .unwrap_or_else(|| "did not exit".into());
+                    eprintln!(
+                        "auv: the {} service (pid {}) {how} at the end of the run",
+                        k.name, k.pid
+                    );
+                }
+                Ok(ExitCode::from(EXIT_SERVICE_DIED))
+            }
             Some(s) if s.diverged_at_s.is_some() => {
                 eprintln!(
                     "auv: scenario {} diverged at t = {:.3} s",
@@ -464,6 +482,13 @@ fn report(out: &Path, kids: &[Child], ending: &Ending, epoch_ns: u64) -> Result<
                     s.diverged_at_s.unwrap_or(0.0)
                 );
                 Ok(ExitCode::from(EXIT_DIVERGED))
+            }
+            Some(s) if s.ticks < planned_ticks => {
+                eprintln!(
+                    "auv: the run ended early: {} of {planned_ticks} ticks recorded",
+                    s.ticks
+                );
+                Ok(ExitCode::from(EXIT_SERVICE_DIED))
             }
             Some(_) => Ok(ExitCode::SUCCESS),
             None => bail!(

@@ -57,6 +57,9 @@ pub trait Controller {
     fn evaluate(&self, x: &State, r: &RefSample) -> Result<ControlOutput, ControlError>;
     /// Advance the integrator states once per tick with this tick's evaluation.
     fn commit(&mut self, out: &ControlOutput);
+    /// The last tick was not committed, or ticks were skipped (a controller process that
+    /// fell behind takes the newest state): forget what spans ticks (the measured `s_dot`).
+    fn skipped(&mut self) {}
     /// `evaluate` then `commit`: what a controller does once per tick.
     fn step(&mut self, x: &State, r: &RefSample) -> Result<ControlOutput, ControlError> {
         let out = self.evaluate(x, r)?;
@@ -107,6 +110,13 @@ impl Controller for AnyController {
             AnyController::PidFtsmc(c) => c.commit(out),
             AnyController::Ctc(c) => c.commit(out),
             AnyController::Smc(c) => c.commit(out),
+        }
+    }
+    fn skipped(&mut self) {
+        match self {
+            AnyController::PidFtsmc(c) => c.skipped(),
+            AnyController::Ctc(c) => c.skipped(),
+            AnyController::Smc(c) => c.skipped(),
         }
     }
 }

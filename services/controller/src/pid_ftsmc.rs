@@ -92,4 +92,10 @@ impl Controller for PidFtsmc {
         }
         self.s_prev = Some(out.s);
     }
+
+    /// `s_dot` is 0 on the next tick again, as on the first (a difference over a gap
+    /// divided by one dt would be wrong by the gap).
+    fn skipped(&mut self) {
+        self.s_prev = None;
+    }
 }

@@ -31,6 +31,7 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
         AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
     let start = core.await_start(stop)?;
     let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
+    let mut last_tick: Option<u64> = None;
 
     follow(
         &input,
@@ -43,7 +44,15 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
             let t = x.tick as f64 * DT;
             let r = reference.sample(t);
             let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
-            let (command, telemetry) = match controller.step(&state, &r) {
+            if last_tick.is_some_and(|t| x.tick != t.saturating_add(1)) {
+                controller.skipped();
+            }
+            last_tick = Some(x.tick);
+            let stepped = controller.step(&state, &r);
+            if stepped.is_err() {
+                controller.skipped();
+            }
+            let (command, telemetry) = match stepped {
                 Ok(out) => {
                     let status = if out.saturated {
                         command_status::SATURATED

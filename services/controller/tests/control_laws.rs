@@ -84,9 +84,13 @@ fn pid_ftsmc_tau_solves_eq_25() {
     // (the sliding dynamics of eq. 24, with the eps floor of the sheet in the gamma term).
     let m = model();
     let g = paper_gains();
-    let c = PidFtsmc::new(m.clone(), ActuatorLimits::UNLIMITED, g.clone());
+    let mut c = PidFtsmc::new(m.clone(), ActuatorLimits::UNLIMITED, g.clone());
+    // Integrator states away from zero, so that their signs in eq. 25 are checked too.
+    c.i = Vector6::new(0.3, -0.2, 0.1, -0.05, 0.04, 0.02);
+    c.u_r = Vector6::new(-2.0, 1.5, 0.7, -0.3, 0.2, 0.1);
     let (x, r) = some_state();
     let out = c.evaluate(&x, &r).unwrap();
+    assert_eq!(out.u_r, c.u_r);
     let e = x.eta - r.eta;
     let e_dot = jacobian(&x.eta).unwrap() * x.nu - r.eta_dot;
     let e_ddot = eta_ddot(&m, &x, &out.tau) - r.eta_ddot;
@@ -120,23 +124,49 @@ fn pid_ftsmc_integrates_only_when_nothing_is_clipped() {
         .zip(ActuatorLimits::DEFAULT_TAU_MAX)
         .all(|(t, m)| t.abs() <= m));
     assert_eq!((c.i, c.u_r), (Vector6::zeros(), Vector6::zeros()));
-    // On the reference, at rest relative to it: nothing clipped, the integrators move.
-    let on = State::new(r.eta, Vector6::zeros());
+    // Close to the reference, at rest relative to it: nothing clipped, both integrators
+    // move by forward Euler (eq. 26): I by dt s, u_r by dt (k3 + a) sign(s_PID).
+    let offset = Vector6::new(1e-6, -1e-6, 1e-6, 1e-6, -1e-6, 1e-6);
+    let near = State::new(r.eta + offset, Vector6::zeros());
     let r0 = RefSample {
         eta_dot: Vector6::zeros(),
         eta_ddot: Vector6::zeros(),
         ..r
     };
-    let out = c.step(&on, &r0).unwrap();
-    assert!(!out.saturated);
-    assert_eq!(out.s, Vector6::zeros());
-    // s = 0 and s_dot = (0 - s_prev)/dt: u_r moves by dt (k3 + a) sign(s_PID) on every axis
-    // with s_PID != 0.
+    // (The jump from far away would make the measured s_dot huge: start it afresh.)
+    c.skipped();
+    let out = c.step(&near, &r0).unwrap();
+    assert!(!out.saturated, "tau = {:?}", out.tau);
     let g = paper_gains();
     for i in 0..6 {
-        let expected = 1e-3 * (g.k3[i] + g.a[i]) * out.s_pid[i].signum();
-        assert!((c.u_r[i] - expected).abs() < 1e-12 || out.s_pid[i] == 0.0);
+        assert!(out.s[i] != 0.0 && out.s_pid[i] != 0.0, "axis {i}");
+        assert_eq!(c.i[i], 1e-3 * out.s[i], "axis {i}: I");
+        assert_eq!(
+            c.u_r[i],
+            1e-3 * (g.k3[i] + g.a[i]) * out.s_pid[i].signum(),
+            "axis {i}: u_r"
+        );
     }
+    // A tick that is clipped again leaves both where they are.
+    let (i_before, u_before) = (c.i, c.u_r);
+    assert!(c.step(&far, &r).unwrap().saturated);
+    assert_eq!((c.i, c.u_r), (i_before, u_before));
+}
+
+#[test]
+fn a_skipped_tick_resets_the_measured_s_dot() {
+    let mut c = PidFtsmc::new(model(), ActuatorLimits::UNLIMITED, paper_gains());
+    let (x, r) = some_state();
+    c.step(&x, &r).unwrap();
+    let mut x2 = x;
+    x2.eta[0] += 0.01;
+    let with_prev = c.evaluate(&x2, &r).unwrap();
+    c.skipped();
+    let after_gap = c.evaluate(&x2, &r).unwrap();
+    // s_PID = kp s + ki I + s_dot: only the s_dot term differs, and it is 0 after the gap.
+    let g = paper_gains();
+    assert!((after_gap.s_pid[0] - (g.kp[0] * after_gap.s[0] + g.ki[0] * c.i[0])).abs() < 1e-12);
+    assert!((with_prev.s_pid[0] - after_gap.s_pid[0]).abs() > 1.0);
 }
 
 #[test]

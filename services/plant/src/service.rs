@@ -42,11 +42,29 @@ const POLL_NS: u64 = 100_000_000;
 /// Ticks after which allocation counting starts (connections are set up by then).
 const WARMUP_TICKS: u64 = 3;
 
-/// The latest admitted input of one kind and the tick it belongs to (the tick of a refused
-/// one too: it ends the lockstep wait for that tick, and the last admitted value is held).
+/// The latest admitted input of one kind and the tick it belongs to, and the tick of the
+/// latest one seen at all (a refused one too: it ends the lockstep wait for its tick, but
+/// only admitted inputs are fresh, so a controller that keeps faulting ends in failsafe).
 struct Latest<T> {
     value: T,
     tick: Option<u64>,
+    seen: Option<u64>,
+}
+
+impl<T> Latest<T> {
+    fn new(zero: T) -> Self {
+        Self {
+            value: zero,
+            tick: None,
+            seen: None,
+        }
+    }
+
+    /// Whether an input of `tick` is news: newer than anything seen, and not from the
+    /// future (only ticks up to k-1 can exist for the step k-1 -> k).
+    fn is_news(&self, tick: u64, k: u64) -> bool {
+        tick < k && self.seen.is_none_or(|t| tick > t)
+    }
 }
 
 /// The plant's inputs: commands, disturbances, and the recorder's progress.
@@ -69,57 +87,60 @@ impl Inputs {
             dist_sub: bus.subscriber::<DisturbanceWrench>(names::DISTURBANCE, 64)?,
             dist_ev: bus.listener(names::DISTURBANCE)?,
             progress: ProgressInput::open(bus)?,
-            cmd: Latest {
-                value: AdmittedTau::ZERO,
-                tick: None,
-            },
-            dist: Latest {
-                value: AdmittedWrench::ZERO,
-                tick: None,
-            },
+            cmd: Latest::new(AdmittedTau::ZERO),
+            dist: Latest::new(AdmittedWrench::ZERO),
             recorded: None,
         })
     }
 
-    /// Take every queued input; keep the newest admitted one of each kind. The plant
+    /// Take every queued input for the step k-1 -> k; keep the newest admitted one of each
+    /// kind. An input claiming a tick the plant has not published yet is refused. The plant
     /// enforces the actuator box whatever it is told (thrusters cannot do more).
-    fn drain(&mut self, limits: &ActuatorLimits, stats: &mut TickStats, msg: &mut PlantState) {
+    fn drain(
+        &mut self,
+        k: u64,
+        limits: &ActuatorLimits,
+        stats: &mut TickStats,
+        msg: &mut PlantState,
+    ) {
         while let Ok(Some(s)) = self.cmd_sub.receive() {
             let c = s.payload();
-            if self.cmd.tick.is_some_and(|t| c.tick <= t) {
+            if c.tick >= k {
+                stats.rejected += 1;
+                msg.input_status |= input_status::COMMAND_REJECTED;
                 continue;
             }
+            if !self.cmd.is_news(c.tick, k) {
+                continue;
+            }
+            self.cmd.seen = Some(c.tick);
             match limits.admit(&Vector6::from(c.tau)) {
                 Ok(tau) if c.status & command_status::FAULT == 0 => {
-                    self.cmd = Latest {
-                        value: tau,
-                        tick: Some(c.tick),
-                    };
+                    self.cmd.value = tau;
+                    self.cmd.tick = Some(c.tick);
                     stats.record_loop_latency(c.publish_ns.saturating_sub(c.state_publish_ns));
                 }
                 _ => {
                     stats.rejected += 1;
                     msg.input_status |= input_status::COMMAND_REJECTED;
-                    self.cmd.tick = Some(c.tick);
                 }
             }
         }
         while let Ok(Some(s)) = self.dist_sub.receive() {
             let d = s.payload();
-            if self.dist.tick.is_some_and(|t| d.tick <= t) {
+            if !self.dist.is_news(d.tick, k) {
+                if d.tick >= k {
+                    stats.rejected += 1;
+                }
                 continue;
             }
+            self.dist.seen = Some(d.tick);
             match admit_wrench(&Vector6::from(d.wrench)) {
                 Ok(w) => {
-                    self.dist = Latest {
-                        value: w,
-                        tick: Some(d.tick),
-                    }
-                }
-                Err(_) => {
-                    stats.rejected += 1;
+                    self.dist.value = w;
                     self.dist.tick = Some(d.tick);
                 }
+                Err(_) => stats.rejected += 1,
             }
         }
         while let Ok(Some(s)) = self.progress.sub.receive() {
@@ -127,11 +148,16 @@ impl Inputs {
         }
     }
 
-    /// Lockstep: the command and the disturbance of tick k-1 are in, and the recorder is
-    /// at most [`RECORDER_WINDOW`] ticks behind.
+    /// Lockstep: the command and the disturbance of tick k-1 are in (admitted or not), and
+    /// the recorder is at most [`RECORDER_WINDOW`] ticks behind (or has finished: its last
+    /// progress is `u64::MAX`).
     fn ready_for(&self, k: u64) -> bool {
-        let inputs = self.cmd.tick >= Some(k - 1) && self.dist.tick >= Some(k - 1);
-        inputs && (k <= RECORDER_WINDOW || self.recorded.is_some_and(|r| r + RECORDER_WINDOW >= k))
+        let inputs = self.cmd.seen >= Some(k - 1) && self.dist.seen >= Some(k - 1);
+        let recorder = k <= RECORDER_WINDOW
+            || self
+                .recorded
+                .is_some_and(|r| r.saturating_add(RECORDER_WINDOW) >= k);
+        inputs && recorder
     }
 
     fn wait(&self, deadline_ns: u64) {
@@ -170,6 +196,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     let _ = state_ev.notify();
 
     let mut k = 1;
+    let mut overran = false;
     while k <= start.ticks && !stop.is_set() {
         if k == WARMUP_TICKS {
             alloc_count::start_counting();
@@ -177,13 +204,15 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         // 1. Wait for tick k: the wall clock, or the inputs of tick k-1.
         match start.mode {
             ClockMode::Realtime => {
-                if !stats.sleep_to_tick(start.epoch_ns + k * TICK_NS + phase_ns) {
+                let Some(late) = stats.sleep_to_tick(start.epoch_ns + k * TICK_NS + phase_ns)
+                else {
                     continue; // woken by a signal: look at the stop flag
-                }
-                inputs.drain(&limits, stats, &mut msg);
+                };
+                overran = late > TICK_NS;
+                inputs.drain(k, &limits, stats, &mut msg);
             }
             ClockMode::Lockstep => loop {
-                inputs.drain(&limits, stats, &mut msg);
+                inputs.drain(k, &limits, stats, &mut msg);
                 if inputs.ready_for(k) || stop.is_set() {
                     break;
                 }
@@ -213,7 +242,11 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
             input_status::DISTURBANCE_TIMEOUT,
             AdmittedWrench::ZERO,
         );
-        if msg.input_status & (input_status::STALE_COMMAND | input_status::STALE_DISTURBANCE) != 0 {
+        // One miss per tick: woken past the next tick, or an input not there in time.
+        if overran
+            || msg.input_status & (input_status::STALE_COMMAND | input_status::STALE_DISTURBANCE)
+                != 0
+        {
             stats.deadline_misses += 1;
         }
         msg.command_tick = inputs.cmd.tick.unwrap_or(u64::MAX);
@@ -272,9 +305,10 @@ fn select<T: Copy>(
     timed_out: u32,
     zero: T,
 ) -> T {
+    // `drain` keeps only ticks below k, so `k - 1 - t` cannot underflow.
     match latest.tick {
         Some(t) if t + 1 == k => latest.value,
-        Some(t) if k - 1 - t.min(k - 1) <= timeout_ticks => {
+        Some(t) if (k - 1).saturating_sub(t) <= timeout_ticks => {
             *status |= stale;
             latest.value
         }
@@ -286,5 +320,73 @@ fn select<T: Copy>(
             *status |= stale | timed_out;
             zero
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn latest(tick: Option<u64>, seen: Option<u64>) -> Latest<f64> {
+        Latest {
+            value: 7.0,
+            tick,
+            seen,
+        }
+    }
+
+    fn pick(l: &Latest<f64>, k: u64) -> (f64, u32) {
+        let mut status = 0;
+        let v = select(
+            l,
+            k,
+            20,
+            &mut status,
+            input_status::STALE_COMMAND,
+            input_status::FAILSAFE,
+            0.0,
+        );
+        (v, status)
+    }
+
+    #[test]
+    fn fresh_held_then_failsafe() {
+        assert_eq!(pick(&latest(Some(9), Some(9)), 10), (7.0, 0));
+        assert_eq!(
+            pick(&latest(Some(9), Some(9)), 15),
+            (7.0, input_status::STALE_COMMAND)
+        );
+        assert_eq!(
+            pick(&latest(Some(9), Some(9)), 30),
+            (7.0, input_status::STALE_COMMAND)
+        );
+        assert_eq!(
+            pick(&latest(Some(9), Some(9)), 31),
+            (0.0, input_status::STALE_COMMAND | input_status::FAILSAFE)
+        );
+        assert_eq!(
+            pick(&latest(None, None), 5),
+            (0.0, input_status::STALE_COMMAND)
+        );
+    }
+
+    #[test]
+    fn refused_commands_are_never_fresh_so_a_faulting_controller_ends_in_failsafe() {
+        // Commands of ticks 10..40 all refused: seen advances, the admitted tick stays at 9.
+        let l = latest(Some(9), Some(40));
+        assert_eq!(pick(&l, 11).1, input_status::STALE_COMMAND);
+        assert_eq!(
+            pick(&l, 41),
+            (0.0, input_status::STALE_COMMAND | input_status::FAILSAFE)
+        );
+    }
+
+    #[test]
+    fn inputs_from_the_future_or_the_past_are_not_news() {
+        let l = latest(Some(9), Some(9));
+        assert!(l.is_news(10, 11));
+        assert!(!l.is_news(11, 11), "a tick the plant has not published yet");
+        assert!(!l.is_news(u64::MAX, 11));
+        assert!(!l.is_news(9, 11) && !l.is_news(3, 11));
     }
 }

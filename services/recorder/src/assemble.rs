@@ -53,7 +53,7 @@ impl Assembler {
         if x.tick < self.next {
             // A duplicate or an old sample; the plant repeats its last state flagged FINAL
             // when it is stopped early.
-            if x.status & plant_status::FINAL != 0 && x.tick + 1 == self.next {
+            if x.status & plant_status::FINAL != 0 && x.tick.saturating_add(1) == self.next {
                 self.finished = true;
             }
             return None;
@@ -62,7 +62,7 @@ impl Assembler {
             self.gaps += x.tick - self.next;
             self.pending = None;
         }
-        self.next = x.tick + 1;
+        self.next = x.tick.saturating_add(1);
         if x.status & plant_status::FINAL != 0 {
             self.finished = true;
         }

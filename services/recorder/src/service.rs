@@ -54,7 +54,7 @@ impl Sequence {
         if let Some(n) = self.next {
             self.gaps += tick.saturating_sub(n);
         }
-        self.next = Some(tick + 1);
+        self.next = Some(tick.saturating_add(1));
         self.received += 1;
     }
 }
@@ -140,8 +140,12 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
         }
         match start.mode {
             ClockMode::Realtime => {
-                if !stats.sleep_to_tick(start.epoch_ns + k * TICK_NS + phase_ns) {
+                let Some(late) = stats.sleep_to_tick(start.epoch_ns + k * TICK_NS + phase_ns)
+                else {
                     continue;
+                };
+                if late > TICK_NS {
+                    stats.deadline_misses += 1;
                 }
                 k += 1;
                 if now_ns() > end_ns {

@@ -26,11 +26,12 @@ pub struct TopicSpec {
 }
 
 /// Data topics at 1 kHz: room for a recorder that never drops a sample (4 s of buffer),
-/// safe overflow so that a slow subscriber never blocks a publisher.
+/// safe overflow so that a slow subscriber never blocks a publisher, and one publisher
+/// only: no second process can speak for the plant or the controller.
 pub const DATA: TopicSpec = TopicSpec {
     history: 0,
     max_buffer: 4096,
-    max_publishers: 2,
+    max_publishers: 1,
     max_subscribers: 8,
 };
 pub const HEARTBEAT: TopicSpec = TopicSpec {

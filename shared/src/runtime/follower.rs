@@ -78,7 +78,13 @@ pub fn follow(
             last_state_ns = now;
             stats.status &= !heartbeat_status::STATE_MISSING;
             if start.mode == ClockMode::Realtime {
-                stats.record_lateness(now.saturating_sub(start.epoch_ns + x.tick * TICK_NS));
+                stats.record_lateness(
+                    now.saturating_sub(
+                        start
+                            .epoch_ns
+                            .saturating_add(x.tick.saturating_mul(TICK_NS)),
+                    ),
+                );
                 stats.deadline_misses += x.tick.saturating_sub(expected);
             }
             if stats.ticks == WARMUP_TICKS {
@@ -87,7 +93,7 @@ pub fn follow(
             on_state(&x);
             stats.ticks += 1;
             stats.tick = x.tick;
-            expected = expected.max(x.tick + 1);
+            expected = expected.max(x.tick.saturating_add(1));
             heart.tick(stats);
             continue;
         }

@@ -4,7 +4,9 @@
 use hdrhistogram::Histogram;
 
 use crate::messages::Heartbeat;
-use crate::runtime::clock::{now_ns, process_cpu_ns, sleep_until_ns, TICK_NS};
+#[cfg(doc)]
+use crate::runtime::clock::TICK_NS;
+use crate::runtime::clock::{now_ns, process_cpu_ns, sleep_until_ns};
 
 pub struct TickStats {
     lateness: Histogram<u64>,
@@ -38,20 +40,18 @@ impl TickStats {
         self.lateness.saturating_record(ns.max(1));
     }
 
-    /// Realtime: sleep until the absolute time `due_ns`, record the lateness, and count a
-    /// deadline miss when the wake-up is past the next tick. False when a signal woke the
-    /// thread early (the caller looks at its stop flag and tries again).
-    pub fn sleep_to_tick(&mut self, due_ns: u64) -> bool {
+    /// Realtime: sleep until the absolute time `due_ns` and record the lateness, which it
+    /// returns (more than [`TICK_NS`]: the wake-up is past the next tick, a deadline miss
+    /// for the caller to count). `None` when a signal woke the thread early (the caller
+    /// looks at its stop flag and tries again).
+    pub fn sleep_to_tick(&mut self, due_ns: u64) -> Option<u64> {
         sleep_until_ns(due_ns);
         let now = now_ns();
         if now < due_ns {
-            return false;
+            return None;
         }
         self.record_lateness(now - due_ns);
-        if now - due_ns > TICK_NS {
-            self.deadline_misses += 1;
-        }
-        true
+        Some(now - due_ns)
     }
 
     /// Record one state-to-command round trip (plant only).
