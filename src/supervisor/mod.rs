@@ -92,7 +92,6 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
 
     let ending;
     let mut kids;
-    let epoch_ns;
     let ticks = crate::sim::ticks_of(s.duration_s);
     {
         let bus = Bus::new(vehicle, "supervisor")?;
@@ -110,20 +109,10 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
             &stop,
             Duration::from_secs(30),
             with_bridge,
-            |mon| {
-                check_children(&mut kids, mon, None).or_else(|| {
-                    // A bridge that died while starting is not waited for.
-                    None
-                })
-            },
+            |mon| check_children(&mut kids, mon, None),
         );
         // 2. The epoch, 3. the run.
-        epoch_ns = now_ns()
-            + if plan.clock == ClockMode::Realtime {
-                20 * TICK_NS
-            } else {
-                0
-            };
+        let epoch_ns = epoch(plan.clock);
         ending = match ready {
             Err(e) => e,
             Ok(()) => {
@@ -153,6 +142,17 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
         tracing::warn!("iceoryx2 services left behind: {}", leftovers.join(", "));
     }
     report(&plan.out, &kids, &ending, ticks)
+}
+
+/// Tick 0: 20 ms from now in realtime (every service is asleep on it by then), now in
+/// lockstep.
+fn epoch(clock: ClockMode) -> u64 {
+    now_ns()
+        + if clock == ClockMode::Realtime {
+            20 * TICK_NS
+        } else {
+            0
+        }
 }
 
 fn run_control(epoch_ns: u64, ticks: u64, clock: ClockMode) -> RunControl {
@@ -221,12 +221,7 @@ pub fn start(s: &Scenario, clock: ClockMode, timeout: Duration) -> Result<ExitCo
         }
     }
     let ticks = crate::sim::ticks_of(s.duration_s);
-    let epoch_ns = now_ns()
-        + if clock == ClockMode::Realtime {
-            20 * TICK_NS
-        } else {
-            0
-        };
+    let epoch_ns = epoch(clock);
     publish(&control, run_control(epoch_ns, ticks, clock));
     // Keep the publisher until every service has taken the sample.
     let t0 = Instant::now();

@@ -38,18 +38,9 @@ impl StateInput {
     }
 }
 
-/// Why the loop ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum End {
-    /// The plant's last state arrived.
-    Final,
-    Stopped,
-    /// Realtime: well past the last tick and no final state (the plant is gone).
-    PlantGone,
-}
-
-/// Run `on_state(x_k)` once per state until the final state, a stop, or (realtime) the
-/// plant going away. `on_state` must not allocate.
+/// Run `on_state(x_k)` once per state until the plant's final state, a stop, or (realtime)
+/// the plant going away (well past the last tick with no final state). `on_state` must not
+/// allocate.
 pub fn follow(
     input: &StateInput,
     start: &Start,
@@ -58,21 +49,18 @@ pub fn follow(
     heart: &Heart,
     state_timeout_ns: u64,
     mut on_state: impl FnMut(&PlantState),
-) -> End {
+) {
     let mut expected = 0u64;
     let mut last_state_ns = now_ns().max(start.epoch_ns);
     let end_ns = start.epoch_ns + (start.ticks + 500) * TICK_NS;
-    let end = loop {
-        if stop.is_set() {
-            break End::Stopped;
-        }
+    while !stop.is_set() {
         let mut newest: Option<PlantState> = None;
         while let Ok(Some(s)) = input.sub.receive() {
             newest = Some(*s.payload());
         }
         if let Some(x) = newest {
             if x.status & plant_status::FINAL != 0 {
-                break End::Final;
+                break;
             }
             let now = now_ns();
             last_state_ns = now;
@@ -115,11 +103,10 @@ pub fn follow(
                 stats.status |= heartbeat_status::STATE_MISSING;
             }
             if now > end_ns {
-                break End::PlantGone;
+                break;
             }
         }
-    };
+    }
     alloc_count::stop_counting();
     heart.send(stats, phase::FINAL);
-    end
 }
