@@ -74,11 +74,7 @@ fn the_monitor_receives_the_recorded_states() {
         .unwrap();
     let status = run.wait_with_output().unwrap().status;
     assert!(status.success());
-    assert!(
-        mon.status.success(),
-        "{}",
-        String::from_utf8_lossy(&mon.stderr)
-    );
+    assert_ok(&mon);
     let rows = csv_lines(&dir.join("trajectory.csv"));
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&mon.stdout)
         .lines()

@@ -55,11 +55,7 @@ fn services_started_one_by_one_run_when_auv_start_says_so() {
         ])
         .output()
         .unwrap();
-    assert!(
-        start.status.success(),
-        "{}",
-        String::from_utf8_lossy(&start.stderr)
-    );
+    assert_ok(&start);
     let t0 = Instant::now();
     for k in kids.iter_mut() {
         loop {
@@ -74,11 +70,7 @@ fn services_started_one_by_one_run_when_auv_start_says_so() {
             std::thread::sleep(Duration::from_millis(20));
         }
     }
-    let sim = auv()
-        .args(["sim", "--duration", "2", "--out"])
-        .arg(&sim_dir)
-        .output()
-        .unwrap();
+    let sim = output_in(&sim_dir, &["sim", "--duration", "2"]);
     assert!(sim.status.success());
     assert_eq!(
         std::fs::read(dir.join("trajectory.csv")).unwrap(),

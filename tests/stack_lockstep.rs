@@ -9,25 +9,14 @@ fn sim_vs_lockstep(scenario: &str, duration: &str) {
         tmp(&format!("sim-{scenario}")),
         tmp(&format!("ls-{scenario}")),
     );
-    let sim = auv()
-        .args([
-            "sim",
-            "--scenario",
-            scenario,
-            "--duration",
-            duration,
-            "--out",
-        ])
-        .arg(&sim_dir)
-        .output()
-        .unwrap();
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
+    let sim = output_in(
+        &sim_dir,
+        &["sim", "--scenario", scenario, "--duration", duration],
     );
-    let run = auv()
-        .args([
+    assert_ok(&sim);
+    let run = output_in(
+        &run_dir,
+        &[
             "run",
             "--no-bridge",
             "--clock",
@@ -38,17 +27,9 @@ fn sim_vs_lockstep(scenario: &str, duration: &str) {
             duration,
             "--vehicle",
             &v,
-            "--out",
-        ])
-        .arg(&run_dir)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
+        ],
     );
+    assert_ok(&run);
     let a = std::fs::read(sim_dir.join("trajectory.csv")).unwrap();
     let b = std::fs::read(run_dir.join("trajectory.csv")).unwrap();
     assert!(a.len() > 1000);
@@ -91,8 +72,9 @@ fn lockstep_ctc_is_byte_identical_to_sim() {
 fn lockstep_tick_loops_allocate_only_what_iceoryx2_loans_do() {
     let v = vehicle("alloc");
     let dir = tmp("alloc");
-    let run = auv()
-        .args([
+    let run = output_in(
+        &dir,
+        &[
             "run",
             "--no-bridge",
             "--clock",
@@ -101,16 +83,9 @@ fn lockstep_tick_loops_allocate_only_what_iceoryx2_loans_do() {
             "3",
             "--vehicle",
             &v,
-            "--out",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+        ],
     );
+    assert_ok(&run);
     let s = summary(&dir);
     // Publishes per tick: plant 1 (state), controller 2 (command, telemetry), disturbance 1,
     // plus one heartbeat every 100 ticks. iceoryx2 0.10 allocates one Rc per loaned sample

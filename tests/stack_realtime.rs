@@ -11,8 +11,9 @@ fn realtime_run_of_10_s_records_every_tick() {
     let v = vehicle("rt10");
     let dir = tmp("rt10");
     let t0 = Instant::now();
-    let out = auv()
-        .args([
+    let out = output_in(
+        &dir,
+        &[
             "run",
             "--no-bridge",
             "--clock",
@@ -21,17 +22,10 @@ fn realtime_run_of_10_s_records_every_tick() {
             "10",
             "--vehicle",
             &v,
-            "--out",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    let wall = t0.elapsed();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        ],
     );
+    let wall = t0.elapsed();
+    assert_ok(&out);
     // Paced by the 1 kHz clock: not faster than 10 s; start-up and shutdown add little.
     assert!(
         wall >= Duration::from_secs(10) && wall < Duration::from_secs(20),
@@ -143,8 +137,9 @@ fn a_killed_controller_puts_the_plant_in_failsafe_and_is_reported() {
 
     // A run right after works: no stale shared memory.
     let dir2 = tmp("kill-after");
-    let again = auv()
-        .args([
+    let again = output_in(
+        &dir2,
+        &[
             "run",
             "--no-bridge",
             "--clock",
@@ -153,16 +148,9 @@ fn a_killed_controller_puts_the_plant_in_failsafe_and_is_reported() {
             "1",
             "--vehicle",
             &v,
-            "--out",
-        ])
-        .arg(&dir2)
-        .output()
-        .unwrap();
-    assert!(
-        again.status.success(),
-        "{}",
-        String::from_utf8_lossy(&again.stderr)
+        ],
     );
+    assert_ok(&again);
     assert_eq!(summary(&dir2)["ticks"], 1000);
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);

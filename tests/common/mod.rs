@@ -86,3 +86,19 @@ pub fn assert_no_leftovers(vehicle: &str) {
     );
     assert!(nodes.is_empty(), "nodes left: {nodes:?}");
 }
+
+/// `auv <args> --out <dir>`, run to the end.
+pub fn output_in(dir: &Path, args: &[&str]) -> std::process::Output {
+    auv().args(args).arg("--out").arg(dir).output().unwrap()
+}
+
+/// Fails with the command's stdout and stderr unless it succeeded.
+pub fn assert_ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
