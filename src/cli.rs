@@ -1,8 +1,13 @@
-//! Command-line definitions (clap).
+//! The command line (clap): the subcommands, and the argument groups several of them share.
+//! Each subcommand's own arguments live beside its code in `command/<name>.rs`.
 
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::command::{
+    monitor::MonitorArgs, run::RunArgs, service::ServiceArgs, sim::SimArgs, start::StartArgs,
+};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -48,70 +53,6 @@ pub struct ZenohArgs {
     pub bridge_rate: Option<f64>,
 }
 
-#[derive(Args, Debug)]
-pub struct MonitorArgs {
-    /// A Zenoh endpoint to connect to (repeatable). Default: tcp/127.0.0.1:7447.
-    #[arg(long)]
-    pub connect: Option<String>,
-    /// The vehicle to watch. Without it: list the vehicles that can be seen.
-    #[arg(long)]
-    pub vehicle: Option<String>,
-    /// Zenoh configuration (json5), e.g. deploy/zenoh/remote-client.json5.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Print N decoded samples as JSON lines and exit.
-    #[arg(long, value_name = "N")]
-    pub json: Option<u64>,
-    /// With --json: the topic (state, command, disturbance, telemetry, health/*, or ** for all).
-    #[arg(long, default_value = "state")]
-    pub topic: String,
-    /// With --json: also print liveliness changes of the services.
-    #[arg(long)]
-    pub alive: bool,
-    /// With --json: give up after this many seconds.
-    #[arg(long, default_value = "30")]
-    pub timeout: f64,
-}
-
-#[derive(Args, Debug)]
-pub struct RunArgs {
-    #[command(flatten)]
-    pub common: ScenarioArgs,
-    /// `realtime`: a hard 1 kHz tick on CLOCK_MONOTONIC; `lockstep`: each service waits for
-    /// its inputs, deterministic and as fast as the machine goes.
-    #[arg(long, value_enum, default_value = "realtime")]
-    pub clock: ClockArg,
-    /// Override the scenario's vehicle id (part of every shared-memory name).
-    #[arg(long)]
-    pub vehicle: Option<String>,
-    /// Seconds a service gets to stop after SIGTERM before SIGKILL.
-    #[arg(long, default_value = "3")]
-    pub grace: f64,
-    /// Do not start the Zenoh bridge.
-    #[arg(long)]
-    pub no_bridge: bool,
-    #[command(flatten)]
-    pub zenoh: ZenohArgs,
-}
-
-#[derive(Args, Debug)]
-pub struct StartArgs {
-    /// A built-in scenario name or a path to a TOML file.
-    #[arg(long, short, default_value = "paper")]
-    pub scenario: String,
-    /// Override the scenario's duration (s).
-    #[arg(long)]
-    pub duration: Option<f64>,
-    #[arg(long, value_enum, default_value = "realtime")]
-    pub clock: ClockArg,
-    /// Override the scenario's vehicle id.
-    #[arg(long)]
-    pub vehicle: Option<String>,
-    /// Seconds to wait for the services (0: forever).
-    #[arg(long, default_value = "0")]
-    pub wait: f64,
-}
-
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ClockArg {
     Realtime,
@@ -146,22 +87,6 @@ impl ServiceName {
     }
 }
 
-#[derive(Args, Debug)]
-pub struct ServiceArgs {
-    pub name: ServiceName,
-    #[command(flatten)]
-    pub common: ScenarioArgs,
-    /// Override the scenario's vehicle id.
-    #[arg(long)]
-    pub vehicle: Option<String>,
-    /// Seconds to wait for `auv run` or `auv start` to start the run (0: forever, as under
-    /// systemd). Default: the scenario's runtime.start_timeout_s (30).
-    #[arg(long)]
-    pub wait_start: Option<f64>,
-    #[command(flatten)]
-    pub zenoh: ZenohArgs,
-}
-
 #[derive(Args, Debug, Clone)]
 pub struct ScenarioArgs {
     /// A built-in scenario name (see `auv scenarios`) or a path to a TOML file.
@@ -173,19 +98,4 @@ pub struct ScenarioArgs {
     /// Output directory (default: runs/<scenario>-<timestamp>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-}
-
-#[derive(Args, Debug)]
-pub struct SimArgs {
-    #[command(flatten)]
-    pub common: ScenarioArgs,
-    /// Override the scenario's evaluation scheme.
-    #[arg(long, value_enum)]
-    pub evaluation: Option<EvaluationArg>,
-}
-
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EvaluationArg {
-    Tick,
-    Stage,
 }

@@ -6,8 +6,7 @@
 //! spawn (`CARGO_BIN_EXE_auv`).
 
 pub mod cli;
-pub mod monitor;
+pub mod command;
 pub mod output;
-pub mod service;
 pub mod sim;
 pub mod supervisor;

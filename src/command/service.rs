@@ -8,9 +8,46 @@ use auv_shared::reference::AnyReference;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::scenario::Scenario;
 
-use crate::cli::{ServiceName, ZenohArgs};
+use std::process::ExitCode;
 
-pub fn run(
+use anyhow::Context;
+use clap::Args;
+
+use super::common::{load_scenario, with_vehicle};
+use crate::cli::{ScenarioArgs, ServiceName, ZenohArgs};
+
+/// The `auv service` command.
+pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
+    let mut scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    if let Some(w) = args.wait_start {
+        anyhow::ensure!(
+            w.is_finite() && (0.0..=1e6).contains(&w),
+            "--wait-start: 0 to 1e6 seconds"
+        );
+        scenario.runtime.start_timeout_s = w;
+    }
+    start(args.name, &scenario, args.common.out.clone(), &args.zenoh)
+        .with_context(|| format!("{} service", args.name.as_str()))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(Args, Debug)]
+pub struct ServiceArgs {
+    pub name: ServiceName,
+    #[command(flatten)]
+    pub common: ScenarioArgs,
+    /// Override the scenario's vehicle id.
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Seconds to wait for `auv run` or `auv start` to start the run (0: forever, as under
+    /// systemd). Default: the scenario's runtime.start_timeout_s (30).
+    #[arg(long)]
+    pub wait_start: Option<f64>,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+}
+
+fn start(
     name: ServiceName,
     scenario: &Scenario,
     out: Option<PathBuf>,

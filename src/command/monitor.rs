@@ -1,5 +1,6 @@
 //! `auv monitor`: the remote user's view (the work is in `auv_bridge::monitor`).
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -7,7 +8,32 @@ use anyhow::Result;
 use auv_bridge::monitor::{self, Feed};
 use auv_bridge::zconfig;
 
-use crate::cli::MonitorArgs;
+use clap::Args;
+
+#[derive(Args, Debug)]
+pub struct MonitorArgs {
+    /// A Zenoh endpoint to connect to (repeatable). Default: tcp/127.0.0.1:7447.
+    #[arg(long)]
+    pub connect: Option<String>,
+    /// The vehicle to watch. Without it: list the vehicles that can be seen.
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Zenoh configuration (json5), e.g. deploy/zenoh/remote-client.json5.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print N decoded samples as JSON lines and exit.
+    #[arg(long, value_name = "N")]
+    pub json: Option<u64>,
+    /// With --json: the topic (state, command, disturbance, telemetry, health/*, or ** for all).
+    #[arg(long, default_value = "state")]
+    pub topic: String,
+    /// With --json: also print liveliness changes of the services.
+    #[arg(long)]
+    pub alive: bool,
+    /// With --json: give up after this many seconds.
+    #[arg(long, default_value = "30")]
+    pub timeout: f64,
+}
 
 pub fn run(args: MonitorArgs) -> Result<ExitCode> {
     anyhow::ensure!(

@@ -1,0 +1,44 @@
+//! Helpers several commands share: the scenario as the command line amends it.
+
+use anyhow::Result;
+use auv_shared::runtime::clock::ClockMode;
+use auv_shared::scenario::{self, Scenario};
+
+use crate::cli::{ClockArg, ScenarioArgs};
+
+/// Load `--scenario` and apply `--duration`.
+pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
+    let mut s = scenario::load(&args.scenario)?;
+    if let Some(d) = args.duration {
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0 && d <= 1e6,
+            "--duration {d}: expected 0 < seconds <= 1e6"
+        );
+        s.duration_s = d;
+    }
+    Ok(s)
+}
+
+/// Apply `--vehicle`.
+pub fn with_vehicle(mut s: Scenario, vehicle: &Option<String>) -> Result<Scenario> {
+    if let Some(v) = vehicle {
+        anyhow::ensure!(
+            !v.is_empty()
+                && v.len() <= 32
+                && v.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'),
+            "--vehicle {v:?}: expected 1-32 characters of [A-Za-z0-9_-]"
+        );
+        s.runtime.vehicle_id = v.clone();
+    }
+    Ok(s)
+}
+
+impl From<ClockArg> for ClockMode {
+    fn from(c: ClockArg) -> Self {
+        match c {
+            ClockArg::Realtime => ClockMode::Realtime,
+            ClockArg::Lockstep => ClockMode::Lockstep,
+        }
+    }
+}

@@ -1,0 +1,9 @@
+//! One file per `auv` subcommand, each with its own Args type (`main.rs` only dispatches).
+
+pub mod common;
+pub mod monitor;
+pub mod run;
+pub mod scenarios;
+pub mod service;
+pub mod sim;
+pub mod start;

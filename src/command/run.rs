@@ -1,0 +1,55 @@
+//! `auv run`: the scenario on the multi-process stack, supervised (the work is in
+//! `crate::supervisor`).
+
+use std::process::ExitCode;
+
+use auv_shared::runtime::clock::ClockMode;
+use clap::Args;
+
+use super::common::{load_scenario, with_vehicle};
+use crate::cli::{ClockArg, ScenarioArgs, ZenohArgs};
+use crate::{output, supervisor};
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub common: ScenarioArgs,
+    /// `realtime`: a hard 1 kHz tick on CLOCK_MONOTONIC; `lockstep`: each service waits for
+    /// its inputs, deterministic and as fast as the machine goes.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub clock: ClockArg,
+    /// Override the scenario's vehicle id (part of every shared-memory name).
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Seconds a service gets to stop after SIGTERM before SIGKILL.
+    #[arg(long, default_value = "3")]
+    pub grace: f64,
+    /// Do not start the Zenoh bridge.
+    #[arg(long)]
+    pub no_bridge: bool,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+}
+
+pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+    let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    anyhow::ensure!(
+        args.grace.is_finite() && args.grace >= 0.0 && args.grace <= 600.0,
+        "--grace: 0 to 600 s"
+    );
+    let out = args
+        .common
+        .out
+        .clone()
+        .unwrap_or_else(|| output::default_run_dir(&scenario.name));
+    let plan = supervisor::RunPlan {
+        scenario_arg: args.common.scenario.clone(),
+        duration_override: args.common.duration,
+        clock: ClockMode::from(args.clock),
+        out,
+        grace: std::time::Duration::from_secs_f64(args.grace),
+        bridge: (scenario.bridge.enabled && !args.no_bridge).then_some(args.zenoh.clone()),
+        scenario,
+    };
+    supervisor::run(plan)
+}
