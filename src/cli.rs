@@ -95,7 +95,11 @@ pub struct ScenarioArgs {
     /// Override the scenario's duration (s).
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Output directory (default: runs/<scenario>-<timestamp>).
+    /// Output directory (default: runs/<scenario>-<timestamp>). A directory that another
+    /// run is writing, or that holds an earlier run's files, is refused.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace the files of an earlier run in `--out` (never those of a run in progress).
+    #[arg(long)]
+    pub overwrite: bool,
 }

@@ -1,10 +1,10 @@
-//! The run directory: `trajectory.csv` and `summary.json`.
+//! Where a run's files go (see `auv_shared::rundir` for who may write them).
 
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::Context;
+use auv_shared::rundir::RunDir;
 
 /// `runs/<scenario>-<UTC timestamp>`, with a suffix if that exists already.
 pub fn default_run_dir(scenario: &str) -> PathBuf {
@@ -21,19 +21,7 @@ pub fn default_run_dir(scenario: &str) -> PathBuf {
     dir
 }
 
-pub fn create_dir(dir: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create the run directory {}", dir.display()))
-}
-
-/// A buffered `trajectory.csv` in `dir`.
-pub fn trajectory_file(dir: &Path) -> anyhow::Result<BufWriter<File>> {
-    let path = dir.join("trajectory.csv");
-    let f = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
-    Ok(BufWriter::with_capacity(1 << 20, f))
-}
-
-pub fn write_summary(dir: &Path, json: &str) -> anyhow::Result<()> {
-    let path = dir.join("summary.json");
-    std::fs::write(&path, json).with_context(|| format!("cannot write {}", path.display()))
+/// A buffered `trajectory.csv` in the run directory.
+pub fn trajectory_file(dir: &RunDir) -> anyhow::Result<BufWriter<File>> {
+    Ok(BufWriter::with_capacity(1 << 20, dir.create("trajectory.csv")?))
 }

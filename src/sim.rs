@@ -173,5 +173,8 @@ pub fn summary(sim: &Simulation, outcome: &Outcome) -> RunSummary {
         ticks_per_s: ticks as f64 / outcome.wall_s.max(1e-9),
         services: None,
         recording: None,
+        inputs: None,
+        complete: true,
+        incomplete_reason: None,
     }
 }

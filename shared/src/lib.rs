@@ -10,12 +10,14 @@
 //! - [`messages`] and [`runtime`]: what the services exchange, and the tick runtime.
 
 pub mod alloc_count;
+pub mod input_faults;
 pub mod integrator;
 pub mod limits;
 pub mod messages;
 pub mod metrics;
 pub mod model;
 pub mod reference;
+pub mod rundir;
 pub mod runtime;
 pub mod scenario;
 pub mod spool;

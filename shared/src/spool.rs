@@ -66,6 +66,15 @@ impl<T: Copy + Send + 'static> Spool<T> {
         }
     }
 
+    /// Hand what is queued to the writer now, full batch or not (never blocks, no
+    /// allocation in the steady state): a caller that flushes every 50 ms loses at most
+    /// that much when it is killed.
+    pub fn flush(&mut self) {
+        if !self.current.is_empty() {
+            self.flush_batch();
+        }
+    }
+
     fn flush_batch(&mut self) {
         let next = match self.empty.try_recv() {
             Ok(b) => b,

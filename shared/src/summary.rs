@@ -3,6 +3,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use crate::input_faults::Episodes;
+use crate::messages::Heartbeat;
 use crate::metrics::AxisMetrics;
 use crate::types::AXES;
 
@@ -29,6 +31,28 @@ pub struct ServiceStats {
     pub loop_latency_p99_us: Option<f64>,
 }
 
+impl ServiceStats {
+    /// What a service's (last) heartbeat says.
+    pub fn from_heartbeat(hb: &Heartbeat) -> Self {
+        Self {
+            pid: hb.pid,
+            ticks: hb.ticks,
+            deadline_misses: hb.deadline_misses,
+            lateness_p50_us: hb.lateness_p50_ns as f64 / 1e3,
+            lateness_p99_us: hb.lateness_p99_ns as f64 / 1e3,
+            lateness_max_us: hb.lateness_max_ns as f64 / 1e3,
+            cpu_s: hb.cpu_ns as f64 * 1e-9,
+            rejected: hb.rejected,
+            gaps: hb.gaps,
+            tick_allocations: hb.tick_allocations,
+            loop_latency_p50_us: (hb.loop_latency_p50_ns > 0)
+                .then(|| hb.loop_latency_p50_ns as f64 / 1e3),
+            loop_latency_p99_us: (hb.loop_latency_p99_ns > 0)
+                .then(|| hb.loop_latency_p99_ns as f64 / 1e3),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunSummary {
     pub scenario: String,
@@ -50,6 +74,22 @@ pub struct RunSummary {
     /// (never published, or lost).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recording: Option<BTreeMap<String, TopicStats>>,
+    /// Multi-process runs: the ticks on which the plant could not apply a fresh admitted
+    /// command or disturbance, per kind (see [`crate::input_faults`]); kinds that never
+    /// happened are left out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inputs: Option<BTreeMap<String, Episodes>>,
+    /// False when the recorder did not finish the run (it died): then the supervisor wrote
+    /// this summary from what was on disk and what the heartbeats said.
+    #[serde(default = "yes")]
+    pub complete: bool,
+    /// Why the summary is incomplete.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub incomplete_reason: Option<String>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -96,6 +136,9 @@ impl RunSummary {
             self.wall_s,
             self.ticks_per_s
         );
+        if let Some(why) = &self.incomplete_reason {
+            let _ = writeln!(s, "INCOMPLETE: {why}");
+        }
         if let Some(t) = self.diverged_at_s {
             let _ = writeln!(s, "DIVERGED at t = {t:.3} s");
         }

@@ -29,6 +29,10 @@ pub struct RunArgs {
     pub no_bridge: bool,
     #[command(flatten)]
     pub zenoh: ZenohArgs,
+    /// Exit with status 4 when the plant went without an admitted command (failsafe or
+    /// refused) on more than this fraction of the ticks.
+    #[arg(long, default_value = "0.01")]
+    pub max_no_command: f64,
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
@@ -36,6 +40,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(
         args.grace.is_finite() && args.grace >= 0.0 && args.grace <= 600.0,
         "--grace: 0 to 600 s"
+    );
+    anyhow::ensure!(
+        args.max_no_command.is_finite() && (0.0..=1.0).contains(&args.max_no_command),
+        "--max-no-command {}: a fraction from 0 to 1",
+        args.max_no_command
     );
     let out = args
         .common
@@ -49,6 +58,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         out,
         grace: std::time::Duration::from_secs_f64(args.grace),
         bridge: (scenario.bridge.enabled && !args.no_bridge).then_some(args.zenoh.clone()),
+        overwrite: args.common.overwrite,
+        max_no_command: args.max_no_command,
         scenario,
     };
     supervisor::run(plan)

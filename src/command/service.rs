@@ -5,6 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use auv_shared::reference::AnyReference;
+use auv_shared::rundir::RunDir;
+use auv_shared::runtime::instance::InstanceLock;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::scenario::Scenario;
 
@@ -26,7 +28,15 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         );
         scenario.runtime.start_timeout_s = w;
     }
-    start(args.name, &scenario, args.common.out.clone(), &args.zenoh)
+    // One instance per service per vehicle: taken before anything else is opened.
+    let _instance = InstanceLock::service(&scenario.runtime.vehicle_id, args.name.as_str())?;
+    start(
+        args.name,
+        &scenario,
+        args.common.out.clone(),
+        args.common.overwrite,
+        &args.zenoh,
+    )
         .with_context(|| format!("{} service", args.name.as_str()))?;
     Ok(ExitCode::SUCCESS)
 }
@@ -51,6 +61,7 @@ fn start(
     name: ServiceName,
     scenario: &Scenario,
     out: Option<PathBuf>,
+    overwrite: bool,
     zenoh: &ZenohArgs,
 ) -> Result<()> {
     let stop = StopFlag::install()?;
@@ -62,7 +73,8 @@ fn start(
         ServiceName::Disturbance => auv_disturbance::service::run(scenario, &stop),
         ServiceName::Recorder => {
             let out = out.unwrap_or_else(|| crate::output::default_run_dir(&scenario.name));
-            auv_recorder::service::run(scenario, &out, &stop)
+            let dir = RunDir::claim(&out, overwrite)?;
+            auv_recorder::service::run(scenario, &dir, &stop)
         }
         ServiceName::Bridge => {
             let mut rates = scenario.bridge.rates.clone();

@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 use anyhow::Context;
+use auv_shared::rundir::RunDir;
 use auv_shared::scenario::Evaluation;
 use auv_shared::spool::Spool;
 use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
@@ -43,8 +44,8 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| output::default_run_dir(&scenario.name));
-    output::create_dir(&dir)?;
     let mut sim = sim::Simulation::new(scenario)?;
+    let dir = RunDir::claim(&dir, args.common.overwrite)?;
     // Rows go to a writer thread in batches: formatting overlaps the simulation.
     let mut writer = TrajectoryWriter::new(output::trajectory_file(&dir)?)?;
     let mut spool = Spool::start("csv-writer", 4096, 8, move |rows: &[TrajectoryRow]| {
@@ -54,9 +55,9 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
     let outcome = sim.run(|row| spool.push(*row));
     spool.finish().context("cannot write trajectory.csv")?;
     let summary = sim::summary(&sim, &outcome);
-    output::write_summary(&dir, &summary.to_json())?;
+    dir.write_atomic("summary.json", summary.to_json().as_bytes())?;
     print!("{}", summary.table());
-    println!("wrote {}", dir.display());
+    println!("wrote {}", dir.path().display());
     if let Some((_, why)) = &outcome.diverged {
         eprintln!("auv: scenario {} {why}", sim.scenario.name);
         return Ok(ExitCode::from(EXIT_DIVERGED));

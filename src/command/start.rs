@@ -33,6 +33,7 @@ pub fn run(args: StartArgs) -> anyhow::Result<ExitCode> {
         scenario: args.scenario.clone(),
         duration: args.duration,
         out: None,
+        overwrite: false,
     };
     let scenario = with_vehicle(load_scenario(&common)?, &args.vehicle)?;
     anyhow::ensure!(

@@ -6,16 +6,22 @@
 
 mod children;
 mod monitor;
+mod salvage;
 
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use auv_shared::messages::{clock_mode, phase, Heartbeat, RunControl, ServiceKind, Telemetry};
+use auv_shared::messages::{
+    clock_mode, phase, Heartbeat, Progress, RunControl, ServiceKind, Telemetry,
+};
 use auv_shared::runtime::bus::{self, publish, Bus};
 use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
+use auv_shared::input_faults;
+use auv_shared::rundir::RunDir;
+use auv_shared::runtime::instance::InstanceLock;
 use auv_shared::runtime::names;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::scenario::{Evaluation, Scenario};
@@ -34,12 +40,20 @@ pub struct RunPlan {
     pub grace: Duration,
     /// Start the Zenoh bridge with these options (None: no bridge).
     pub bridge: Option<crate::cli::ZenohArgs>,
+    /// Replace an earlier run's files in `out`.
+    pub overwrite: bool,
+    /// A run with more ticks than this fraction without an admitted command (failsafe or
+    /// refused) exits with [`EXIT_DEGRADED`].
+    pub max_no_command: f64,
 }
 
 /// Exit status when a service died during the run.
 pub const EXIT_SERVICE_DIED: u8 = 3;
 /// Exit status when the state diverged.
 pub const EXIT_DIVERGED: u8 = 2;
+/// Exit status when the run completed but the plant went without an admitted command
+/// (failsafe or refused) on more than `max_no_command` of its ticks.
+pub const EXIT_DEGRADED: u8 = 4;
 /// Exit status after Ctrl-C / SIGTERM.
 pub const EXIT_INTERRUPTED: u8 = 130;
 
@@ -71,6 +85,8 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
         );
     }
     let vehicle = &s.runtime.vehicle_id;
+    // Atomic: of two runs of one vehicle started at once, exactly one gets past here.
+    let _run_lock = InstanceLock::run(vehicle)?;
     let cleaned = bus::cleanup_dead_nodes();
     if cleaned > 0 {
         tracing::info!("cleaned up the resources of {cleaned} dead iceoryx2 node(s)");
@@ -87,20 +103,31 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
             list.join(", ")
         );
     }
-    std::fs::create_dir_all(&plan.out)
-        .with_context(|| format!("cannot create {}", plan.out.display()))?;
+    // The recorder claims the directory; refuse here already what it would refuse.
+    RunDir::check(&plan.out, plan.overwrite)?;
 
     let ending;
     let mut kids;
+    let beats;
+    let wall_s;
     let ticks = crate::sim::ticks_of(s.duration_s);
     {
         let bus = Bus::new(vehicle, "supervisor")?;
         let control = bus.publisher::<RunControl>(names::CONTROL)?;
         let heartbeats = bus.subscriber::<Heartbeat>(names::HEARTBEAT, 256)?;
         let telemetry = bus.subscriber::<Telemetry>(names::TELEMETRY, 64)?;
+        let recorded = RecorderGone {
+            progress: bus.publisher::<Progress>(names::PROGRESS)?,
+            event: bus.notifier(names::PROGRESS)?,
+        };
         let stop = StopFlag::install()?;
         kids = spawn_all(&plan)?;
         let mut mon = Monitor::new(heartbeats, telemetry, std::io::stderr().is_terminal());
+        for k in &kids {
+            if let Some(kind) = ServiceKind::from_name(k.name) {
+                mon.expect(kind, k.pid as u32);
+            }
+        }
 
         // 1. Everyone ready.
         let with_bridge = kids.iter().any(|k| k.name == "bridge");
@@ -133,7 +160,10 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
             }
         };
         mon.finish_line();
-        shutdown(&mut kids, &ending, s, plan.grace);
+        shutdown(&mut kids, &mut mon, &recorded, &ending, s, plan.grace);
+        mon.drain();
+        beats = mon.beats();
+        wall_s = now_ns().saturating_sub(epoch_ns) as f64 * 1e-9;
     }
     // Everything stopped: clean up what killed processes left, and check nothing is left.
     bus::cleanup_dead_nodes();
@@ -141,7 +171,7 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
     if !leftovers.is_empty() {
         tracing::warn!("iceoryx2 services left behind: {}", leftovers.join(", "));
     }
-    report(&plan.out, &kids, &ending, ticks)
+    report(&plan, &kids, &ending, ticks, &beats, wall_s)
 }
 
 /// Tick 0: 20 ms from now in realtime (every service is asleep on it by then), now in
@@ -207,6 +237,7 @@ fn wait_ready(
 /// then fix the epoch and exit. `timeout` zero waits forever.
 pub fn start(s: &Scenario, clock: ClockMode, timeout: Duration) -> Result<ExitCode> {
     let vehicle = &s.runtime.vehicle_id;
+    let _run_lock = InstanceLock::run(vehicle)?;
     let bus = Bus::new(vehicle, "starter")?;
     let control = bus.publisher::<RunControl>(names::CONTROL)?;
     let heartbeats = bus.subscriber::<Heartbeat>(names::HEARTBEAT, 256)?;
@@ -257,6 +288,9 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
         }
         if name == "recorder" {
             args.extend(["--out".to_string(), plan.out.display().to_string()]);
+            if plan.overwrite {
+                args.push("--overwrite".to_string());
+            }
         }
         match Child::spawn(name, &exe, &args) {
             Ok(c) => kids.push(c),
@@ -386,10 +420,33 @@ fn supervise(
     }
 }
 
+/// The services keep their publishers until the recorder says it has everything (or 2 s);
+/// a recorder that died cannot say it, so the supervisor does, and they leave at once.
+struct RecorderGone {
+    progress: bus::Pub<Progress>,
+    event: bus::Notify,
+}
+
+impl RecorderGone {
+    fn release(&self) {
+        publish(&self.progress, Progress { tick: u64::MAX });
+        let _ = self.event.notify();
+    }
+}
+
 /// Stop what still runs: after a failure, first let the plant's failsafe act (it holds,
-/// then zeroes tau after `command_timeout`), then the plant and its inputs, then the
-/// recorder, which writes what it has.
-fn shutdown(kids: &mut [Child], ending: &Ending, s: &Scenario, grace: Duration) {
+/// then zeroes tau after `command_timeout`), then the plant and its inputs together, then
+/// the recorder once they have left their loops (it drains their last samples, writes what
+/// it has and tells them it has everything), then the bridge.
+fn shutdown(
+    kids: &mut [Child],
+    mon: &mut Monitor,
+    recorded: &RecorderGone,
+    ending: &Ending,
+    s: &Scenario,
+    grace: Duration,
+) {
+    let vehicle_side = ["plant", "controller", "disturbance"];
     match ending {
         Ending::Completed => {
             let until = Instant::now() + grace;
@@ -415,50 +472,108 @@ fn shutdown(kids: &mut [Child], ending: &Ending, s: &Scenario, grace: Duration) 
             k.signal(libc::SIGKILL);
         }
     }
-    for name in ["plant", "controller", "disturbance", "recorder", "bridge"] {
-        if let Some(k) = kids.iter_mut().find(|k| k.name == name) {
-            k.stop(grace);
+    for k in kids.iter().filter(|k| vehicle_side.contains(&k.name)) {
+        k.signal(libc::SIGTERM);
+    }
+    // Until each has exited or sent its final heartbeat (at most 200 ms).
+    let until = Instant::now() + Duration::from_millis(200);
+    while Instant::now() < until {
+        mon.drain();
+        let left = kids.iter_mut().filter(|k| vehicle_side.contains(&k.name)).all(|k| {
+            k.poll()
+                || ServiceKind::from_name(k.name).is_some_and(|kind| mon.phase(kind) == phase::FINAL)
+        });
+        if left {
+            break;
         }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    if let Some(r) = kids.iter().find(|k| k.name == "recorder") {
+        r.signal(libc::SIGTERM);
+    }
+    let until = Instant::now() + grace;
+    let mut released = false;
+    while Instant::now() < until
+        && kids
+            .iter_mut()
+            .filter(|k| k.name != "bridge")
+            .any(|k| !k.poll())
+    {
+        if !released && kids.iter().any(|k| k.name == "recorder" && k.exit.is_some()) {
+            recorded.release();
+            released = true;
+        }
+        mon.drain();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    for k in kids.iter_mut() {
+        k.stop(grace);
     }
 }
 
-fn report(out: &Path, kids: &[Child], ending: &Ending, planned_ticks: u64) -> Result<ExitCode> {
-    let summary_path = out.join("summary.json");
-    let summary: Option<RunSummary> = std::fs::read_to_string(&summary_path)
+fn report(
+    plan: &RunPlan,
+    kids: &[Child],
+    ending: &Ending,
+    planned_ticks: u64,
+    beats: &[Heartbeat],
+    wall_s: f64,
+) -> Result<ExitCode> {
+    let out = &plan.out;
+    let recorder = kids.iter().find(|k| k.name == "recorder");
+    let recorder_clean = recorder.is_some_and(|k| k.exit == Some(Exit::Code(0)));
+    let written: Option<RunSummary> = std::fs::read_to_string(out.join("summary.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
-    if let Some(mut sum) = summary.clone() {
-        // The kernel's account of each process's CPU time is better than its own.
-        if let Some(services) = sum.services.as_mut() {
-            for k in kids {
-                if let Some(st) = services.get_mut(k.name) {
-                    st.cpu_s = k.cpu_s;
-                }
+    let mut sum = match written {
+        Some(sum) if recorder_clean => sum,
+        _ => {
+            let why = match recorder.and_then(|k| k.exit) {
+                Some(Exit::Code(0)) | None => "the recorder wrote no summary".to_string(),
+                Some(e) => format!("the recorder {e}"),
+            };
+            salvage::summary_from_disk(out, &plan.scenario, beats, wall_s, why)
+        }
+    };
+    // The kernel's account of each process's CPU time is better than its own.
+    if let Some(services) = sum.services.as_mut() {
+        for k in kids {
+            if let Some(st) = services.get_mut(k.name) {
+                st.cpu_s = k.cpu_s;
             }
         }
-        let _ = std::fs::write(&summary_path, sum.to_json());
-        print!("{}", sum.table());
-        let cpu: f64 = kids.iter().map(|k| k.cpu_s).sum();
-        if sum.wall_s > 0.0 {
-            println!(
-                "stack CPU: {:.3} s over {:.3} s wall = {:.1}% of one core",
-                cpu,
-                sum.wall_s,
-                100.0 * cpu / sum.wall_s
-            );
-        }
     }
-    println!("wrote {}", out.display());
+    match RunDir::reopen(out) {
+        Ok(dir) => dir.write_atomic("summary.json", sum.to_json().as_bytes())?,
+        Err(e) => eprintln!("auv: summary.json not updated: {e}"),
+    }
+    print!("{}", sum.table());
+    let cpu: f64 = kids.iter().map(|k| k.cpu_s).sum();
+    if sum.wall_s > 0.0 {
+        println!(
+            "stack CPU: {:.3} s over {:.3} s wall = {:.1}% of one core",
+            cpu,
+            sum.wall_s,
+            100.0 * cpu / sum.wall_s
+        );
+    }
+    match &sum.incomplete_reason {
+        None => println!("wrote {}", out.display()),
+        Some(why) => println!(
+            "wrote {} INCOMPLETE ({why}): {} of {planned_ticks} ticks on disk, summary.json rebuilt from them",
+            out.display(),
+            sum.ticks
+        ),
+    }
+    let no_command = input_warnings(&sum);
     match ending {
-        Ending::Completed => match summary {
-            _ if kids
+        Ending::Completed => {
+            let unclean: Vec<&Child> = kids
                 .iter()
-                .any(|k| k.name != "bridge" && k.exit != Some(Exit::Code(0))) =>
-            {
-                for k in kids
-                    .iter()
-                    .filter(|k| k.name != "bridge" && k.exit != Some(Exit::Code(0)))
-                {
+                .filter(|k| k.name != "bridge" && k.exit != Some(Exit::Code(0)))
+                .collect();
+            if !unclean.is_empty() {
+                for k in unclean {
                     let how = k
                         .exit
                         .map(|e| e.to_string())
@@ -468,29 +583,30 @@ fn report(out: &Path, kids: &[Child], ending: &Ending, planned_ticks: u64) -> Re
                         k.name, k.pid
                     );
                 }
-                Ok(ExitCode::from(EXIT_SERVICE_DIED))
+                return Ok(ExitCode::from(EXIT_SERVICE_DIED));
             }
-            Some(s) if s.diverged_at_s.is_some() => {
-                eprintln!(
-                    "auv: scenario {} diverged at t = {:.3} s",
-                    s.scenario,
-                    s.diverged_at_s.unwrap_or(0.0)
-                );
-                Ok(ExitCode::from(EXIT_DIVERGED))
+            if let Some(t) = sum.diverged_at_s {
+                eprintln!("auv: scenario {} diverged at t = {t:.3} s", sum.scenario);
+                return Ok(ExitCode::from(EXIT_DIVERGED));
             }
-            Some(s) if s.ticks < planned_ticks => {
+            if sum.ticks < planned_ticks {
                 eprintln!(
                     "auv: the run ended early: {} of {planned_ticks} ticks recorded",
-                    s.ticks
+                    sum.ticks
                 );
-                Ok(ExitCode::from(EXIT_SERVICE_DIED))
+                return Ok(ExitCode::from(EXIT_SERVICE_DIED));
             }
-            Some(_) => Ok(ExitCode::SUCCESS),
-            None => bail!(
-                "the recorder wrote no summary to {}",
-                summary_path.display()
-            ),
-        },
+            let fraction = no_command as f64 / sum.ticks.max(1) as f64;
+            if fraction > plan.max_no_command {
+                eprintln!(
+                    "auv: the plant had no admitted command on {:.2}% of the ticks (limit {:.2}%, --max-no-command): the run does not count as a success",
+                    100.0 * fraction,
+                    100.0 * plan.max_no_command
+                );
+                return Ok(ExitCode::from(EXIT_DEGRADED));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Ending::Died {
             name,
             pid,
@@ -510,4 +626,31 @@ fn report(out: &Path, kids: &[Child], ending: &Ending, planned_ticks: u64) -> Re
         }
         Ending::Timeout => bail!("the run did not finish in time; the stack was stopped"),
     }
+}
+
+/// One warning line per kind of input fault the plant saw; returns the ticks without an
+/// admitted command.
+fn input_warnings(sum: &RunSummary) -> u64 {
+    let Some(inputs) = &sum.inputs else { return 0 };
+    for (name, e) in inputs.iter().filter(|(n, _)| n.as_str() != "no_command") {
+        // A held input for a tick or two is the jitter of a realtime run; the rest is not.
+        let level = if name.starts_with("stale") {
+            "note"
+        } else {
+            "warning"
+        };
+        eprintln!(
+            "auv: {level}: {} on {} of {} ticks ({:.2}%), in {} episode{} from t = {:.3} s to {:.3} s (longest {:.3} s)",
+            input_faults::describe(name),
+            e.ticks,
+            sum.ticks,
+            100.0 * e.ticks as f64 / sum.ticks.max(1) as f64,
+            e.episodes,
+            if e.episodes == 1 { "" } else { "s" },
+            e.first_s.unwrap_or(0.0),
+            e.last_s.unwrap_or(0.0),
+            e.longest_s
+        );
+    }
+    inputs.get("no_command").map_or(0, |e| e.ticks)
 }

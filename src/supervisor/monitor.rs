@@ -14,6 +14,11 @@ pub struct Monitor {
     heartbeats: Sub<Heartbeat>,
     telemetry: Sub<Telemetry>,
     last: [Option<(Heartbeat, Instant)>; 5],
+    /// The pid of our own child of each kind: heartbeats from any other process are not
+    /// ours (none can exist while the instance locks hold, but a heartbeat is not proof).
+    pids: [Option<u32>; 5],
+    /// Heartbeats ignored because they came from another process.
+    pub foreign: u64,
     tel: Option<Telemetry>,
     tty: bool,
     last_print: Instant,
@@ -26,6 +31,8 @@ impl Monitor {
             heartbeats,
             telemetry,
             last: [None; 5],
+            pids: [None; 5],
+            foreign: 0,
             tel: None,
             tty,
             last_print: Instant::now(),
@@ -33,9 +40,20 @@ impl Monitor {
         }
     }
 
+    /// Take heartbeats of `kind` only from `pid`.
+    pub fn expect(&mut self, kind: ServiceKind, pid: u32) {
+        self.pids[kind as usize] = Some(pid);
+    }
+
     pub fn drain(&mut self) {
         while let Ok(Some(s)) = self.heartbeats.receive() {
             let hb = *s.payload();
+            if let Some(Some(pid)) = self.pids.get(hb.service as usize) {
+                if hb.pid != *pid {
+                    self.foreign += 1;
+                    continue;
+                }
+            }
             if let Some(slot) = self.last.get_mut(hb.service as usize) {
                 // A newer tick or phase means the loop is alive.
                 let advanced = slot.is_none_or(|(old, _)| {
@@ -52,6 +70,11 @@ impl Monitor {
         while let Ok(Some(s)) = self.telemetry.receive() {
             self.tel = Some(*s.payload());
         }
+    }
+
+    /// The last heartbeat of each service seen.
+    pub fn beats(&self) -> Vec<Heartbeat> {
+        self.last.iter().flatten().map(|(h, _)| *h).collect()
     }
 
     pub fn phase(&self, kind: ServiceKind) -> u32 {

@@ -4,19 +4,19 @@
 //! file I/O never blocks the tick loop.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
 use auv_shared::alloc_count;
+use auv_shared::input_faults::InputFaults;
 use auv_shared::messages::{
     input_status, phase, Command, DisturbanceWrench, Heartbeat, PlantState, Progress, ServiceKind,
     Telemetry,
 };
 use auv_shared::metrics::MetricsAccumulator;
 use auv_shared::reference::AnyReference;
+use auv_shared::rundir::RunDir;
 use auv_shared::runtime::bus::{publish, Sub};
 use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
 use auv_shared::runtime::core::ServiceCore;
@@ -69,21 +69,24 @@ fn drain_seq<T: std::fmt::Debug + auv_shared::runtime::bus::ZeroCopySend>(
     }
 }
 
-pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
+/// Rows are handed to the writer at least this often, so a recorder killed with SIGKILL
+/// loses at most about this much of the recording (the writer writes each batch to the
+/// kernel at once).
+const FLUSH_EVERY_NS: u64 = 50_000_000;
+
+pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()> {
     let rt = &scenario.runtime;
-    std::fs::create_dir_all(out_dir)
-        .with_context(|| format!("cannot create {}", out_dir.display()))?;
-    let csv =
-        File::create(out_dir.join("trajectory.csv")).context("cannot create trajectory.csv")?;
-    let status_csv =
-        File::create(out_dir.join("status.csv")).context("cannot create status.csv")?;
+    let csv = out_dir.create("trajectory.csv")?;
+    let status_csv = out_dir.create("status.csv")?;
     let mut traj = TrajectoryWriter::new(BufWriter::with_capacity(1 << 20, csv))?;
     let mut status_out = BufWriter::with_capacity(1 << 18, status_csv);
     writeln!(status_out, "{}", StatusRow::HEADER)?;
+    // 32 batches of 1024 rows: in realtime a flush every 50 ms sends about 50 rows, so the
+    // writer may fall 1.6 s behind before a batch has to be allocated.
     let mut spool = Spool::start(
         "recorder-writer",
         1024,
-        16,
+        32,
         move |rows: &[(TrajectoryRow, StatusRow)]| {
             let mut fmt = ryu::Buffer::new();
             for (r, s) in rows {
@@ -134,6 +137,8 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     let mut k = 0u64;
     let mut rows = 0u64;
     let mut last_progress = 0u64;
+    let mut last_flush_ns = now_ns();
+    let mut inputs = InputFaults::default();
     while !assembler.finished && !stop.is_set() {
         if stats.ticks == WARMUP_TICKS {
             alloc_count::start_counting();
@@ -160,6 +165,7 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
             if let Some((row, status)) = assembler.push(s.payload()) {
                 let e = row.eta - row.eta_ref;
                 metrics.push(row.t, &e, &row.nu, &row.tau);
+                inputs.push(status.tick, status.input_status, DT);
                 spool.push((row, status));
                 rows += 1;
             }
@@ -183,6 +189,11 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
             );
             let _ = progress_ev.notify();
         }
+        let now = now_ns();
+        if now.saturating_sub(last_flush_ns) >= FLUSH_EVERY_NS {
+            spool.flush();
+            last_flush_ns = now;
+        }
         stats.ticks += 1;
         stats.tick = rows;
         stats.gaps = assembler.gaps + cmd_seq.gaps + dist_seq.gaps + tel_seq.gaps;
@@ -191,8 +202,15 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
     alloc_count::stop_counting();
     let wall_s = now_ns().saturating_sub(start.epoch_ns) as f64 * 1e-9;
 
-    // Collect the final heartbeats (the services wait for our "done" to exit).
-    let until = now_ns() + 1_000_000_000;
+    // Collect the final heartbeats (the services wait for our "done" to exit). When the
+    // supervisor stops the run early it has stopped the others first: their final
+    // heartbeats are there at once, and a dead one's never comes.
+    let until = now_ns()
+        + if stop.is_set() {
+            200_000_000
+        } else {
+            1_000_000_000
+        };
     let wanted = [
         ServiceKind::Plant,
         ServiceKind::Controller,
@@ -232,25 +250,7 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
         let Some(kind) = ServiceKind::from_u32(hb.service) else {
             continue;
         };
-        services.insert(
-            kind.name().to_string(),
-            ServiceStats {
-                pid: hb.pid,
-                ticks: hb.ticks,
-                deadline_misses: hb.deadline_misses,
-                lateness_p50_us: hb.lateness_p50_ns as f64 / 1e3,
-                lateness_p99_us: hb.lateness_p99_ns as f64 / 1e3,
-                lateness_max_us: hb.lateness_max_ns as f64 / 1e3,
-                cpu_s: hb.cpu_ns as f64 * 1e-9,
-                rejected: hb.rejected,
-                gaps: hb.gaps,
-                tick_allocations: hb.tick_allocations,
-                loop_latency_p50_us: (hb.loop_latency_p50_ns > 0)
-                    .then(|| hb.loop_latency_p50_ns as f64 / 1e3),
-                loop_latency_p99_us: (hb.loop_latency_p99_ns > 0)
-                    .then(|| hb.loop_latency_p99_ns as f64 / 1e3),
-            },
-        );
+        services.insert(kind.name().to_string(), ServiceStats::from_heartbeat(hb));
     }
     let summary = RunSummary {
         scenario: scenario.name.clone(),
@@ -275,9 +275,11 @@ pub fn run(scenario: &Scenario, out_dir: &Path, stop: &StopFlag) -> Result<()> {
             .map(|(n, received, gaps)| (n.to_string(), TopicStats { received, gaps }))
             .collect(),
         ),
+        inputs: Some(inputs.finish()),
+        complete: true,
+        incomplete_reason: None,
     };
-    std::fs::write(out_dir.join("summary.json"), summary.to_json())
-        .context("cannot write summary.json")?;
+    out_dir.write_atomic("summary.json", summary.to_json().as_bytes())?;
     if assembler.gaps > 0 {
         tracing::warn!(
             "recorder: {} plant states missing from the recording",

@@ -15,6 +15,7 @@ pub use iceoryx2::prelude::ZeroCopySend;
 pub type Svc = ipc::Service;
 pub type Pub<T> = Publisher<Svc, T, ()>;
 pub type Sub<T> = Subscriber<Svc, T, ()>;
+pub type Notify = Notifier<Svc>;
 
 /// The settings of one topic; the same for every process that opens it.
 #[derive(Clone, Copy, Debug)]

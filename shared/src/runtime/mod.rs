@@ -15,6 +15,7 @@ pub mod core;
 pub mod follower;
 pub mod handshake;
 pub mod heart;
+pub mod instance;
 pub mod names;
 pub mod rt_setup;
 pub mod stats;

@@ -1,0 +1,267 @@
+//! A run directory that one run owns: an exclusive advisory lock while it is written, no
+//! silent reuse of another run's files, and no file created through a symlink.
+//!
+//! The lock is `flock(2)` on `DIR/.auv-run.lock` (holding the owner's pid for messages):
+//! the kernel releases it when the owner exits, however it exits (SIGKILL included), so a
+//! stale lock cannot outlive its process. A second run given the same directory is refused
+//! with the owner's pid while the first writes; afterwards it is refused because the
+//! directory holds a run's files, unless told to overwrite. Files are opened with
+//! `O_NOFOLLOW`: a symlink planted in the directory is an error, never followed.
+
+use std::fs::{File, OpenOptions, TryLockError};
+use std::io::{self, Read, Seek, Write};
+use std::os::unix::fs::OpenOptionsExt;
+use std::path::{Path, PathBuf};
+
+/// The lock file inside a run directory.
+pub const LOCK_FILE: &str = ".auv-run.lock";
+
+/// The files a run writes: a directory holding any of them holds a run.
+pub const RUN_FILES: [&str; 6] = [
+    "trajectory.csv",
+    "status.csv",
+    "summary.json",
+    "faults.json",
+    "recording.mcap",
+    "incomplete.json",
+];
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
+    #[error("{}: another run is writing into this directory (pid {pid})", dir.display())]
+    Busy { dir: PathBuf, pid: String },
+    #[error("{}: holds the files of an earlier run ({file}); choose another --out, or pass --overwrite", dir.display())]
+    Occupied { dir: PathBuf, file: &'static str },
+    #[error("{}: {file} is a symbolic link; a run never writes through one", dir.display())]
+    Symlink { dir: PathBuf, file: String },
+    #[error("{}: {what}: {source}", dir.display())]
+    Io {
+        dir: PathBuf,
+        what: String,
+        source: io::Error,
+    },
+}
+
+/// An owned run directory; the lock is held until this is dropped.
+#[derive(Debug)]
+pub struct RunDir {
+    path: PathBuf,
+    _lock: File,
+}
+
+/// What [`RunDir::take`] does with the run files it finds.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Existing {
+    /// Refuse the directory.
+    Refuse,
+    /// Remove them (`--overwrite`).
+    Remove,
+    /// Leave them: they are this run's (the supervisor writing after the recorder).
+    Keep,
+}
+
+impl RunDir {
+    /// Create `path` if needed and take it for a new run: refused if another process holds
+    /// it, or (unless `overwrite`, which removes them) if it holds a run's files.
+    pub fn claim(path: &Path, overwrite: bool) -> Result<Self, RunDirError> {
+        Self::take(
+            path,
+            if overwrite {
+                Existing::Remove
+            } else {
+                Existing::Refuse
+            },
+        )
+    }
+
+    /// What [`claim`](Self::claim) would say, without keeping the lock or removing
+    /// anything: for a supervisor that checks before it starts the process that claims.
+    pub fn check(path: &Path, overwrite: bool) -> Result<(), RunDirError> {
+        Self::take(
+            path,
+            if overwrite {
+                Existing::Keep
+            } else {
+                Existing::Refuse
+            },
+        )
+        .map(drop)
+    }
+
+    /// Take the directory of this run again, its files as they are (after the recorder
+    /// has exited, to complete `summary.json`).
+    pub fn reopen(path: &Path) -> Result<Self, RunDirError> {
+        Self::take(path, Existing::Keep)
+    }
+
+    fn take(path: &Path, existing: Existing) -> Result<Self, RunDirError> {
+        let io_err = |what: &str, source| RunDirError::Io {
+            dir: path.to_path_buf(),
+            what: what.to_string(),
+            source,
+        };
+        std::fs::create_dir_all(path).map_err(|e| io_err("cannot create the directory", e))?;
+        let mut lock = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .mode(0o644)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+            .open(path.join(LOCK_FILE))
+            .map_err(|e| match e.raw_os_error() {
+                Some(libc::ELOOP) => RunDirError::Symlink {
+                    dir: path.to_path_buf(),
+                    file: LOCK_FILE.to_string(),
+                },
+                _ => io_err("cannot open the lock file", e),
+            })?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                let mut pid = String::new();
+                let _ = lock.read_to_string(&mut pid);
+                let pid = pid.trim();
+                return Err(RunDirError::Busy {
+                    dir: path.to_path_buf(),
+                    pid: if pid.is_empty() { "unknown" } else { pid }.to_string(),
+                });
+            }
+            Err(TryLockError::Error(e)) => return Err(io_err("cannot lock", e)),
+        }
+        for file in RUN_FILES {
+            match std::fs::symlink_metadata(path.join(file)) {
+                Ok(m) if m.file_type().is_symlink() => {
+                    return Err(RunDirError::Symlink {
+                        dir: path.to_path_buf(),
+                        file: file.to_string(),
+                    })
+                }
+                Ok(_) if existing == Existing::Refuse => {
+                    return Err(RunDirError::Occupied {
+                        dir: path.to_path_buf(),
+                        file,
+                    })
+                }
+                _ => {}
+            }
+        }
+        // Ours now: say whose it is.
+        let _ = lock.set_len(0);
+        let _ = lock.rewind();
+        let _ = writeln!(lock, "{}", std::process::id());
+        if existing == Existing::Remove {
+            for file in RUN_FILES {
+                let _ = std::fs::remove_file(path.join(file));
+            }
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            _lock: lock,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Create (or truncate) `name` in the directory, never through a symlink.
+    pub fn create(&self, name: &str) -> Result<File, RunDirError> {
+        OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .mode(0o644)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+            .open(self.path.join(name))
+            .map_err(|e| match e.raw_os_error() {
+                Some(libc::ELOOP) => RunDirError::Symlink {
+                    dir: self.path.clone(),
+                    file: name.to_string(),
+                },
+                _ => RunDirError::Io {
+                    dir: self.path.clone(),
+                    what: format!("cannot create {name}"),
+                    source: e,
+                },
+            })
+    }
+
+    /// Write `name` whole: into a temporary file, then renamed over it (a rename replaces a
+    /// symlink, it does not follow it), so a reader never sees half a file.
+    pub fn write_atomic(&self, name: &str, bytes: &[u8]) -> Result<(), RunDirError> {
+        let tmp = format!(".{name}.tmp");
+        let mut f = self.create(&tmp)?;
+        let io_err = |source| RunDirError::Io {
+            dir: self.path.clone(),
+            what: format!("cannot write {name}"),
+            source,
+        };
+        f.write_all(bytes).map_err(io_err)?;
+        f.sync_data().map_err(io_err)?;
+        std::fs::rename(self.path.join(&tmp), self.path.join(name)).map_err(io_err)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("auv-rundir-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    #[test]
+    fn a_held_directory_is_refused_with_the_owners_pid() {
+        let d = tmp("busy");
+        let first = RunDir::claim(&d, false).unwrap();
+        match RunDir::claim(&d, true) {
+            Err(RunDirError::Busy { pid, .. }) => assert_eq!(pid, std::process::id().to_string()),
+            other => panic!("expected Busy, got {other:?}"),
+        }
+        drop(first);
+        RunDir::claim(&d, false).expect("free again once dropped");
+    }
+
+    #[test]
+    fn an_earlier_runs_files_need_overwrite() {
+        let d = tmp("occupied");
+        let r = RunDir::claim(&d, false).unwrap();
+        r.create("trajectory.csv").unwrap();
+        drop(r);
+        assert!(matches!(
+            RunDir::claim(&d, false),
+            Err(RunDirError::Occupied {
+                file: "trajectory.csv",
+                ..
+            })
+        ));
+        let r = RunDir::claim(&d, true).unwrap();
+        assert!(!d.join("trajectory.csv").exists(), "overwrite starts clean");
+        drop(r);
+    }
+
+    #[test]
+    fn symlinks_are_never_followed() {
+        let d = tmp("symlink");
+        std::fs::create_dir_all(&d).unwrap();
+        let target = d.join("precious.txt");
+        std::fs::write(&target, "keep me").unwrap();
+        std::os::unix::fs::symlink(&target, d.join("trajectory.csv")).unwrap();
+        assert!(matches!(
+            RunDir::claim(&d, true),
+            Err(RunDirError::Symlink { .. })
+        ));
+        std::fs::remove_file(d.join("trajectory.csv")).unwrap();
+        let r = RunDir::claim(&d, false).unwrap();
+        std::os::unix::fs::symlink(&target, d.join("status.csv")).unwrap();
+        assert!(matches!(
+            r.create("status.csv"),
+            Err(RunDirError::Symlink { .. })
+        ));
+        r.write_atomic("summary.json", b"{}").unwrap();
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep me");
+    }
+}
