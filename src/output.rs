@@ -23,5 +23,8 @@ pub fn default_run_dir(scenario: &str) -> PathBuf {
 
 /// A buffered `trajectory.csv` in the run directory.
 pub fn trajectory_file(dir: &RunDir) -> anyhow::Result<BufWriter<File>> {
-    Ok(BufWriter::with_capacity(1 << 20, dir.create("trajectory.csv")?))
+    Ok(BufWriter::with_capacity(
+        1 << 20,
+        dir.create("trajectory.csv")?,
+    ))
 }

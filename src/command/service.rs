@@ -37,7 +37,7 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         args.common.overwrite,
         &args.zenoh,
     )
-        .with_context(|| format!("{} service", args.name.as_str()))?;
+    .with_context(|| format!("{} service", args.name.as_str()))?;
     Ok(ExitCode::SUCCESS)
 }
 

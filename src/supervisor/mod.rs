@@ -14,13 +14,13 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
+use auv_shared::input_faults;
 use auv_shared::messages::{
     clock_mode, phase, Heartbeat, Progress, RunControl, ServiceKind, Telemetry,
 };
+use auv_shared::rundir::RunDir;
 use auv_shared::runtime::bus::{self, publish, Bus};
 use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
-use auv_shared::input_faults;
-use auv_shared::rundir::RunDir;
 use auv_shared::runtime::instance::InstanceLock;
 use auv_shared::runtime::names;
 use auv_shared::runtime::stop::StopFlag;
@@ -479,10 +479,14 @@ fn shutdown(
     let until = Instant::now() + Duration::from_millis(200);
     while Instant::now() < until {
         mon.drain();
-        let left = kids.iter_mut().filter(|k| vehicle_side.contains(&k.name)).all(|k| {
-            k.poll()
-                || ServiceKind::from_name(k.name).is_some_and(|kind| mon.phase(kind) == phase::FINAL)
-        });
+        let left = kids
+            .iter_mut()
+            .filter(|k| vehicle_side.contains(&k.name))
+            .all(|k| {
+                k.poll()
+                    || ServiceKind::from_name(k.name)
+                        .is_some_and(|kind| mon.phase(kind) == phase::FINAL)
+            });
         if left {
             break;
         }
@@ -499,7 +503,11 @@ fn shutdown(
             .filter(|k| k.name != "bridge")
             .any(|k| !k.poll())
     {
-        if !released && kids.iter().any(|k| k.name == "recorder" && k.exit.is_some()) {
+        if !released
+            && kids
+                .iter()
+                .any(|k| k.name == "recorder" && k.exit.is_some())
+        {
             recorded.release();
             released = true;
         }

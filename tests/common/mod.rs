@@ -102,3 +102,51 @@ pub fn assert_ok(out: &std::process::Output) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `auv <args> --out <dir>` started in the background, its output piped.
+pub fn spawn_in(dir: &Path, args: &[&str]) -> std::process::Child {
+    auv()
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Wait until `path` has at least `n` lines (a recording in progress).
+pub fn wait_for_lines(path: &Path, n: usize, timeout: Duration) {
+    let t0 = Instant::now();
+    while std::fs::read(path)
+        .map(|b| b.iter().filter(|c| **c == b'\n').count())
+        .unwrap_or(0)
+        < n
+    {
+        assert!(
+            t0.elapsed() < timeout,
+            "{} did not reach {n} lines",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A loopback TCP port that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+pub fn stderr_of(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Send `sig` to `pid` (a process of this test).
+pub fn signal(pid: i32, sig: i32) {
+    // SAFETY: kill(2) on a pid this test started or found; no memory is involved.
+    assert_eq!(unsafe { libc::kill(pid, sig) }, 0, "kill({pid}, {sig})");
+}

@@ -92,7 +92,9 @@ mod tests {
     fn a_second_instance_is_refused_with_the_pid_of_the_first() {
         let v = format!("test-instance-{}", std::process::id());
         let first = InstanceLock::service(&v, "recorder").unwrap();
-        let e = InstanceLock::service(&v, "recorder").unwrap_err().to_string();
+        let e = InstanceLock::service(&v, "recorder")
+            .unwrap_err()
+            .to_string();
         assert_eq!(
             e,
             format!(

@@ -1,0 +1,333 @@
+//! The defects of the adversarial pass, each tried the way it was found: a second process on
+//! the same run directory or the same service, two runs at once, a faulting or stalled
+//! controller, a recorder killed mid-run.
+
+use std::time::Duration;
+
+mod common;
+use common::*;
+
+fn realtime(v: &str, seconds: &str) -> Vec<String> {
+    [
+        "run",
+        "--no-bridge",
+        "--clock",
+        "realtime",
+        "--duration",
+        seconds,
+        "--vehicle",
+        v,
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+#[test]
+fn a_running_recording_cannot_be_clobbered() {
+    let v = vehicle("clobber");
+    let dir = tmp("clobber");
+    let run = spawn_in(&dir, &strs(&realtime(&v, "4")));
+    wait_for_lines(&dir.join("trajectory.csv"), 500, Duration::from_secs(20));
+
+    // auv sim into the same directory: refused while the run writes, naming its owner.
+    let sim = output_in(&dir, &["sim", "--duration", "0.01"]);
+    assert_eq!(sim.status.code(), Some(1), "{}", stderr_of(&sim));
+    assert!(
+        stderr_of(&sim).contains("another run is writing into this directory (pid"),
+        "{}",
+        stderr_of(&sim)
+    );
+    // --overwrite does not take a directory in use either.
+    let sim = output_in(&dir, &["sim", "--duration", "0.01", "--overwrite"]);
+    assert_eq!(sim.status.code(), Some(1), "{}", stderr_of(&sim));
+    // A recorder of another vehicle given the same directory: refused too.
+    let other = vehicle("clobber-other");
+    let rec = output_in(
+        &dir,
+        &[
+            "service",
+            "recorder",
+            "--vehicle",
+            &other,
+            "--wait-start",
+            "1",
+        ],
+    );
+    assert_eq!(rec.status.code(), Some(1), "{}", stderr_of(&rec));
+    assert!(
+        stderr_of(&rec).contains("another run is writing"),
+        "{}",
+        stderr_of(&rec)
+    );
+
+    let out = run.wait_with_output().unwrap();
+    assert_ok(&out);
+    let bytes = std::fs::read(dir.join("trajectory.csv")).unwrap();
+    assert!(
+        !bytes.contains(&0),
+        "no NUL bytes: the file was never truncated"
+    );
+    let rows = csv_lines(&dir.join("trajectory.csv"));
+    assert_eq!(rows.len(), 4000, "the first run's recording is whole");
+    for (k, row) in rows.iter().enumerate() {
+        let t: f64 = row.split(',').next().unwrap().parse().unwrap();
+        assert_eq!(t, k as f64 * 1e-3, "row {k}");
+    }
+
+    // Afterwards the directory holds a run: refused without --overwrite, taken with it.
+    let sim = output_in(&dir, &["sim", "--duration", "0.01"]);
+    assert_eq!(sim.status.code(), Some(1));
+    assert!(
+        stderr_of(&sim).contains("holds the files of an earlier run"),
+        "{}",
+        stderr_of(&sim)
+    );
+    assert_eq!(csv_lines(&dir.join("trajectory.csv")).len(), 4000);
+    assert_ok(&output_in(
+        &dir,
+        &["sim", "--duration", "0.01", "--overwrite"],
+    ));
+    assert_eq!(csv_lines(&dir.join("trajectory.csv")).len(), 10);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_symlink_in_the_run_directory_is_never_followed() {
+    let dir = tmp("symlink");
+    std::fs::create_dir_all(&dir).unwrap();
+    let precious = tmp("symlink-target.txt");
+    std::fs::write(&precious, "keep me").unwrap();
+    std::os::unix::fs::symlink(&precious, dir.join("trajectory.csv")).unwrap();
+    for extra in [&[][..], &["--overwrite"][..]] {
+        let mut args = vec!["sim", "--duration", "0.01"];
+        args.extend_from_slice(extra);
+        let sim = output_in(&dir, &args);
+        assert_eq!(sim.status.code(), Some(1), "{}", stderr_of(&sim));
+        assert!(
+            stderr_of(&sim).contains("trajectory.csv is a symbolic link"),
+            "{}",
+            stderr_of(&sim)
+        );
+    }
+    assert_eq!(std::fs::read_to_string(&precious).unwrap(), "keep me");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_file(&precious);
+}
+
+#[test]
+fn a_second_instance_of_any_service_is_refused_with_the_pid_of_the_first() {
+    let v = vehicle("second");
+    let dir = tmp("second");
+    let port = free_port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let run = spawn_in(
+        &dir,
+        &[
+            "run",
+            "--clock",
+            "realtime",
+            "--duration",
+            "6",
+            "--vehicle",
+            &v,
+            "--zenoh-listen",
+            &listen,
+        ],
+    );
+    wait_for_lines(&dir.join("trajectory.csv"), 200, Duration::from_secs(20));
+    let other_dir = tmp("second-intruder");
+    for name in ["recorder", "bridge", "plant", "controller", "disturbance"] {
+        let first = wait_for_pid(&v, name, Duration::from_secs(10));
+        let intruder = output_in(
+            &other_dir,
+            &[
+                "service",
+                name,
+                "--vehicle",
+                &v,
+                "--wait-start",
+                "1",
+                "--zenoh-listen",
+                &format!("tcp/127.0.0.1:{}", free_port()),
+            ],
+        );
+        assert_eq!(intruder.status.code(), Some(1), "{name}");
+        let err = stderr_of(&intruder);
+        assert!(
+            err.contains(&format!(
+                "vehicle {v}: the {name} service is already running: pid {first}"
+            )),
+            "{name}: {err}"
+        );
+        assert_eq!(err.lines().count(), 1, "one line: {err}");
+    }
+    // The run was not disturbed: it ends well, with every tick.
+    let out = run.wait_with_output().unwrap();
+    assert_ok(&out);
+    assert_eq!(summary(&dir)["ticks"], 6000);
+    assert!(!other_dir.join("trajectory.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&other_dir);
+}
+
+#[test]
+fn of_two_runs_started_at_once_exactly_one_runs() {
+    let v = vehicle("twice");
+    let (d1, d2) = (tmp("twice-1"), tmp("twice-2"));
+    let args = realtime(&v, "2");
+    let a = spawn_in(&d1, &strs(&args));
+    let b = spawn_in(&d2, &strs(&args));
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    let codes = [a.status.code(), b.status.code()];
+    assert!(
+        codes == [Some(0), Some(1)] || codes == [Some(1), Some(0)],
+        "{codes:?}\n{}\n{}",
+        stderr_of(&a),
+        stderr_of(&b)
+    );
+    let (winner_dir, loser) = if codes[0] == Some(0) {
+        (&d1, &b)
+    } else {
+        (&d2, &a)
+    };
+    assert!(
+        stderr_of(loser).contains(&format!("vehicle {v}: a run is already running: pid")),
+        "{}",
+        stderr_of(loser)
+    );
+    assert_eq!(summary(winner_dir)["ticks"], 2000);
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&d1);
+    let _ = std::fs::remove_dir_all(&d2);
+}
+
+/// A 300 ms controller stall: failsafe ticks are reported (when, how many), and a run
+/// whose limit they exceed does not exit 0.
+#[test]
+fn a_stalled_controller_is_reported_and_can_fail_the_run() {
+    let v = vehicle("stall");
+    let dir = tmp("stall");
+    let mut args = realtime(&v, "3");
+    args.extend(["--max-no-command".to_string(), "0.2".to_string()]);
+    let run = spawn_in(&dir, &strs(&args));
+    let pid = wait_for_pid(&v, "controller", Duration::from_secs(10));
+    wait_for_lines(&dir.join("trajectory.csv"), 1000, Duration::from_secs(20));
+    signal(pid, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(pid, libc::SIGCONT);
+    let out = run.wait_with_output().unwrap();
+    let err = stderr_of(&out);
+    let s = summary(&dir);
+    let failsafe = s["inputs"]["failsafe"]["ticks"].as_u64().unwrap();
+    assert!(
+        (150..=400).contains(&failsafe),
+        "about 300 - 20 failsafe ticks: {failsafe}"
+    );
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("auv: warning: failsafe"))
+        .unwrap_or_else(|| panic!("a failsafe warning: {err}"));
+    assert!(
+        line.contains(&format!("on {failsafe} of 3000 ticks")) && line.contains("from t = "),
+        "{line}"
+    );
+    // Under the limit of 20%: a warning, exit 0.
+    assert_eq!(out.status.code(), Some(0), "{err}");
+
+    // The same stall against a limit of 1% (the default): exit 4.
+    let dir2 = tmp("stall-strict");
+    let run = spawn_in(&dir2, &strs(&realtime(&v, "3")));
+    let pid = wait_for_pid(&v, "controller", Duration::from_secs(10));
+    wait_for_lines(&dir2.join("trajectory.csv"), 1000, Duration::from_secs(20));
+    signal(pid, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(pid, libc::SIGCONT);
+    let out = run.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(4), "{}", stderr_of(&out));
+    assert!(
+        stderr_of(&out).contains("no admitted command on"),
+        "{}",
+        stderr_of(&out)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&dir2);
+}
+
+/// The supervisor's "at t = X s" of a death, from its stderr.
+fn death_time(stderr: &str, name: &str) -> f64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.contains(&format!("the {name} service")) && l.contains(" at t = "))
+        .unwrap_or_else(|| panic!("no death of the {name} reported: {stderr}"));
+    let t = line.split(" at t = ").nth(1).unwrap();
+    t.split(' ').next().unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_killed_recorder_loses_at_most_100_ms_and_the_run_still_has_a_summary() {
+    let v = vehicle("reckill");
+    let dir = tmp("reckill");
+    let run = spawn_in(&dir, &strs(&realtime(&v, "6")));
+    let pid = wait_for_pid(&v, "recorder", Duration::from_secs(10));
+    wait_for_lines(&dir.join("trajectory.csv"), 2000, Duration::from_secs(20));
+    signal(pid, libc::SIGKILL);
+    let out = run.wait_with_output().unwrap();
+    let (err, stdout) = (stderr_of(&out), String::from_utf8_lossy(&out.stdout));
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    // Seen by the supervisor within 10 ms of the kill, so this bounds the loss from above.
+    let t_kill = death_time(&err, "recorder");
+    let rows = csv_lines(&dir.join("trajectory.csv")).len();
+    let lost_ms = t_kill * 1e3 - rows as f64;
+    assert!(
+        lost_ms <= 100.0,
+        "{rows} rows on disk, killed at t = {t_kill} s: {lost_ms} ms lost"
+    );
+    let s = summary(&dir);
+    assert_eq!(s["complete"], false);
+    assert!(
+        s["incomplete_reason"].as_str().unwrap().contains("SIGKILL"),
+        "{s}"
+    );
+    assert_eq!(s["ticks"].as_u64().unwrap() as usize, rows);
+    assert!(s["rms_error"].is_array() && s["services"]["plant"]["ticks"].as_u64().unwrap() > 0);
+    assert!(stdout.contains("INCOMPLETE"), "{stdout}");
+    // The shutdown after the death: the failsafe wait (20 + 50 ms), then a few tens of ms
+    // (measured: README). Before, every service lingered 2 s for the dead recorder; the
+    // bound is loose because CI is noisy.
+    let wall = s["wall_s"].as_f64().unwrap();
+    assert!(
+        wall - t_kill < 1.5,
+        "stopped {:.3} s after the death",
+        wall - t_kill
+    );
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_plant_dying_stops_the_rest_at_once() {
+    let v = vehicle("plantkill");
+    let dir = tmp("plantkill");
+    let run = spawn_in(&dir, &strs(&realtime(&v, "6")));
+    let pid = wait_for_pid(&v, "plant", Duration::from_secs(10));
+    wait_for_lines(&dir.join("trajectory.csv"), 1000, Duration::from_secs(20));
+    signal(pid, libc::SIGKILL);
+    let out = run.wait_with_output().unwrap();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    let t_kill = death_time(&err, "plant");
+    // Before, the controller and the disturbance lingered 2 s each (loose bound: CI is
+    // noisy; the measured figure is in the README).
+    let wall = summary(&dir)["wall_s"].as_f64().unwrap();
+    assert!(
+        wall - t_kill < 1.5,
+        "stopped {:.3} s after the death",
+        wall - t_kill
+    );
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&dir);
+}
