@@ -331,3 +331,27 @@ fn the_plant_dying_stops_the_rest_at_once() {
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A stopped recorder is seen by its own heartbeats (matched by pid), not covered by
+/// anyone else's: the supervisor names it, kills it, and still leaves a summary.
+#[test]
+fn a_stopped_recorder_is_detected() {
+    let v = vehicle("recstop");
+    let dir = tmp("recstop");
+    let run = spawn_in(&dir, &strs(&realtime(&v, "10")));
+    let pid = wait_for_pid(&v, "recorder", Duration::from_secs(10));
+    wait_for_lines(&dir.join("trajectory.csv"), 500, Duration::from_secs(20));
+    signal(pid, libc::SIGSTOP);
+    let out = run.wait_with_output().unwrap();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains(&format!("the recorder service (pid {pid}) stopped ticking")),
+        "{err}"
+    );
+    let s = summary(&dir);
+    assert_eq!(s["complete"], false, "{s}");
+    assert!(s["ticks"].as_u64().unwrap() >= 500);
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&dir);
+}
