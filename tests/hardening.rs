@@ -205,21 +205,30 @@ fn of_two_runs_started_at_once_exactly_one_runs() {
     let _ = std::fs::remove_dir_all(&d2);
 }
 
+/// A 3 s realtime run whose controller is stopped (SIGSTOP) for 300 ms after 1 s.
+fn run_with_a_stalled_controller(
+    v: &str,
+    dir: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let mut args = realtime(v, "3");
+    args.extend(extra.iter().map(|a| a.to_string()));
+    let run = spawn_in(dir, &strs(&args));
+    let pid = wait_for_pid(v, "controller", Duration::from_secs(10));
+    wait_for_lines(&dir.join("trajectory.csv"), 1000, Duration::from_secs(20));
+    signal(pid, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(pid, libc::SIGCONT);
+    run.wait_with_output().unwrap()
+}
+
 /// A 300 ms controller stall: failsafe ticks are reported (when, how many), and a run
 /// whose limit they exceed does not exit 0.
 #[test]
 fn a_stalled_controller_is_reported_and_can_fail_the_run() {
     let v = vehicle("stall");
     let dir = tmp("stall");
-    let mut args = realtime(&v, "3");
-    args.extend(["--max-no-command".to_string(), "0.2".to_string()]);
-    let run = spawn_in(&dir, &strs(&args));
-    let pid = wait_for_pid(&v, "controller", Duration::from_secs(10));
-    wait_for_lines(&dir.join("trajectory.csv"), 1000, Duration::from_secs(20));
-    signal(pid, libc::SIGSTOP);
-    std::thread::sleep(Duration::from_millis(300));
-    signal(pid, libc::SIGCONT);
-    let out = run.wait_with_output().unwrap();
+    let out = run_with_a_stalled_controller(&v, &dir, &["--max-no-command", "0.2"]);
     let err = stderr_of(&out);
     let s = summary(&dir);
     let failsafe = s["inputs"]["failsafe"]["ticks"].as_u64().unwrap();
@@ -240,13 +249,7 @@ fn a_stalled_controller_is_reported_and_can_fail_the_run() {
 
     // The same stall against a limit of 1% (the default): exit 4.
     let dir2 = tmp("stall-strict");
-    let run = spawn_in(&dir2, &strs(&realtime(&v, "3")));
-    let pid = wait_for_pid(&v, "controller", Duration::from_secs(10));
-    wait_for_lines(&dir2.join("trajectory.csv"), 1000, Duration::from_secs(20));
-    signal(pid, libc::SIGSTOP);
-    std::thread::sleep(Duration::from_millis(300));
-    signal(pid, libc::SIGCONT);
-    let out = run.wait_with_output().unwrap();
+    let out = run_with_a_stalled_controller(&v, &dir2, &[]);
     assert_eq!(out.status.code(), Some(4), "{}", stderr_of(&out));
     assert!(
         stderr_of(&out).contains("no admitted command on"),
@@ -267,15 +270,20 @@ fn death_time(stderr: &str, name: &str) -> f64 {
     t.split(' ').next().unwrap().parse().unwrap()
 }
 
+/// A 6 s realtime run whose `name` service is killed once `rows` rows are on disk.
+fn run_and_kill(v: &str, dir: &std::path::Path, name: &str, rows: usize) -> std::process::Output {
+    let run = spawn_in(dir, &strs(&realtime(v, "6")));
+    let pid = wait_for_pid(v, name, Duration::from_secs(10));
+    wait_for_lines(&dir.join("trajectory.csv"), rows, Duration::from_secs(20));
+    signal(pid, libc::SIGKILL);
+    run.wait_with_output().unwrap()
+}
+
 #[test]
 fn a_killed_recorder_loses_at_most_100_ms_and_the_run_still_has_a_summary() {
     let v = vehicle("reckill");
     let dir = tmp("reckill");
-    let run = spawn_in(&dir, &strs(&realtime(&v, "6")));
-    let pid = wait_for_pid(&v, "recorder", Duration::from_secs(10));
-    wait_for_lines(&dir.join("trajectory.csv"), 2000, Duration::from_secs(20));
-    signal(pid, libc::SIGKILL);
-    let out = run.wait_with_output().unwrap();
+    let out = run_and_kill(&v, &dir, "recorder", 2000);
     let (err, stdout) = (stderr_of(&out), String::from_utf8_lossy(&out.stdout));
     assert_eq!(out.status.code(), Some(3), "{err}");
     // Seen by the supervisor within 10 ms of the kill, so this bounds the loss from above.
@@ -312,11 +320,7 @@ fn a_killed_recorder_loses_at_most_100_ms_and_the_run_still_has_a_summary() {
 fn the_plant_dying_stops_the_rest_at_once() {
     let v = vehicle("plantkill");
     let dir = tmp("plantkill");
-    let run = spawn_in(&dir, &strs(&realtime(&v, "6")));
-    let pid = wait_for_pid(&v, "plant", Duration::from_secs(10));
-    wait_for_lines(&dir.join("trajectory.csv"), 1000, Duration::from_secs(20));
-    signal(pid, libc::SIGKILL);
-    let out = run.wait_with_output().unwrap();
+    let out = run_and_kill(&v, &dir, "plant", 1000);
     let err = stderr_of(&out);
     assert_eq!(out.status.code(), Some(3), "{err}");
     let t_kill = death_time(&err, "plant");

@@ -13,6 +13,7 @@ pub mod alloc_count;
 pub mod input_faults;
 pub mod integrator;
 pub mod limits;
+pub mod lockfile;
 pub mod messages;
 pub mod metrics;
 pub mod model;

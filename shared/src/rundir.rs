@@ -8,10 +8,12 @@
 //! directory holds a run's files, unless told to overwrite. Files are opened with
 //! `O_NOFOLLOW`: a symlink planted in the directory is an error, never followed.
 
-use std::fs::{File, OpenOptions, TryLockError};
-use std::io::{self, Read, Seek, Write};
+use std::fs::{File, OpenOptions};
+use std::io::{self, Write};
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
+
+use crate::lockfile::{lock_exclusive, LockError};
 
 /// The lock file inside a run directory.
 pub const LOCK_FILE: &str = ".auv-run.lock";
@@ -101,34 +103,17 @@ impl RunDir {
             source,
         };
         std::fs::create_dir_all(path).map_err(|e| io_err("cannot create the directory", e))?;
-        let mut lock = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .mode(0o644)
-            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
-            .open(path.join(LOCK_FILE))
-            .map_err(|e| match e.raw_os_error() {
-                Some(libc::ELOOP) => RunDirError::Symlink {
-                    dir: path.to_path_buf(),
-                    file: LOCK_FILE.to_string(),
-                },
-                _ => io_err("cannot open the lock file", e),
-            })?;
-        match lock.try_lock() {
-            Ok(()) => {}
-            Err(TryLockError::WouldBlock) => {
-                let mut pid = String::new();
-                let _ = lock.read_to_string(&mut pid);
-                let pid = pid.trim();
-                return Err(RunDirError::Busy {
-                    dir: path.to_path_buf(),
-                    pid: if pid.is_empty() { "unknown" } else { pid }.to_string(),
-                });
-            }
-            Err(TryLockError::Error(e)) => return Err(io_err("cannot lock", e)),
-        }
+        let lock = lock_exclusive(&path.join(LOCK_FILE)).map_err(|e| match e {
+            LockError::Held(pid) => RunDirError::Busy {
+                dir: path.to_path_buf(),
+                pid,
+            },
+            LockError::Symlink => RunDirError::Symlink {
+                dir: path.to_path_buf(),
+                file: LOCK_FILE.to_string(),
+            },
+            LockError::Io(e) => io_err("cannot lock", e),
+        })?;
         for file in RUN_FILES {
             match std::fs::symlink_metadata(path.join(file)) {
                 Ok(m) if m.file_type().is_symlink() => {
@@ -146,10 +131,6 @@ impl RunDir {
                 _ => {}
             }
         }
-        // Ours now: say whose it is.
-        let _ = lock.set_len(0);
-        let _ = lock.rewind();
-        let _ = writeln!(lock, "{}", std::process::id());
         if existing == Existing::Remove {
             for file in RUN_FILES {
                 let _ = std::fs::remove_file(path.join(file));

@@ -11,12 +11,13 @@
 //! The lock dir is `$AUV_LOCK_DIR`, else `/dev/shm/auv-locks` (the same tmpfs iceoryx2
 //! uses, so every process that can reach the vehicle's shared memory sees the same locks).
 
-use std::fs::{File, OpenOptions, TryLockError};
-use std::io::{Read, Seek, Write};
-use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
+use std::fs::File;
+use std::os::unix::fs::PermissionsExt;
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
+
+use crate::lockfile::{lock_exclusive, LockError};
 
 /// The directory of the instance locks.
 pub fn lock_dir() -> PathBuf {
@@ -43,33 +44,13 @@ impl InstanceLock {
             let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o1777));
         }
         let path = dir.join(format!("{vehicle}.{service}.lock"));
-        let mut file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .mode(0o644)
-            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
-            .open(&path)
-            .with_context(|| format!("cannot open the lock file {}", path.display()))?;
-        match file.try_lock() {
-            Ok(()) => {}
-            Err(TryLockError::WouldBlock) => {
-                let mut pid = String::new();
-                let _ = file.read_to_string(&mut pid);
-                let pid = match pid.trim() {
-                    "" => "unknown".to_string(),
-                    p => p.to_string(),
-                };
-                bail!("vehicle {vehicle}: {what} is already running: pid {pid}");
+        let file = lock_exclusive(&path).map_err(|e| match e {
+            LockError::Held(pid) => {
+                anyhow::anyhow!("vehicle {vehicle}: {what} is already running: pid {pid}")
             }
-            Err(TryLockError::Error(e)) => {
-                return Err(e).with_context(|| format!("cannot lock {}", path.display()))
-            }
-        }
-        file.set_len(0)?;
-        file.rewind()?;
-        writeln!(file, "{}", std::process::id())?;
+            LockError::Symlink => anyhow::anyhow!("{} is a symbolic link", path.display()),
+            LockError::Io(e) => anyhow::anyhow!("cannot lock {}: {e}", path.display()),
+        })?;
         Ok(Self { _file: file })
     }
 
