@@ -152,3 +152,298 @@ fn the_error_message_reads_file_line_key() {
         "{text}"
     );
 }
+
+/// `GOOD` with `extra` appended, and the 1-based line of the first line of `src` that
+/// starts with `needle`.
+fn with(extra: &str) -> String {
+    format!("{GOOD}\n{extra}\n")
+}
+
+fn line_starting(src: &str, needle: &str) -> usize {
+    src.lines()
+        .position(|l| l.starts_with(needle))
+        .unwrap_or_else(|| panic!("{needle:?} not in the source"))
+        + 1
+}
+
+/// The error names the line that starts with `needle` and exactly the key `key`.
+fn assert_rejected(src: &str, needle: &str, key: &str) -> String {
+    let (file, line, k, message) = err(src);
+    assert_eq!(
+        (file.as_str(), line, k.as_str()),
+        ("x.toml", line_starting(src, needle), key),
+        "{message}"
+    );
+    let text = scenario::parse(src, "x.toml", "x").unwrap_err().to_string();
+    assert!(
+        text.starts_with(&format!("scenario x.toml:{line}: key {key}: ")) && !text.contains('\n'),
+        "{text}"
+    );
+    message
+}
+
+#[test]
+fn vehicle_numbers_must_be_finite_and_physical() {
+    for (section, needle, key) in [
+        ("[vehicle]\nm = inf", "m =", "vehicle.m"),
+        ("[vehicle]\nm = nan", "m =", "vehicle.m"),
+        ("[vehicle]\nm = 0.0", "m =", "vehicle.m"),
+        ("[vehicle]\nm = 2e4", "m =", "vehicle.m"),
+        ("[vehicle]\nz_g = nan", "z_g", "vehicle.z_g"),
+        ("[vehicle]\nz_g = -inf", "z_g", "vehicle.z_g"),
+        ("[vehicle]\nW = -1.0", "W =", "vehicle.W"),
+        ("[vehicle]\nB = nan", "B =", "vehicle.B"),
+        (
+            "[vehicle]\ninertia = [0.16, 0.0, 0.16]",
+            "inertia",
+            "vehicle.inertia",
+        ),
+        (
+            "[vehicle]\ninertia = [0.16, inf, 0.16]",
+            "inertia",
+            "vehicle.inertia",
+        ),
+        (
+            "[vehicle]\nadded_mass = [-5.5, -12.7, nan, -0.12, -0.12, -0.12]",
+            "added_mass",
+            "vehicle.added_mass",
+        ),
+        (
+            "[vehicle]\nlinear_damping = [-4.03, 6.22, -5.18, -0.07, -0.07, -0.07]",
+            "linear_damping",
+            "vehicle.linear_damping",
+        ),
+        (
+            "[vehicle]\nquadratic_damping = [-18.18, -21.66, -inf, -1.55, -1.55, -1.55]",
+            "quadratic_damping",
+            "vehicle.quadratic_damping",
+        ),
+    ] {
+        assert_rejected(&with(section), needle, key);
+    }
+    // Inside the ranges: accepted.
+    scenario::parse(
+        &with(
+            "[vehicle]\nm = 12.0\nz_g = -0.0\nlinear_damping = [0.0, -0.0, -5.0, -0.1, -0.1, -0.1]",
+        ),
+        "x.toml",
+        "x",
+    )
+    .unwrap();
+}
+
+#[test]
+fn the_mass_matrix_must_be_symmetric_positive_definite() {
+    // m - Z_wdot = 11.5 - 20 < 0: M has a negative eigenvalue.
+    let message = assert_rejected(
+        &with("[vehicle]\nadded_mass = [-5.5, -12.7, 20.0, -0.12, -0.12, -0.12]"),
+        "added_mass",
+        "vehicle.added_mass",
+    );
+    assert!(message.contains("positive definite"), "{message}");
+    // M_RB itself fails when m z_g^2 >= I_x: the key is z_g.
+    let message = assert_rejected(&with("[vehicle]\nz_g = 1.0"), "z_g", "vehicle.z_g");
+    assert!(message.contains("positive definite"), "{message}");
+    // A positive added mass that M still carries is accepted.
+    scenario::parse(
+        &with("[vehicle]\nadded_mass = [1.0, -12.7, -14.57, -0.12, -0.12, -0.12]"),
+        "x.toml",
+        "x",
+    )
+    .unwrap();
+}
+
+#[test]
+fn the_cpu_must_be_one_of_this_machine() {
+    let message = assert_rejected(&with("[runtime]\ncpu = 1024"), "cpu", "runtime.cpu");
+    assert!(message.contains("1024"), "{message}");
+    let n = std::thread::available_parallelism().unwrap().get();
+    assert_rejected(
+        &with(&format!("[runtime]\ncpu = {}", 4096 + n)),
+        "cpu",
+        "runtime.cpu",
+    );
+    scenario::parse(&with("[runtime]\ncpu = 0"), "x.toml", "x").unwrap();
+}
+
+#[test]
+fn runtime_numbers_are_bounded() {
+    for (section, needle, key) in [
+        (
+            "[runtime]\nstart_timeout_s = 1e300",
+            "start_timeout_s",
+            "runtime.start_timeout_s",
+        ),
+        (
+            "[runtime]\nstart_timeout_s = nan",
+            "start_timeout_s",
+            "runtime.start_timeout_s",
+        ),
+        (
+            "[runtime]\ncommand_timeout_ms = nan",
+            "command_timeout_ms",
+            "runtime.command_timeout_ms",
+        ),
+        (
+            "[runtime]\nstate_timeout_ms = inf",
+            "state_timeout_ms",
+            "runtime.state_timeout_ms",
+        ),
+        (
+            "[runtime]\nfifo_priority = 100",
+            "fifo_priority",
+            "runtime.fifo_priority",
+        ),
+        (
+            "[runtime.phase_us]\nrecorder = 1000",
+            "recorder",
+            "runtime.phase_us.recorder",
+        ),
+    ] {
+        assert_rejected(&with(section), needle, key);
+    }
+}
+
+#[test]
+fn the_initial_state_is_finite_bounded_and_off_the_singularity() {
+    for eta in [
+        "[0.0, 0.0, 0.0, 0.0, 1.5707963267948966, 0.0]",
+        "[0.0, 0.0, 0.0, 0.0, -1.5707963267948966, 0.0]",
+        "[0.0, 0.0, 0.0, 0.0, 2.0, 0.0]",
+        "[0.0, 0.0, 0.0, 0.0, nan, 0.0]",
+        "[1e9, 0.0, 0.0, 0.0, 0.0, 0.0]",
+        "[0.0, 0.0, 0.0, inf, 0.0, 0.0]",
+    ] {
+        assert_rejected(
+            &with(&format!("[initial]\neta = {eta}")),
+            "eta",
+            "initial.eta",
+        );
+    }
+    for nu in [
+        "[nan, 0.0, 0.0, 0.0, 0.0, 0.0]",
+        "[0.0, 0.0, 0.0, 0.0, 0.0, 1e3]",
+    ] {
+        assert_rejected(&with(&format!("[initial]\nnu = {nu}")), "nu", "initial.nu");
+    }
+    scenario::parse(
+        &with("[initial]\neta = [1.0, -2.0, 3.0, 0.5, 1.5, -3.0]\nnu = [1.0, 0.0, 0.0, 0.0, 0.0, -1.0]"),
+        "x.toml",
+        "x",
+    )
+    .unwrap();
+}
+
+#[test]
+fn reference_actuator_disturbance_and_metrics_values_are_bounded() {
+    for (section, needle, key) in [
+        (
+            "[reference]\nkind = \"hold\"\neta = [0.0, 0.0, 0.0, 0.0, 1.6, 0.0]",
+            "eta",
+            "reference.eta",
+        ),
+        (
+            "[reference]\nkind = \"hold\"\neta = [inf, 0.0, 0.0, 0.0, 0.0, 0.0]",
+            "eta",
+            "reference.eta",
+        ),
+        (
+            "[actuator]\ntau_max = [113.0, 113.0, 1e300, 30.0, 30.0, 30.0]",
+            "tau_max",
+            "actuator.tau_max",
+        ),
+        (
+            "[disturbance]\nkind = \"constant\"\nwrench = [1e300, 0.0, 0.0, 0.0, 0.0, 0.0]",
+            "wrench",
+            "disturbance.wrench",
+        ),
+        (
+            "[metrics]\nsettle_band = inf",
+            "settle_band",
+            "metrics.settle_band",
+        ),
+        (
+            "[metrics]\nwindow_s = [0.0, 1e300]",
+            "window_s",
+            "metrics.window_s",
+        ),
+    ] {
+        assert_rejected(&with(section), needle, key);
+    }
+}
+
+#[test]
+fn controller_gains_are_finite_and_bounded() {
+    let src = GOOD.replace("kp = [275.0,", "kp = [1e300,");
+    assert_rejected(&src, "kp", "controller.pid_ftsmc.kp");
+    assert_rejected(
+        &format!("{GOOD}eps = nan\n"),
+        "eps",
+        "controller.pid_ftsmc.eps",
+    );
+    assert_rejected(
+        &format!("{GOOD}eps = 2.0\n"),
+        "eps",
+        "controller.pid_ftsmc.eps",
+    );
+    assert_rejected(
+        &format!("{GOOD}alpha = 50.0\n"),
+        "alpha",
+        "controller.pid_ftsmc.alpha",
+    );
+    assert_rejected(
+        &format!("{GOOD}gamma = nan\n"),
+        "gamma",
+        "controller.pid_ftsmc.gamma",
+    );
+}
+
+#[test]
+fn the_duration_is_at_least_one_tick() {
+    let message = assert_rejected(
+        &GOOD.replace("duration_s = 5.0", "duration_s = 0.0004"),
+        "duration_s",
+        "duration_s",
+    );
+    assert!(message.contains("tick"), "{message}");
+    let one = scenario::parse(
+        &GOOD.replace("duration_s = 5.0", "duration_s = 0.001"),
+        "x.toml",
+        "x",
+    )
+    .unwrap();
+    assert_eq!(one.duration_s, 0.001);
+    assert!(scenario::check_duration(0.0004).is_err());
+    assert!(scenario::check_duration(f64::NAN).is_err());
+    assert!(scenario::check_duration(0.001).is_ok());
+}
+
+#[test]
+fn the_name_cannot_leave_the_runs_directory() {
+    // TOML strings, as written in the file.
+    for name in [
+        r#""../../etc""#,
+        r#""a/b""#,
+        r#"'..'"#,
+        r#""bad\u001b[31mname""#,
+        r#""""#,
+    ] {
+        let src = format!("name = {name}\n{GOOD}");
+        if name == r#""""# {
+            // An empty name is the file's stem.
+            assert_eq!(scenario::parse(&src, "x.toml", "x").unwrap().name, "x");
+            continue;
+        }
+        assert_rejected(&src, "name", "name");
+    }
+}
+
+#[test]
+fn an_error_about_a_strange_key_is_still_one_line() {
+    let src = GOOD.replace("kp = ", "\"k\\np\\u001b[2J\" = ");
+    let text = scenario::parse(&src, "x.toml", "x")
+        .unwrap_err()
+        .to_string();
+    assert!(text.starts_with("scenario x.toml:7: key "), "{text}");
+    assert!(!text.chars().any(char::is_control), "{text:?}");
+}

@@ -10,10 +10,9 @@ use crate::cli::{ClockArg, ScenarioArgs};
 pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
     let mut s = scenario::load(&args.scenario)?;
     if let Some(d) = args.duration {
-        anyhow::ensure!(
-            d.is_finite() && d > 0.0 && d <= 1e6,
-            "--duration {d}: expected 0 < seconds <= 1e6"
-        );
+        if let Err(why) = scenario::check_duration(d) {
+            anyhow::bail!("--duration {d}: key duration_s: {why}");
+        }
         s.duration_s = d;
     }
     Ok(s)

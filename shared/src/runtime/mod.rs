@@ -12,6 +12,7 @@
 pub mod bus;
 pub mod clock;
 pub mod core;
+pub mod cpus;
 pub mod follower;
 pub mod handshake;
 pub mod heart;

@@ -3,17 +3,27 @@
 //! error: the service runs on, and says so in its heartbeat.
 
 use crate::runtime::clock::set_timer_slack_1ns;
+use crate::runtime::cpus;
 use crate::scenario::RuntimeSection;
 
 /// Apply the setup; returns the warnings (empty when everything asked for was granted).
+/// Never panics, whatever `rt` holds: what cannot be done is a warning.
 pub fn apply(rt: &RuntimeSection) -> Vec<String> {
     let mut warnings = Vec::new();
     if !set_timer_slack_1ns() {
         warnings
             .push("cannot set the timer slack to 1 ns: sleeps wake up to 50 us late".to_string());
     }
-    if let Some(cpu) = rt.cpu {
-        // SAFETY: a zeroed cpu_set_t is valid; CPU_SET writes inside it.
+    if let Some(cpu) = rt.cpu.filter(|c| !cpus::exists(*c)) {
+        // The scenario loader refuses such a number; this is for any other caller, since
+        // `CPU_SET` past the end of the set would panic.
+        warnings.push(format!(
+            "cannot pin to CPU {cpu}: this machine has CPUs 0 to {}",
+            cpus::configured() - 1
+        ));
+    } else if let Some(cpu) = rt.cpu {
+        // SAFETY: a zeroed cpu_set_t is valid; `cpu` is below CPU_SETSIZE (checked just
+        // above), so CPU_SET writes inside it.
         let r = unsafe {
             let mut set: libc::cpu_set_t = std::mem::zeroed();
             libc::CPU_SET(cpu, &mut set);

@@ -6,12 +6,13 @@ use std::path::PathBuf;
 pub enum ScenarioError {
     #[error("scenario {name:?} not found: not a file, and not a built-in scenario (built in: {builtins})")]
     NotFound { name: String, builtins: String },
-    #[error("scenario {}: cannot read: {source}", path.display())]
+    #[error("scenario {}: cannot read: {source}", one_line(&path.display().to_string()))]
     Io {
         path: PathBuf,
         source: std::io::Error,
     },
-    /// `scenario deploy/scenarios/x.toml:12: key controller.pid_ftsmc.kp: invalid length 5, expected 6`
+    /// `scenario deploy/scenarios/x.toml:12: key controller.pid_ftsmc.kp: invalid length 5, expected 6`.
+    /// Made with [`ScenarioError::invalid`], so it is one line whatever the file holds.
     #[error("scenario {file}:{line}: key {key}: {message}")]
     Invalid {
         file: String,
@@ -19,4 +20,31 @@ pub enum ScenarioError {
         key: String,
         message: String,
     },
+}
+
+impl ScenarioError {
+    /// An `Invalid` error whose parts are made one line each (see [`one_line`]): a key or
+    /// a file name may hold any character.
+    pub fn invalid(file: &str, line: usize, key: &str, message: &str) -> Self {
+        ScenarioError::Invalid {
+            file: one_line(file),
+            line,
+            key: one_line(key),
+            message: one_line(message.trim()),
+        }
+    }
+}
+
+/// Control characters (newlines, escape sequences) written as Rust escapes: an error is
+/// one line on the terminal and cannot rewrite it.
+pub fn one_line(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
 }

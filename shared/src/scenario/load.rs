@@ -65,34 +65,24 @@ pub fn parse(src: &str, file: &str, default_name: &str) -> Result<Scenario, Scen
         let key = e.path().to_string();
         let inner = e.into_inner();
         let line = inner.span().map(|s| line_of(src, s.start)).unwrap_or(1);
-        ScenarioError::Invalid {
-            file: file.to_string(),
-            line,
-            key: if key == "." {
-                "(top level)".into()
-            } else {
-                key
-            },
-            message: inner.message().trim().to_string(),
-        }
+        let key = if key == "." { "(top level)" } else { &key };
+        ScenarioError::invalid(file, line, key, inner.message())
     })?;
     if scenario.name.is_empty() {
         scenario.name = default_name.to_string();
     }
-    validate(&scenario).map_err(|(key, message)| ScenarioError::Invalid {
-        file: file.to_string(),
-        line: line_of_key(src, &key),
-        key,
-        message,
+    validate(&scenario).map_err(|(key, message)| {
+        ScenarioError::invalid(file, line_of_key(src, &key), &key, &message)
     })?;
     Ok(scenario)
 }
 
 /// 1-based line of a byte offset.
 fn line_of(src: &str, offset: usize) -> usize {
-    src[..offset.min(src.len())]
-        .bytes()
-        .filter(|b| *b == b'\n')
+    // Bytes, not a str slice: an offset inside a character must not panic.
+    src.as_bytes()[..offset.min(src.len())]
+        .iter()
+        .filter(|b| **b == b'\n')
         .count()
         + 1
 }

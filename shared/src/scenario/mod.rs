@@ -11,3 +11,4 @@ mod validate;
 pub use error::ScenarioError;
 pub use load::{builtin_names, load, parse};
 pub use schema::*;
+pub use validate::{check_duration, MAX_DURATION_S};

@@ -1,0 +1,172 @@
+//! The sections about motion: `[actuator]`, `[controller]`, `[disturbance]`,
+//! `[reference]`, `[initial]`, `[metrics]`.
+
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+use super::check::{fail, positive, within, Check};
+use crate::model::kinematics::GIMBAL_EPS;
+use crate::scenario::schema::*;
+
+/// Upper bound of every controller gain (the paper's are at most 300).
+const MAX_GAIN: f64 = 1e9;
+/// Bound of a position (m), a body velocity (m/s, rad/s) and a force or torque (N, N m).
+const MAX_POSITION_M: f64 = 1e4;
+const MAX_VELOCITY: f64 = 100.0;
+const MAX_WRENCH: f64 = 1e6;
+
+pub(super) fn actuator(a: &ActuatorSection) -> Check {
+    positive(
+        "actuator.tau_max",
+        &a.tau_max,
+        MAX_WRENCH,
+        "0 < limit <= 1e6 N, N m",
+    )
+}
+
+fn gains(key: &str, v: &[f64; 6]) -> Check {
+    within(key, v, 0.0, MAX_GAIN, "a gain 0 <= k <= 1e9")
+}
+
+pub(super) fn controller(c: &ControllerSection) -> Check {
+    match c.kind {
+        ControllerKind::PidFtsmc => {
+            let Some(g) = &c.pid_ftsmc else {
+                return fail(
+                    "controller",
+                    "kind = \"pid-ftsmc\" needs a [controller.pid_ftsmc] section",
+                );
+            };
+            for (k, v) in [
+                ("kp", &g.kp),
+                ("ki", &g.ki),
+                ("k1", &g.k1),
+                ("k2", &g.k2),
+                ("k3", &g.k3),
+                ("a", &g.a),
+            ] {
+                gains(&format!("controller.pid_ftsmc.{k}"), v)?;
+            }
+            if !(g.alpha > 1.0 && g.alpha <= 10.0) {
+                return fail(
+                    "controller.pid_ftsmc.alpha",
+                    format!("{}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)", g.alpha),
+                );
+            }
+            if !(g.gamma > 0.0 && g.gamma < 1.0) {
+                return fail(
+                    "controller.pid_ftsmc.gamma",
+                    format!("{}: expected 0 < gamma < 1", g.gamma),
+                );
+            }
+            positive("controller.pid_ftsmc.eps", &[g.eps], 1.0, "0 < eps <= 1")
+        }
+        ControllerKind::Ctc => {
+            let Some(g) = &c.ctc else {
+                return fail(
+                    "controller",
+                    "kind = \"ctc\" needs a [controller.ctc] section",
+                );
+            };
+            gains("controller.ctc.kp", &g.kp)?;
+            gains("controller.ctc.kd", &g.kd)
+        }
+        ControllerKind::Smc => {
+            let Some(g) = &c.smc else {
+                return fail(
+                    "controller",
+                    "kind = \"smc\" needs a [controller.smc] section",
+                );
+            };
+            gains("controller.smc.lambda", &g.lambda)?;
+            gains("controller.smc.K", &g.k)
+        }
+    }
+}
+
+pub(super) fn disturbance(d: &DisturbanceSection) -> Check {
+    match (d.kind, &d.wrench) {
+        (DisturbanceKind::Constant, None) => fail(
+            "disturbance",
+            "kind = \"constant\" needs wrench = [X, Y, Z, K, M, N]",
+        ),
+        (DisturbanceKind::Constant, Some(w)) => within(
+            "disturbance.wrench",
+            w,
+            -MAX_WRENCH,
+            MAX_WRENCH,
+            "|wrench| <= 1e6 N, N m",
+        ),
+        (_, Some(_)) => fail(
+            "disturbance.wrench",
+            "wrench is only for kind = \"constant\"",
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// A pose `[x, y, z, phi, theta, psi]`: positions within 1e4 m, `|phi| <= pi`,
+/// `|psi| <= 2 pi`, and theta strictly inside +-90 deg, where `T(phi, theta)` exists.
+fn pose(key: &str, eta: &[f64; 6]) -> Check {
+    within(
+        key,
+        &eta[..3],
+        -MAX_POSITION_M,
+        MAX_POSITION_M,
+        "|x|, |y|, |z| <= 1e4 m",
+    )?;
+    let [phi, theta, psi] = [eta[3], eta[4], eta[5]];
+    if !(phi.abs() <= PI) {
+        return fail(key, format!("entry 3 (phi) {phi}: expected |phi| <= pi"));
+    }
+    if !(theta.abs() < FRAC_PI_2 && theta.cos() >= GIMBAL_EPS) {
+        return fail(
+            key,
+            format!(
+                "entry 4 (theta) {theta}: expected |theta| < pi/2; T(phi, theta) (eq. 4) does not exist at +-90 deg"
+            ),
+        );
+    }
+    if !(psi.abs() <= TAU) {
+        return fail(key, format!("entry 5 (psi) {psi}: expected |psi| <= 2 pi"));
+    }
+    Ok(())
+}
+
+pub(super) fn reference(r: &ReferenceSection) -> Check {
+    match (r.kind, &r.eta) {
+        (ReferenceKind::Hold, None) => fail(
+            "reference",
+            "kind = \"hold\" needs eta = [x, y, z, phi, theta, psi]",
+        ),
+        (ReferenceKind::Hold, Some(e)) => pose("reference.eta", e),
+        (_, Some(_)) => fail("reference.eta", "eta is only for kind = \"hold\""),
+        _ => Ok(()),
+    }
+}
+
+pub(super) fn initial(i: &InitialSection) -> Check {
+    pose("initial.eta", &i.eta)?;
+    within(
+        "initial.nu",
+        &i.nu,
+        -MAX_VELOCITY,
+        MAX_VELOCITY,
+        "|u|, |v|, |w| <= 100 m/s, |p|, |q|, |r| <= 100 rad/s",
+    )
+}
+
+pub(super) fn metrics(m: &MetricsSection) -> Check {
+    let [w0, w1] = m.window_s;
+    if !(0.0 <= w0 && w0 < w1 && w1 <= 1e6) {
+        return fail(
+            "metrics.window_s",
+            format!("[{w0}, {w1}]: expected [start, end] with 0 <= start < end <= 1e6 s"),
+        );
+    }
+    positive(
+        "metrics.settle_band",
+        &[m.settle_band],
+        1e3,
+        "0 < band <= 1e3 (m or rad)",
+    )
+}

@@ -1,0 +1,94 @@
+//! `[runtime]` and `[bridge]`: what the service processes are told to do.
+
+use super::check::{fail, within, Check};
+use crate::runtime::cpus;
+use crate::scenario::schema::{BridgeSection, RuntimeSection};
+use crate::DT;
+
+pub(super) fn runtime(r: &RuntimeSection) -> Check {
+    if r.vehicle_id.is_empty()
+        || r.vehicle_id.len() > 32
+        || !r
+            .vehicle_id
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
+    {
+        return fail(
+            "runtime.vehicle_id",
+            "expected 1-32 characters of [A-Za-z0-9_-]",
+        );
+    }
+    within(
+        "runtime.command_timeout_ms",
+        &[r.command_timeout_ms],
+        1.0,
+        10_000.0,
+        "1 <= command_timeout_ms <= 10000",
+    )?;
+    within(
+        "runtime.state_timeout_ms",
+        &[r.state_timeout_ms],
+        1.0,
+        10_000.0,
+        "1 <= state_timeout_ms <= 10000",
+    )?;
+    if !(1..=99).contains(&r.fifo_priority) {
+        return fail(
+            "runtime.fifo_priority",
+            format!("{}: expected 1..=99", r.fifo_priority),
+        );
+    }
+    if let Some(cpu) = r.cpu {
+        if !cpus::exists(cpu) {
+            return fail(
+                "runtime.cpu",
+                format!(
+                    "CPU {cpu}: this machine has CPUs 0 to {}",
+                    cpus::configured() - 1
+                ),
+            );
+        }
+    }
+    let tick_us = (DT * 1e6) as u32;
+    let p = &r.phase_us;
+    for (k, v) in [
+        ("plant", p.plant),
+        ("controller", p.controller),
+        ("disturbance", p.disturbance),
+        ("recorder", p.recorder),
+    ] {
+        if v >= tick_us {
+            return fail(
+                &format!("runtime.phase_us.{k}"),
+                format!("{v} us: every phase must be < {tick_us} us (within the tick)"),
+            );
+        }
+    }
+    within(
+        "runtime.start_timeout_s",
+        &[r.start_timeout_s],
+        0.0,
+        1e6,
+        "0 <= seconds <= 1e6 (0: wait forever)",
+    )
+}
+
+pub(super) fn bridge(b: &BridgeSection) -> Check {
+    let r = &b.rates;
+    for (k, v) in [
+        ("state", r.state),
+        ("command", r.command),
+        ("disturbance", r.disturbance),
+        ("telemetry", r.telemetry),
+        ("health", r.health),
+    ] {
+        within(
+            &format!("bridge.rates.{k}"),
+            &[v],
+            0.0,
+            1000.0,
+            "0 to 1000 Hz",
+        )?;
+    }
+    Ok(())
+}
