@@ -447,3 +447,14 @@ fn an_error_about_a_strange_key_is_still_one_line() {
     assert!(text.starts_with("scenario x.toml:7: key "), "{text}");
     assert!(!text.chars().any(char::is_control), "{text:?}");
 }
+
+#[test]
+fn a_multi_line_toml_message_is_joined_on_one_line() {
+    let src = format!("{GOOD}\n[controller.pid_ftsmc]\nalpha = 2.0\n");
+    let text = scenario::parse(&src, "x.toml", "x")
+        .unwrap_err()
+        .to_string();
+    assert!(text.starts_with("scenario x.toml:"), "{text}");
+    assert!(!text.chars().any(char::is_control), "{text:?}");
+    assert!(text.contains("duplicate key"), "{text}");
+}

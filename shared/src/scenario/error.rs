@@ -30,9 +30,20 @@ impl ScenarioError {
             file: one_line(file),
             line,
             key: one_line(key),
-            message: one_line(message.trim()),
+            message: one_line(&joined(message)),
         }
     }
+}
+
+/// toml's multi-line messages ("invalid table header\nduplicate key ...") as one line
+/// joined by ": ".
+fn joined(message: &str) -> String {
+    let parts: Vec<&str> = message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    parts.join(": ")
 }
 
 /// Control characters (newlines, escape sequences) written as Rust escapes: an error is
