@@ -182,7 +182,8 @@ fn usage_errors_exit_64_and_help_exits_0() {
             String::from_utf8_lossy(&out.stderr)
         );
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(stderr.contains("Usage"), "{stderr}");
+        assert!(stderr.starts_with("error: "), "{stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
     }
     for args in [&["--help"][..], &["sim", "--help"], &["run", "--help"]] {
         let out = auv().args(args).output().unwrap();
