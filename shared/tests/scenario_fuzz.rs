@@ -302,6 +302,41 @@ fn every_corpus_file_loads_or_fails_on_one_line() {
     }
 }
 
+/// Every value of the file that sets every key, replaced by every token in turn: each
+/// key meets NaN, infinities, the ends of f64 and i64 and the wrong types at least once.
+#[test]
+fn every_key_meets_every_tricky_token() {
+    let (_, text) = corpus()
+        .iter()
+        .find(|(n, _)| n == "all-sections.toml")
+        .unwrap();
+    let lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let (mut loaded, mut refused_by_a_range_check) = (0, 0);
+    for (line, at) in assignments(&lines) {
+        for token in TOKENS {
+            let mut edited = lines.clone();
+            edited[line].replace_range(at.., token);
+            let src = edited.join("\n");
+            check(&src);
+            match scenario::parse(&src, FILE, "fuzz") {
+                Ok(_) => loaded += 1,
+                Err(scenario::ScenarioError::Invalid { line: l, key, .. })
+                    if l == line + 1 && key != "(top level)" =>
+                {
+                    refused_by_a_range_check += 1
+                }
+                Err(_) => {}
+            }
+        }
+    }
+    // The sweep reaches both sides of the checks, and errors name the edited line.
+    assert!(loaded > 50, "{loaded}");
+    assert!(
+        refused_by_a_range_check > 1000,
+        "{refused_by_a_range_check}"
+    );
+}
+
 #[test]
 fn deep_nesting_and_a_large_file_are_errors_not_crashes() {
     let depth = 10_000;
