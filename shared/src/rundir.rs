@@ -168,6 +168,13 @@ impl RunDir {
             })
     }
 
+    /// Remove the run files (of a run that never started).
+    pub fn discard(&self) {
+        for file in RUN_FILES {
+            let _ = std::fs::remove_file(self.path.join(file));
+        }
+    }
+
     /// Write `name` whole: into a temporary file, then renamed over it (a rename replaces a
     /// symlink, it does not follow it), so a reader never sees half a file.
     pub fn write_atomic(&self, name: &str, bytes: &[u8]) -> Result<(), RunDirError> {

@@ -30,9 +30,10 @@ pub struct RunArgs {
     #[command(flatten)]
     pub zenoh: ZenohArgs,
     /// Exit with status 4 when the plant went without an admitted command (failsafe or
-    /// refused) on more than this fraction of the ticks.
-    #[arg(long, default_value = "0.01")]
-    pub max_no_command: f64,
+    /// refused) on more than this fraction of the ticks (default: the scenario's
+    /// `supervision.max_no_command`, 0.01).
+    #[arg(long)]
+    pub max_no_command: Option<f64>,
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
@@ -41,10 +42,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         args.grace.is_finite() && args.grace >= 0.0 && args.grace <= 600.0,
         "--grace: 0 to 600 s"
     );
+    let max_no_command = args
+        .max_no_command
+        .unwrap_or(scenario.supervision.max_no_command);
     anyhow::ensure!(
-        args.max_no_command.is_finite() && (0.0..=1.0).contains(&args.max_no_command),
-        "--max-no-command {}: a fraction from 0 to 1",
-        args.max_no_command
+        max_no_command.is_finite() && (0.0..=1.0).contains(&max_no_command),
+        "--max-no-command {max_no_command}: a fraction from 0 to 1"
     );
     let out = args
         .common
@@ -59,7 +62,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         grace: std::time::Duration::from_secs_f64(args.grace),
         bridge: (scenario.bridge.enabled && !args.no_bridge).then_some(args.zenoh.clone()),
         overwrite: args.common.overwrite,
-        max_no_command: args.max_no_command,
+        max_no_command,
         scenario,
     };
     supervisor::run(plan)

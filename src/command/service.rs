@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use auv_shared::reference::AnyReference;
 use auv_shared::rundir::RunDir;
+use auv_shared::runtime::handshake::StoppedBeforeStart;
 use auv_shared::runtime::instance::InstanceLock;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::scenario::Scenario;
@@ -30,15 +31,18 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     }
     // One instance per service per vehicle: taken before anything else is opened.
     let _instance = InstanceLock::service(&scenario.runtime.vehicle_id, args.name.as_str())?;
-    start(
+    match start(
         args.name,
         &scenario,
         args.common.out.clone(),
         args.common.overwrite,
         &args.zenoh,
-    )
-    .with_context(|| format!("{} service", args.name.as_str()))?;
-    Ok(ExitCode::SUCCESS)
+    ) {
+        Ok(()) => Ok(ExitCode::SUCCESS),
+        // Called off before the start (a supervisor whose run did not start): not an error.
+        Err(e) if e.downcast_ref::<StoppedBeforeStart>().is_some() => Ok(ExitCode::SUCCESS),
+        Err(e) => Err(e.context(format!("{} service", args.name.as_str()))),
+    }
 }
 
 #[derive(Args, Debug)]

@@ -73,6 +73,8 @@ enum Ending {
     },
     Interrupted,
     Timeout,
+    /// The bridge could not start and the scenario requires it.
+    BridgeFailed(String),
 }
 
 pub fn run(plan: RunPlan) -> Result<ExitCode> {
@@ -136,8 +138,22 @@ pub fn run(plan: RunPlan) -> Result<ExitCode> {
             &stop,
             Duration::from_secs(30),
             with_bridge,
-            |mon| check_children(&mut kids, mon, None),
+            |mon| bridge_started(&mut kids).or_else(|| check_children(&mut kids, mon, None)),
         );
+        // A bridge that the scenario does not require may fail: then the run goes on
+        // without it.
+        let ready = match ready {
+            Err(Ending::BridgeFailed(why)) if !s.bridge.required => {
+                eprintln!("auv: warning: {why}; the run goes on without remote monitoring (bridge.required = false)");
+                if let Some(b) = kids.iter().find(|k| k.name == "bridge") {
+                    b.signal(libc::SIGKILL);
+                }
+                wait_ready(&mut mon, &stop, Duration::from_secs(30), false, |mon| {
+                    check_children(&mut kids, mon, None)
+                })
+            }
+            other => other,
+        };
         // 2. The epoch, 3. the run.
         let epoch_ns = epoch(plan.clock);
         ending = match ready {
@@ -216,6 +232,11 @@ fn wait_ready(
         let bridge_pending = bridge
             && mon.phase(ServiceKind::Bridge) < phase::READY
             && t0.elapsed() < Duration::from_secs(5);
+        if bridge && !bridge_pending && mon.phase(ServiceKind::Bridge) < phase::READY {
+            return Err(Ending::BridgeFailed(
+                "the Zenoh bridge was not ready within 5 s".into(),
+            ));
+        }
         if ServiceKind::TICKING
             .iter()
             .all(|k| mon.phase(*k) >= phase::READY)
@@ -330,7 +351,20 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
     Ok(kids)
 }
 
-/// The bridge may die without stopping the vehicle: say so once.
+/// Before the epoch: a bridge that exited has failed to start.
+fn bridge_started(kids: &mut [Child]) -> Option<Ending> {
+    let b = kids.iter_mut().find(|k| k.name == "bridge")?;
+    if b.exit.is_none() && b.poll() {
+        return Some(Ending::BridgeFailed(format!(
+            "the Zenoh bridge (pid {}) {} before it was ready",
+            b.pid,
+            b.exit.expect("polled")
+        )));
+    }
+    None
+}
+
+/// After the epoch the bridge may die without stopping the vehicle: say so once.
 fn check_bridge(kids: &mut [Child], epoch_ns: Option<u64>) {
     if let Some(b) = kids.iter_mut().find(|k| k.name == "bridge") {
         let was_running = b.exit.is_none();
@@ -464,7 +498,7 @@ fn shutdown(
                 s.runtime.command_timeout_ms * 1e-3 + 0.05,
             ));
         }
-        Ending::Interrupted | Ending::Timeout => {}
+        Ending::Interrupted | Ending::Timeout | Ending::BridgeFailed(_) => {}
     }
     if let Ending::Hung { pid, .. } = ending {
         // A stopped process does not act on SIGTERM.
@@ -528,6 +562,13 @@ fn report(
     wall_s: f64,
 ) -> Result<ExitCode> {
     let out = &plan.out;
+    if let Ending::BridgeFailed(why) = ending {
+        // Nothing ran: leave the directory as it was, so the same --out works next time.
+        if let Ok(dir) = RunDir::reopen(out) {
+            dir.discard();
+        }
+        bail!("{why}; the run was not started (--no-bridge, or [bridge] required = false, runs without it)");
+    }
     let recorder = kids.iter().find(|k| k.name == "recorder");
     let recorder_clean = recorder.is_some_and(|k| k.exit == Some(Exit::Code(0)));
     let written: Option<RunSummary> = std::fs::read_to_string(out.join("summary.json"))
@@ -633,6 +674,7 @@ fn report(
             Ok(ExitCode::from(EXIT_INTERRUPTED))
         }
         Ending::Timeout => bail!("the run did not finish in time; the stack was stopped"),
+        Ending::BridgeFailed(why) => bail!("{why}"),
     }
 }
 

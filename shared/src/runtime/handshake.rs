@@ -13,6 +13,12 @@ use crate::runtime::names;
 use crate::runtime::stats::TickStats;
 use crate::runtime::stop::StopFlag;
 
+/// SIGTERM/SIGINT came before the run started: the supervisor called the start off. Not
+/// a failure of the service.
+#[derive(Debug, thiserror::Error)]
+#[error("stopped before the run started")]
+pub struct StoppedBeforeStart;
+
 #[derive(Clone, Copy, Debug)]
 pub struct Start {
     pub epoch_ns: u64,
@@ -45,7 +51,7 @@ pub fn await_start(
             });
         }
         if stop.is_set() {
-            bail!("stopped before the run started");
+            return Err(StoppedBeforeStart.into());
         }
         if !timeout.is_zero() && t0.elapsed() > timeout {
             bail!("no run control from a supervisor within {timeout:?} (start the stack with `auv run`, or `auv start` for services started one by one)");

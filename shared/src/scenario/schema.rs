@@ -36,6 +36,25 @@ pub struct Scenario {
     pub runtime: RuntimeSection,
     #[serde(default)]
     pub bridge: BridgeSection,
+    #[serde(default)]
+    pub supervision: SupervisionSection,
+}
+
+/// `[supervision]`: what `auv run` holds a run to.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisionSection {
+    /// A run with more than this fraction of its ticks without an admitted command
+    /// (failsafe or refused) exits with status 4 (`--max-no-command` overrides it).
+    pub max_no_command: f64,
+}
+
+impl Default for SupervisionSection {
+    fn default() -> Self {
+        Self {
+            max_no_command: 0.01,
+        }
+    }
 }
 
 /// `[bridge]`: the Zenoh bridge that `auv run` starts with the services.
@@ -43,6 +62,9 @@ pub struct Scenario {
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeSection {
     pub enabled: bool,
+    /// A bridge that cannot start fails the run (`false`: a warning, and the run goes on
+    /// without remote monitoring).
+    pub required: bool,
     /// Forwarding rate per topic (Hz, at most 1000).
     pub rates: BridgeRates,
 }
@@ -51,6 +73,7 @@ impl Default for BridgeSection {
     fn default() -> Self {
         Self {
             enabled: true,
+            required: true,
             rates: BridgeRates::default(),
         }
     }

@@ -90,5 +90,6 @@ pub(super) fn validate(s: &Scenario) -> Check {
     motion::initial(&s.initial)?;
     motion::metrics(&s.metrics)?;
     runtime::runtime(&s.runtime)?;
+    runtime::supervision(&s.supervision)?;
     runtime::bridge(&s.bridge)
 }

@@ -2,7 +2,7 @@
 
 use super::check::{fail, within, Check};
 use crate::runtime::cpus;
-use crate::scenario::schema::{BridgeSection, RuntimeSection};
+use crate::scenario::schema::{BridgeSection, RuntimeSection, SupervisionSection};
 use crate::DT;
 
 pub(super) fn runtime(r: &RuntimeSection) -> Check {
@@ -91,4 +91,14 @@ pub(super) fn bridge(b: &BridgeSection) -> Check {
         )?;
     }
     Ok(())
+}
+
+pub(super) fn supervision(s: &SupervisionSection) -> Check {
+    within(
+        "supervision.max_no_command",
+        &[s.max_no_command],
+        0.0,
+        1.0,
+        "a fraction 0 <= f <= 1",
+    )
 }
