@@ -36,6 +36,8 @@ pub enum Command {
     Monitor(MonitorArgs),
     /// List the built-in scenarios.
     Scenarios,
+    /// Make a vehicle's signing key pair (secret for the bridge, public for monitors).
+    Keygen(crate::command::keygen::KeygenArgs),
 }
 
 /// How the bridge reaches Zenoh.
@@ -51,6 +53,10 @@ pub struct ZenohArgs {
     /// Forward state, command, disturbance and telemetry at this rate (Hz, up to 1000).
     #[arg(long)]
     pub bridge_rate: Option<f64>,
+    /// The bridge's secret key file (`auv keygen`); default: the scenario's
+    /// [bridge] signing_key, else an ephemeral key no monitor can trust.
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

@@ -42,6 +42,7 @@ fn main() -> ExitCode {
         Command::Monitor(args) => command::monitor::run(args),
         Command::Start(args) => command::start::run(args),
         Command::Scenarios => command::scenarios::run(),
+        Command::Keygen(args) => command::keygen::run(args),
     };
     match result {
         Ok(code) => code,

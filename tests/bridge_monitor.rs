@@ -239,6 +239,7 @@ fn garbage_on_the_wire_does_not_stop_the_monitor() {
         encode(&Envelope {
             format_version: version,
             vehicle_id: vehicle.to_string(),
+            run_id: 0,
             tick,
             timestamp_ns: 0,
             payload: Payload::State {

@@ -75,13 +75,13 @@ impl View {
                             (ticks, tick_rate_hz, deadline_misses, lateness_p99_us),
                         );
                     }
-                    Payload::Disturbance { .. } => {}
+                    Payload::Disturbance { .. } | Payload::Roster { .. } | Payload::Info(_) => {}
                 }
             }
         }
     }
 
-    fn draw(&self, f: &mut Frame, vehicle: &str, bad: u64) {
+    fn draw(&self, f: &mut Frame, vehicle: &str, bad: u64, verified: bool) {
         let [top, mid, bottom] = Layout::vertical([
             Constraint::Length(9),
             Constraint::Length(8),
@@ -98,10 +98,11 @@ impl View {
             ])
         });
         let title = format!(
-            " auv {vehicle}  t = {:.3} s  ({} samples, {} bad) ",
+            " auv {vehicle}  t = {:.3} s  ({} samples, {} bad, {}) ",
             self.tick as f64 * 1e-3,
             self.samples,
-            bad
+            bad,
+            if verified { "signed" } else { "NOT VERIFIED" }
         );
         f.render_widget(
             Table::new(
@@ -220,8 +221,8 @@ pub fn run(mut feed: Feed, vehicle: &str) -> Result<()> {
             }
             if last_draw.elapsed() >= Duration::from_millis(100) {
                 last_draw = Instant::now();
-                let bad = feed.bad;
-                terminal.draw(|f| view.draw(f, vehicle, bad))?;
+                let (bad, verified) = (feed.bad, feed.verifying());
+                terminal.draw(|f| view.draw(f, vehicle, bad, verified))?;
             }
             if event::poll(Duration::ZERO)? {
                 if let TermEvent::Key(k) = event::read()? {

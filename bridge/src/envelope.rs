@@ -1,16 +1,34 @@
 //! The wire format: a small versioned envelope around one payload, encoded with bincode 2
-//! (standard configuration). The format version comes first, so a decoder can tell an
-//! old or new sender from garbage.
+//! (standard configuration), then a fixed trailer that signs it (see [`crate::auth`]):
+//!
+//! ```text
+//! body = bincode(Envelope)          format_version comes first
+//! wire = body || key_id (8 bytes) || Ed25519 signature (64 bytes)
+//! ```
+//!
+//! The format version comes first, so a decoder can tell an old or new sender from garbage;
+//! the body's own length tells where the trailer starts, so a body without one (unsigned)
+//! is told apart from a signed one without a flag a forger could flip.
 
 use serde::{Deserialize, Serialize};
 
-/// Bump on any change of [`Envelope`] or [`Payload`].
-pub const FORMAT_VERSION: u16 = 1;
+/// Bump on any change of [`Envelope`], [`Payload`] or the trailer. 2: `run_id`, the
+/// signature trailer, roster and info payloads.
+pub const FORMAT_VERSION: u16 = 2;
+
+/// The first bytes of the signer's public key: says which key signed, so a verifier can
+/// tell "another key" from "a bad signature". Not a security property in itself.
+pub const KEY_ID_LEN: usize = 8;
+pub const SIGNATURE_LEN: usize = 64;
+pub const TRAILER_LEN: usize = KEY_ID_LEN + SIGNATURE_LEN;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Envelope {
     pub format_version: u16,
     pub vehicle_id: String,
+    /// The bridge's start time, ns since the Unix epoch: which run of the bridge sent this
+    /// (the epoch of the monitor's replay rule: a later run resets it, an earlier is refused).
+    pub run_id: u64,
     pub tick: u64,
     /// Wall-clock time of the bridging, ns since the Unix epoch.
     pub timestamp_ns: u64,
@@ -57,6 +75,27 @@ pub enum Payload {
         /// Ticks per second over the last heartbeat interval.
         tick_rate_hz: f64,
     },
+    /// `auv/<id>/roster`: the services alive now (liveliness tokens cannot be signed).
+    Roster {
+        alive: Vec<String>,
+    },
+    /// The answer of the `auv/<id>/info` queryable.
+    Info(Info),
+}
+
+/// What the `auv/<id>/info` queryable answers.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Info {
+    pub vehicle_id: String,
+    pub scenario: String,
+    pub software_version: String,
+    pub format_version: u16,
+    /// Wall-clock time of tick 0, ns since the Unix epoch (null until the run starts).
+    pub start_time_unix_ns: Option<u64>,
+    pub tick_rate_hz: f64,
+    /// The bridge's Ed25519 public key, hex (what `auv keygen` wrote to `<vehicle>.pub`,
+    /// or an ephemeral key nobody can trust).
+    pub public_key: String,
 }
 
 impl Payload {
@@ -67,11 +106,13 @@ impl Payload {
             Payload::Disturbance { .. } => "disturbance",
             Payload::Telemetry { .. } => "telemetry",
             Payload::Health { .. } => "health",
+            Payload::Roster { .. } => "roster",
+            Payload::Info(_) => "info",
         }
     }
 }
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum DecodeError {
     #[error("payload does not decode: {0}")]
     Garbage(String),
@@ -87,12 +128,27 @@ fn config() -> impl bincode::config::Config {
     bincode::config::standard().with_limit::<MAX_ENVELOPE_BYTES>()
 }
 
+/// The unsigned body (what [`crate::auth::Signer::sign`] appends a trailer to).
 pub fn encode(e: &Envelope) -> Vec<u8> {
     bincode::serde::encode_to_vec(e, config()).expect("an envelope always encodes")
 }
 
-/// Decode bytes from the network: never panics, whatever they are.
-pub fn decode(bytes: &[u8]) -> Result<Envelope, DecodeError> {
+/// Append the body to `out` (a buffer reused by the caller: no allocation once it is big
+/// enough).
+pub fn encode_into(e: &Envelope, out: &mut Vec<u8>) {
+    bincode::serde::encode_into_std_write(e, out, config()).expect("an envelope always encodes");
+}
+
+/// One sample's bytes, split: the envelope, its body, and the trailer if there is one.
+#[derive(Debug)]
+pub struct Parts<'a> {
+    pub env: Envelope,
+    pub body: &'a [u8],
+    pub trailer: Option<(&'a [u8], &'a [u8])>,
+}
+
+/// Decode bytes from the network into their parts: never panics, whatever they are.
+pub fn decode_parts(bytes: &[u8]) -> Result<Parts<'_>, DecodeError> {
     let (version, _): (u16, usize) = bincode::decode_from_slice(bytes, config())
         .map_err(|e| DecodeError::Garbage(e.to_string()))?;
     if version != FORMAT_VERSION {
@@ -100,13 +156,19 @@ pub fn decode(bytes: &[u8]) -> Result<Envelope, DecodeError> {
     }
     let (env, used): (Envelope, usize) = bincode::serde::decode_from_slice(bytes, config())
         .map_err(|e| DecodeError::Garbage(e.to_string()))?;
-    if used != bytes.len() {
-        return Err(DecodeError::Garbage(format!(
-            "{} trailing bytes",
-            bytes.len() - used
-        )));
-    }
-    Ok(env)
+    let (body, rest) = bytes.split_at(used);
+    let trailer = match rest.len() {
+        0 => None,
+        TRAILER_LEN => Some(rest.split_at(KEY_ID_LEN)),
+        n => return Err(DecodeError::Garbage(format!("{n} trailing bytes"))),
+    };
+    Ok(Parts { env, body, trailer })
+}
+
+/// Decode without verifying (a monitor without `--trust`): signed or not, as long as it
+/// is well formed.
+pub fn decode(bytes: &[u8]) -> Result<Envelope, DecodeError> {
+    decode_parts(bytes).map(|p| p.env)
 }
 
 #[cfg(test)]
@@ -117,6 +179,7 @@ mod tests {
         Envelope {
             format_version: FORMAT_VERSION,
             vehicle_id: "rov1".into(),
+            run_id: 5,
             tick: 42,
             timestamp_ns: 1,
             payload: Payload::State {
@@ -132,6 +195,23 @@ mod tests {
     #[test]
     fn round_trip() {
         assert_eq!(decode(&encode(&sample())).unwrap(), sample());
+        let mut buf = vec![9, 9];
+        encode_into(&sample(), &mut buf);
+        assert_eq!(&buf[2..], &encode(&sample())[..]);
+    }
+
+    #[test]
+    fn a_trailer_is_split_off_and_other_lengths_are_garbage() {
+        let mut b = encode(&sample());
+        let n = b.len();
+        assert!(decode_parts(&b).unwrap().trailer.is_none());
+        b.extend_from_slice(&[7u8; TRAILER_LEN]);
+        let p = decode_parts(&b).unwrap();
+        assert_eq!(p.body.len(), n);
+        let (id, sig) = p.trailer.unwrap();
+        assert_eq!((id.len(), sig.len()), (KEY_ID_LEN, SIGNATURE_LEN));
+        b.push(0);
+        assert!(matches!(decode_parts(&b), Err(DecodeError::Garbage(_))));
     }
 
     #[test]

@@ -1,6 +1,9 @@
 //! The network side of the stack, read-only by construction.
 //!
-//! - [`envelope`]: the versioned wire format (serde + bincode 2).
+//! - [`envelope`]: the versioned wire format (serde + bincode 2, signature trailer).
+//! - [`auth`]: Ed25519 signing (bridge) and verification with the replay rule (monitor).
+//! - [`keyfile`]: the key files of `auv keygen`.
+//! - [`options`]: the bridge's options, checked before anything starts.
 //! - [`keys`]: the Zenoh key expressions, `auv/<vehicle_id>/...`.
 //! - [`rate`]: per-topic forwarding rates.
 //! - [`zconfig`]: Zenoh configuration from `deploy/zenoh/*.json5` with command-line overrides.
@@ -10,10 +13,13 @@
 //! Nothing that arrives over Zenoh can change what the vehicle does: the bridge declares no
 //! subscriber, and its one queryable only answers with static run information.
 
+pub mod auth;
 pub mod dashboard;
 pub mod envelope;
+pub mod keyfile;
 pub mod keys;
 pub mod monitor;
+pub mod options;
 pub mod rate;
 pub mod service;
 pub mod zconfig;

@@ -1,19 +1,29 @@
 //! The remote side: `auv monitor`. Decodes what the bridge publishes; bad input (bytes that
 //! do not decode, a wrong format version, a foreign vehicle id under our key) is counted and
 //! skipped with a rate-limited warning, never a panic or a stall.
+//!
+//! With a trusted key (`--trust`), every sample, roster and `info` reply must carry a good
+//! signature of that key over its key expression and pass the replay rule
+//! ([`crate::auth`]); aliveness is then taken from the signed roster only, since anyone can
+//! declare a liveliness token.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::io::Write;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use auv_shared::runtime::clock::now_ns;
+use ed25519_dalek::VerifyingKey;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::key_expr::KeyExpr;
+use zenoh::query::Reply;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::Wait;
 
-use crate::envelope::{decode, DecodeError, Envelope, Payload};
+use crate::auth::{Rejection, Verifier};
+use crate::envelope::{decode, DecodeError, Envelope, Info, Payload};
 use crate::keys;
-use crate::service::Info;
 use crate::zerr;
 
 /// What arrives, decoded.
@@ -22,50 +32,137 @@ pub enum Event {
     Alive { service: String, alive: bool },
 }
 
+/// The public keys of `--trust` (one file per vehicle, from `auv keygen`).
+#[derive(Default)]
+pub struct Trust {
+    keys: BTreeMap<String, VerifyingKey>,
+}
+
+impl Trust {
+    pub fn load(files: &[PathBuf]) -> Result<Self> {
+        let mut keys = BTreeMap::new();
+        for f in files {
+            let (v, k) = crate::keyfile::load_public(f, None)?;
+            anyhow::ensure!(
+                keys.insert(v.clone(), k).is_none(),
+                "--trust {}: a second key for vehicle {v:?}",
+                f.display()
+            );
+        }
+        Ok(Self { keys })
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.keys.is_empty()
+    }
+
+    /// The verifier of `vehicle`, or an error if no trusted key is for it.
+    pub fn verifier(&self, vehicle: &str) -> Result<Verifier> {
+        match self.keys.get(vehicle) {
+            Some(k) => Ok(Verifier::new(vehicle, *k)),
+            None => anyhow::bail!(
+                "--trust: no key for vehicle {vehicle:?} (the keys given are for: {})",
+                self.keys.keys().cloned().collect::<Vec<_>>().join(", ")
+            ),
+        }
+    }
+}
+
+type Sub = zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>;
+
 /// A session subscribed to one vehicle, with the bad-input bookkeeping.
 pub struct Feed {
     _session: zenoh::Session,
-    sub: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<Sample>>,
-    alive: Option<zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<Sample>>>,
+    sub: Sub,
+    /// Liveliness tokens (without a verifier only).
+    alive: Option<Sub>,
+    /// The signed roster, when aliveness is wanted and `sub` does not already carry it.
+    roster: Option<Sub>,
+    /// The replies to the `info` query made at the start (with a verifier only).
+    info: Option<FifoChannelHandler<Reply>>,
     vehicle: String,
+    verifier: Option<Verifier>,
+    want_alive: bool,
+    roster_alive: BTreeSet<String>,
+    pending: VecDeque<Event>,
     pub bad: u64,
+    /// Refused samples per kind of [`Rejection`] (and "undecodable", "wrong vehicle").
+    pub rejected: BTreeMap<&'static str, u64>,
     last_warning: Option<Instant>,
     unwarned: u64,
 }
 
 impl Feed {
     /// Subscribe to `auv/<vehicle>/<topic>` (`**`: everything) and, if asked, to the
-    /// vehicle's liveliness tokens (with history: the tokens alive now arrive first).
-    pub fn open(session: zenoh::Session, vehicle: &str, topic: &str, alive: bool) -> Result<Self> {
+    /// vehicle's aliveness: its liveliness tokens (with history: the tokens alive now arrive
+    /// first), or with a verifier its signed roster (within a second).
+    pub fn open(
+        session: zenoh::Session,
+        vehicle: &str,
+        topic: &str,
+        alive: bool,
+        verifier: Option<Verifier>,
+    ) -> Result<Self> {
+        let topic_key = keys::topic(vehicle, topic);
         let sub = session
-            .declare_subscriber(keys::topic(vehicle, topic))
+            .declare_subscriber(topic_key.clone())
             .wait()
             .map_err(zerr)?;
-        let alive = if alive {
-            Some(
+        let roster_key = keys::topic(vehicle, "roster");
+        let covers_roster = KeyExpr::try_from(topic_key.as_str())
+            .map_err(zerr)?
+            .intersects(&KeyExpr::try_from(roster_key.as_str()).map_err(zerr)?);
+        let (mut alive_sub, mut roster, mut info) = (None, None, None);
+        if verifier.is_some() {
+            if alive && !covers_roster {
+                roster = Some(
+                    session
+                        .declare_subscriber(roster_key)
+                        .wait()
+                        .map_err(zerr)?,
+                );
+            }
+            info = session
+                .get(keys::info(vehicle))
+                .timeout(Duration::from_secs(5))
+                .wait()
+                .ok();
+        } else if alive {
+            alive_sub = Some(
                 session
                     .liveliness()
                     .declare_subscriber(keys::alive(vehicle, "*"))
                     .history(true)
                     .wait()
                     .map_err(zerr)?,
-            )
-        } else {
-            None
-        };
+            );
+        }
         Ok(Self {
             _session: session,
             sub,
-            alive,
+            alive: alive_sub,
+            roster,
+            info,
             vehicle: vehicle.to_string(),
+            verifier,
+            want_alive: alive,
+            roster_alive: BTreeSet::new(),
+            pending: VecDeque::new(),
             bad: 0,
+            rejected: BTreeMap::new(),
             last_warning: None,
             unwarned: 0,
         })
     }
 
-    fn reject(&mut self, key: &str, why: &str) {
+    /// Whether samples are checked against a trusted key.
+    pub fn verifying(&self) -> bool {
+        self.verifier.is_some()
+    }
+
+    fn reject(&mut self, key: &str, kind: &'static str, why: &str) {
         self.bad += 1;
+        *self.rejected.entry(kind).or_default() += 1;
         self.unwarned += 1;
         if self
             .last_warning
@@ -81,49 +178,137 @@ impl Feed {
         }
     }
 
+    /// One line: how many samples were refused, by kind.
+    pub fn rejection_summary(&self) -> String {
+        let kinds: Vec<String> = self
+            .rejected
+            .iter()
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect();
+        format!("{} bad samples skipped ({})", self.bad, kinds.join(", "))
+    }
+
+    /// A signed roster: the services that came or went since the last one, as events.
+    fn roster(&mut self, alive: Vec<String>) {
+        let now: BTreeSet<String> = alive.into_iter().collect();
+        for gone in self.roster_alive.difference(&now) {
+            self.pending.push_back(Event::Alive {
+                service: gone.clone(),
+                alive: false,
+            });
+        }
+        for came in now.difference(&self.roster_alive) {
+            self.pending.push_back(Event::Alive {
+                service: came.clone(),
+                alive: true,
+            });
+        }
+        self.roster_alive = now;
+    }
+
+    /// A sample, checked; `Some` if it is to be shown.
+    fn admit(&mut self, s: &Sample) -> Option<Event> {
+        let key = s.key_expr().as_str().to_string();
+        if s.kind() != SampleKind::Put {
+            return None;
+        }
+        let bytes = s.payload().to_bytes();
+        let result = match &mut self.verifier {
+            Some(v) => v.verify(&key, &bytes),
+            None => match decode(&bytes) {
+                Ok(env)
+                    if env.vehicle_id == self.vehicle
+                        && keys::vehicle_of(&key) == Some(self.vehicle.as_str()) =>
+                {
+                    Ok(env)
+                }
+                Ok(env) => Err(Rejection::WrongVehicle(env.vehicle_id)),
+                Err(e) => Err(Rejection::Decode(e)),
+            },
+        };
+        match result {
+            Ok(env) => {
+                if let (true, true, Payload::Roster { alive }) =
+                    (self.verifying(), self.want_alive, &env.payload)
+                {
+                    self.roster(alive.clone());
+                }
+                Some(Event::Sample { key, env })
+            }
+            Err(r) => {
+                let why = match &r {
+                    Rejection::Decode(DecodeError::Version(v)) => format!("format version {v}"),
+                    r => r.to_string(),
+                };
+                self.reject(&key, r.kind(), &why);
+                None
+            }
+        }
+    }
+
+    fn poll_side_channels(&mut self) {
+        if let Some(a) = &self.alive {
+            while let Ok(Some(s)) = a.try_recv() {
+                let service = keys::last_chunk(s.key_expr().as_str()).to_string();
+                self.pending.push_back(Event::Alive {
+                    service,
+                    alive: s.kind() == SampleKind::Put,
+                });
+            }
+        }
+        let rosters: Vec<Sample> = match &self.roster {
+            Some(r) => std::iter::from_fn(|| r.try_recv().ok().flatten()).collect(),
+            None => Vec::new(),
+        };
+        for s in rosters {
+            let _ = self.admit(&s);
+        }
+        let mut replies = Vec::new();
+        if let Some(info) = &self.info {
+            loop {
+                match info.try_recv() {
+                    Ok(Some(r)) => replies.push(r),
+                    Ok(None) => break,
+                    Err(_) => {
+                        self.info = None;
+                        break;
+                    }
+                }
+            }
+        }
+        for r in replies {
+            let Ok(s) = r.result() else { continue };
+            let key = s.key_expr().as_str().to_string();
+            let bytes = s.payload().to_bytes();
+            if let Some(v) = &mut self.verifier {
+                if let Err(e) = v.verify_info(&key, &bytes) {
+                    self.reject(&key, e.kind(), &format!("info reply: {e}"));
+                }
+            }
+        }
+    }
+
     /// The next event, or `None` after `wait`.
     pub fn next(&mut self, wait: Duration) -> Option<Event> {
         let until = Instant::now() + wait;
         loop {
-            if let Some(a) = &self.alive {
-                if let Ok(Some(s)) = a.try_recv() {
-                    let service = keys::last_chunk(s.key_expr().as_str()).to_string();
-                    return Some(Event::Alive {
-                        service,
-                        alive: s.kind() == SampleKind::Put,
-                    });
-                }
+            self.poll_side_channels();
+            if let Some(e) = self.pending.pop_front() {
+                return Some(e);
             }
             let slice = until
                 .saturating_duration_since(Instant::now())
                 .min(Duration::from_millis(10));
-            match self.sub.recv_timeout(slice) {
-                Ok(Some(s)) => {
-                    let key = s.key_expr().as_str().to_string();
-                    if s.kind() != SampleKind::Put {
-                        continue;
+            if let Ok(Some(s)) = self.sub.recv_timeout(slice) {
+                if let Some(e) = self.admit(&s) {
+                    // A roster seen on the main subscription may have queued alive events:
+                    // they come first, the sample after.
+                    if self.pending.is_empty() {
+                        return Some(e);
                     }
-                    match decode(&s.payload().to_bytes()) {
-                        Ok(env)
-                            if env.vehicle_id == self.vehicle
-                                && keys::vehicle_of(&key) == Some(self.vehicle.as_str()) =>
-                        {
-                            return Some(Event::Sample { key, env });
-                        }
-                        Ok(env) => self.reject(
-                            &key,
-                            &format!(
-                                "vehicle id {:?} under the key of {:?}",
-                                env.vehicle_id, self.vehicle
-                            ),
-                        ),
-                        Err(DecodeError::Version(v)) => {
-                            self.reject(&key, &format!("format version {v}"))
-                        }
-                        Err(e) => self.reject(&key, &e.to_string()),
-                    }
+                    self.pending.push_back(e);
+                    return self.pending.pop_front();
                 }
-                Ok(None) | Err(_) => {}
             }
             if Instant::now() >= until {
                 return None;
@@ -136,36 +321,98 @@ pub fn open_session(config: zenoh::Config) -> Result<zenoh::Session> {
     zenoh::open(config).wait().map_err(zerr)
 }
 
-/// The vehicles whose liveliness tokens can be seen, with their live services and info.
+/// A vehicle as a listing sees it.
+#[derive(Default, Debug)]
+pub struct Seen {
+    pub alive: BTreeSet<String>,
+    pub info: Option<Info>,
+}
+
+fn info_of(env: Envelope) -> Option<Info> {
+    match env.payload {
+        Payload::Info(i) => Some(i),
+        _ => None,
+    }
+}
+
+/// The vehicles that can be seen, with their live services and info. Without a trust
+/// store: every vehicle with a liveliness token, as it says. With one: only vehicles whose
+/// signed roster or info reply verifies with a trusted key (the rest counted in `ignored`).
 pub fn list_vehicles(
     session: &zenoh::Session,
     wait: Duration,
-) -> Result<BTreeMap<String, (BTreeSet<String>, Option<Info>)>> {
-    let mut out: BTreeMap<String, (BTreeSet<String>, Option<Info>)> = BTreeMap::new();
+    trust: Option<&Trust>,
+    ignored: &mut u64,
+) -> Result<BTreeMap<String, Seen>> {
+    let mut out: BTreeMap<String, Seen> = BTreeMap::new();
+    let Some(trust) = trust else {
+        let replies = session
+            .liveliness()
+            .get("auv/*/alive/*")
+            .timeout(wait)
+            .wait()
+            .map_err(zerr)?;
+        while let Ok(r) = replies.recv() {
+            if let Ok(s) = r.result() {
+                let key = s.key_expr().as_str();
+                if let Some(v) = keys::vehicle_of(key) {
+                    out.entry(v.to_string())
+                        .or_default()
+                        .alive
+                        .insert(keys::last_chunk(key).to_string());
+                }
+            }
+        }
+        for (v, seen) in out.iter_mut() {
+            if let Ok(replies) = session.get(keys::info(v)).timeout(wait).wait() {
+                while let Ok(r) = replies.recv() {
+                    if let Ok(s) = r.result() {
+                        seen.info = decode(&s.payload().to_bytes()).ok().and_then(info_of);
+                    }
+                }
+            }
+        }
+        return Ok(out);
+    };
+    let until = Instant::now() + wait;
+    let rosters = session
+        .declare_subscriber("auv/*/roster")
+        .wait()
+        .map_err(zerr)?;
     let replies = session
-        .liveliness()
-        .get("auv/*/alive/*")
+        .get("auv/*/info")
         .timeout(wait)
         .wait()
         .map_err(zerr)?;
+    let mut verifiers: BTreeMap<String, Verifier> = BTreeMap::new();
+    let mut check = |key: &str, bytes: &[u8]| -> Option<(String, Envelope)> {
+        let v = keys::vehicle_of(key)?.to_string();
+        if !verifiers.contains_key(&v) {
+            verifiers.insert(v.clone(), trust.verifier(&v).ok()?);
+        }
+        let env = verifiers.get_mut(&v)?.authentic(key, bytes).ok()?;
+        Some((v, env))
+    };
     while let Ok(r) = replies.recv() {
-        if let Ok(s) = r.result() {
-            let key = s.key_expr().as_str();
-            if let Some(v) = keys::vehicle_of(key) {
-                out.entry(v.to_string())
-                    .or_default()
-                    .0
-                    .insert(keys::last_chunk(key).to_string());
-            }
+        let Ok(s) = r.result() else { continue };
+        match check(s.key_expr().as_str(), &s.payload().to_bytes()) {
+            Some((v, env)) => out.entry(v).or_default().info = info_of(env),
+            None => *ignored += 1,
         }
     }
-    for (v, (_, info)) in out.iter_mut() {
-        if let Ok(replies) = session.get(keys::info(v)).timeout(wait).wait() {
-            while let Ok(r) = replies.recv() {
-                if let Ok(s) = r.result() {
-                    *info = serde_json::from_slice(&s.payload().to_bytes()).ok();
-                }
-            }
+    while let Ok(Some(s)) = rosters.recv_timeout(until.saturating_duration_since(Instant::now())) {
+        match check(s.key_expr().as_str(), &s.payload().to_bytes()) {
+            Some((
+                v,
+                Envelope {
+                    payload: Payload::Roster { alive },
+                    ..
+                },
+            )) => out.entry(v).or_default().alive = alive.into_iter().collect(),
+            _ => *ignored += 1,
+        }
+        if Instant::now() >= until {
+            break;
         }
     }
     Ok(out)

@@ -3,16 +3,18 @@
 //! Two threads. The iceoryx2 thread drains the topics (its subscribers overflow on their
 //! own if it falls behind: a publisher never waits for it), applies the rates, encodes, and
 //! hands the bytes over a bounded channel (full: counted and dropped). The Zenoh thread
-//! puts them with `CongestionControl::Block`: a network stall blocks only that thread.
-//! Liveliness tokens follow the iceoryx2 node list (a dead process's node is reported dead
-//! at once), and final heartbeats.
+//! signs them (see [`crate::auth`]) and puts them with `CongestionControl::Block`: a
+//! network stall blocks only that thread. Liveliness tokens follow the iceoryx2 node list
+//! (a dead process's node is reported dead at once), and final heartbeats; the same set is
+//! published signed as `auv/<id>/roster`, on every change and at 1 Hz.
 
 use std::collections::BTreeMap;
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use auv_shared::messages::{
     phase, Command, DisturbanceWrench, Heartbeat, PlantState, RunControl, ServiceKind, Telemetry,
 };
@@ -25,19 +27,17 @@ use auv_shared::runtime::wait::wait_any;
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
-use crate::envelope::{encode, Envelope, Payload, FORMAT_VERSION};
+use crate::auth::Signer;
+use crate::envelope::{encode_into, Envelope, Payload, FORMAT_VERSION, TRAILER_LEN};
 use crate::keys;
-use crate::rate::{forward, Rates};
+use crate::rate::forward;
 use crate::zerr;
 
-pub struct BridgeOptions {
-    pub vehicle: String,
-    pub scenario: String,
-    pub rates: Rates,
-    pub zenoh: zenoh::Config,
-}
+pub use crate::envelope::Info;
+pub use crate::options::BridgeOptions;
 
-/// What the iceoryx2 thread asks of the Zenoh thread.
+/// What the iceoryx2 thread asks of the Zenoh thread. `bytes` are envelope bodies with
+/// room for the signature trailer.
 enum Out {
     Put {
         topic: usize,
@@ -55,18 +55,6 @@ enum Out {
 
 const TOPICS: [&str; 4] = ["state", "command", "disturbance", "telemetry"];
 
-/// Answer of the `auv/<id>/info` queryable.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
-pub struct Info {
-    pub vehicle_id: String,
-    pub scenario: String,
-    pub software_version: String,
-    pub format_version: u16,
-    /// Wall-clock time of tick 0, ns since the Unix epoch (null until the run starts).
-    pub start_time_unix_ns: Option<u64>,
-    pub tick_rate_hz: f64,
-}
-
 fn unix_ns() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -74,8 +62,30 @@ fn unix_ns() -> u64 {
         .unwrap_or(0)
 }
 
-pub fn run(opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
+/// The vehicle's key, or an ephemeral one with the one warning that says what that means.
+fn signer(opts: &mut BridgeOptions) -> Result<Signer> {
+    Ok(Signer::new(match opts.signing_key.take() {
+        Some(k) => k,
+        None => {
+            tracing::warn!(
+                "bridge: no signing key (--signing-key FILE or [bridge] signing_key): signing with an ephemeral key, so no monitor can verify {v}; make a key with `auv keygen --vehicle {v}`",
+                v = opts.vehicle
+            );
+            crate::keyfile::random_key()?
+        }
+    }))
+}
+
+pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     let v = opts.vehicle.clone();
+    let run_id = unix_ns();
+    let signer = signer(&mut opts)?;
+    // Before READY: a listen port held by another process ends the bridge here, with one
+    // line, and the supervisor never counts it as started.
+    let session = zenoh::open(opts.zenoh)
+        .wait()
+        .map_err(zerr)
+        .context("cannot open the Zenoh session")?;
     let bus = Bus::new(&v, "bridge")?;
     let state_sub = bus.subscriber::<PlantState>(names::STATE, 2048)?;
     let state_ev = bus.listener(names::STATE)?;
@@ -98,13 +108,21 @@ pub fn run(opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
         format_version: FORMAT_VERSION,
         start_time_unix_ns: None,
         tick_rate_hz: 1000.0,
+        public_key: hex::encode(signer.public().as_bytes()),
     }));
+    let tick = Arc::new(AtomicU64::new(0));
     let (tx, rx) = sync_channel::<Out>(8192);
-    let zinfo = info.clone();
-    let zv = v.clone();
+    let side = ZenohSide {
+        session,
+        vehicle: v.clone(),
+        run_id,
+        info: info.clone(),
+        tick: tick.clone(),
+        signer,
+    };
     let zenoh_thread = std::thread::Builder::new()
         .name("zenoh-out".into())
-        .spawn(move || zenoh_side(opts.zenoh, &zv, zinfo, rx))?;
+        .spawn(move || side.run(rx))?;
 
     let dropped = std::cell::Cell::new(0u64);
     let send = |tx: &SyncSender<Out>, out: Out| match tx.try_send(out) {
@@ -115,14 +133,26 @@ pub fn run(opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
         }
         Err(TrySendError::Disconnected(_)) => false,
     };
+    // Encoded into a reused buffer, then copied into one of exactly the size the Zenoh
+    // thread needs once it has appended the signature: one allocation per sample.
+    let scratch = std::cell::RefCell::new(Vec::with_capacity(1024));
     let env = |tick: u64, payload: Payload| {
-        encode(&Envelope {
-            format_version: FORMAT_VERSION,
-            vehicle_id: v.clone(),
-            tick,
-            timestamp_ns: unix_ns(),
-            payload,
-        })
+        let mut b = scratch.borrow_mut();
+        b.clear();
+        encode_into(
+            &Envelope {
+                format_version: FORMAT_VERSION,
+                vehicle_id: v.clone(),
+                run_id,
+                tick,
+                timestamp_ns: unix_ns(),
+                payload,
+            },
+            &mut b,
+        );
+        let mut out = Vec::with_capacity(b.len() + TRAILER_LEN);
+        out.extend_from_slice(&b);
+        out
     };
     let node_prefix = Topics::node_name(&v, "");
     let mut alive: BTreeMap<&'static str, bool> = BTreeMap::new();
@@ -156,6 +186,7 @@ pub fn run(opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
             let x = s.payload();
             stats.ticks += 1;
             stats.tick = x.tick;
+            tick.store(x.tick, Ordering::Relaxed);
             if forward(x.tick, opts.rates.state) {
                 let p = Payload::State {
                     eta: x.eta,
@@ -310,72 +341,148 @@ pub fn run(opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     Ok(())
 }
 
-fn zenoh_side(
-    config: zenoh::Config,
-    vehicle: &str,
+/// The Zenoh thread: everything that touches the network, and the signing.
+struct ZenohSide {
+    session: zenoh::Session,
+    vehicle: String,
+    run_id: u64,
     info: Arc<Mutex<Info>>,
-    rx: Receiver<Out>,
-) -> Result<()> {
-    let session = zenoh::open(config).wait().map_err(zerr)?;
-    let mut publishers = Vec::new();
-    for t in TOPICS {
-        publishers.push(
-            session
-                .declare_publisher(keys::topic(vehicle, t))
-                .congestion_control(CongestionControl::Block)
-                .wait()
-                .map_err(zerr)?,
-        );
-    }
-    let _own_token = session
-        .liveliness()
-        .declare_token(keys::alive(vehicle, "bridge"))
-        .wait()
-        .map_err(zerr)?;
-    let info_key = keys::info(vehicle);
-    let _queryable = session
-        .declare_queryable(info_key.clone())
-        .callback(move |q| {
-            let body = serde_json::to_vec(&*info.lock().expect("info lock")).unwrap_or_default();
-            let _ = q.reply(info_key.clone(), body).wait();
-        })
-        .wait()
-        .map_err(zerr)?;
-    let mut tokens: BTreeMap<&'static str, zenoh::liveliness::LivelinessToken> = BTreeMap::new();
-    for out in rx {
-        match out {
-            Out::Put { topic, bytes } => {
-                let _ = publishers[topic].put(bytes).wait();
-            }
-            Out::Health { service, bytes } => {
-                let _ = session
-                    .put(keys::health(vehicle, service), bytes)
-                    .congestion_control(CongestionControl::Block)
-                    .wait();
-            }
-            Out::Alive {
-                service,
-                alive: true,
-            } => {
-                if let Ok(t) = session
-                    .liveliness()
-                    .declare_token(keys::alive(vehicle, service))
-                    .wait()
-                {
-                    tokens.insert(service, t);
-                }
-            }
-            Out::Alive {
-                service,
-                alive: false,
-            } => {
-                if let Some(t) = tokens.remove(service) {
-                    let _ = t.undeclare().wait();
-                }
-            }
+    tick: Arc<AtomicU64>,
+    signer: Signer,
+}
+
+impl ZenohSide {
+    fn envelope(&self, payload: Payload) -> Envelope {
+        Envelope {
+            format_version: FORMAT_VERSION,
+            vehicle_id: self.vehicle.clone(),
+            run_id: self.run_id,
+            tick: self.tick.load(Ordering::Relaxed),
+            timestamp_ns: unix_ns(),
+            payload,
         }
     }
-    drop(tokens);
-    let _ = session.close().wait();
-    Ok(())
+
+    fn run(mut self, rx: Receiver<Out>) -> Result<()> {
+        let session = self.session.clone();
+        let vehicle = self.vehicle.clone();
+        let mut publishers = Vec::new();
+        let mut topic_keys = Vec::new();
+        for t in TOPICS {
+            let key = keys::topic(&vehicle, t);
+            publishers.push(
+                session
+                    .declare_publisher(key.clone())
+                    .congestion_control(CongestionControl::Block)
+                    .wait()
+                    .map_err(zerr)?,
+            );
+            topic_keys.push(key);
+        }
+        let roster_key = keys::topic(&vehicle, "roster");
+        let roster_pub = session
+            .declare_publisher(roster_key.clone())
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(zerr)?;
+        let _own_token = session
+            .liveliness()
+            .declare_token(keys::alive(&vehicle, "bridge"))
+            .wait()
+            .map_err(zerr)?;
+        let info_key = keys::info(&vehicle);
+        let reply_side = Mutex::new((
+            self.signer.clone(),
+            self.vehicle.clone(),
+            self.run_id,
+            self.info.clone(),
+            self.tick.clone(),
+        ));
+        let _queryable = session
+            .declare_queryable(info_key.clone())
+            .callback(move |q| {
+                let mut g = reply_side.lock().expect("reply lock");
+                let (signer, vehicle, run_id, info, tick) = &mut *g;
+                let payload = Payload::Info(info.lock().expect("info lock").clone());
+                let env = Envelope {
+                    format_version: FORMAT_VERSION,
+                    vehicle_id: vehicle.clone(),
+                    run_id: *run_id,
+                    tick: tick.load(Ordering::Relaxed),
+                    timestamp_ns: unix_ns(),
+                    payload,
+                };
+                let body = signer.seal(&info_key, &env);
+                let _ = q.reply(info_key.clone(), body).wait();
+            })
+            .wait()
+            .map_err(zerr)?;
+        let mut health_keys: BTreeMap<&'static str, String> = BTreeMap::new();
+        let mut tokens: BTreeMap<&'static str, zenoh::liveliness::LivelinessToken> =
+            BTreeMap::new();
+        let mut roster_due = Instant::now();
+        loop {
+            let wait = roster_due.saturating_duration_since(Instant::now());
+            let out = match rx.recv_timeout(wait) {
+                Ok(o) => Some(o),
+                Err(RecvTimeoutError::Timeout) => None,
+                Err(RecvTimeoutError::Disconnected) => break,
+            };
+            let mut roster_changed = false;
+            match out {
+                Some(Out::Put { topic, mut bytes }) => {
+                    self.signer.sign(&topic_keys[topic], &mut bytes);
+                    let _ = publishers[topic].put(bytes).wait();
+                }
+                Some(Out::Health { service, mut bytes }) => {
+                    let key = health_keys
+                        .entry(service)
+                        .or_insert_with(|| keys::health(&vehicle, service));
+                    self.signer.sign(key, &mut bytes);
+                    let _ = session
+                        .put(key.as_str(), bytes)
+                        .congestion_control(CongestionControl::Block)
+                        .wait();
+                }
+                Some(Out::Alive {
+                    service,
+                    alive: true,
+                }) => {
+                    if let Ok(t) = session
+                        .liveliness()
+                        .declare_token(keys::alive(&vehicle, service))
+                        .wait()
+                    {
+                        tokens.insert(service, t);
+                    }
+                    roster_changed = true;
+                }
+                Some(Out::Alive {
+                    service,
+                    alive: false,
+                }) => {
+                    if let Some(t) = tokens.remove(service) {
+                        let _ = t.undeclare().wait();
+                    }
+                    roster_changed = true;
+                }
+                None => {}
+            }
+            if roster_changed || Instant::now() >= roster_due {
+                roster_due = Instant::now() + Duration::from_secs(1);
+                let mut alive: Vec<String> = tokens.keys().map(|s| s.to_string()).collect();
+                alive.push("bridge".into());
+                let env = self.envelope(Payload::Roster { alive });
+                let bytes = self.signer.seal(&roster_key, &env);
+                let _ = roster_pub.put(bytes).wait();
+            }
+        }
+        // The last roster: only the bridge, which is about to go.
+        let env = self.envelope(Payload::Roster { alive: Vec::new() });
+        let bytes = self.signer.seal(&roster_key, &env);
+        let _ = roster_pub.put(bytes).wait();
+        drop(tokens);
+        let _ = session.close().wait();
+        Ok(())
+    }
 }

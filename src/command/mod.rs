@@ -1,6 +1,7 @@
 //! One file per `auv` subcommand, each with its own Args type (`main.rs` only dispatches).
 
 pub mod common;
+pub mod keygen;
 pub mod monitor;
 pub mod run;
 pub mod scenarios;

@@ -47,6 +47,17 @@ pub struct ServiceArgs {
     pub zenoh: ZenohArgs,
 }
 
+/// The bridge's command-line options, for `auv_bridge::options::resolve` (which the
+/// supervisor can call too, to check them before the stack starts).
+pub fn bridge_overrides(z: &ZenohArgs) -> auv_bridge::options::Overrides {
+    auv_bridge::options::Overrides {
+        zenoh_config: z.zenoh_config.clone(),
+        zenoh_listen: z.zenoh_listen.clone(),
+        bridge_rate: z.bridge_rate,
+        signing_key: z.signing_key.clone(),
+    }
+}
+
 fn start(
     name: ServiceName,
     scenario: &Scenario,
@@ -65,28 +76,7 @@ fn start(
             auv_recorder::service::run(scenario, &out, &stop)
         }
         ServiceName::Bridge => {
-            let mut rates = scenario.bridge.rates.clone();
-            if let Some(r) = zenoh.bridge_rate {
-                anyhow::ensure!(
-                    r.is_finite() && (0.0..=1000.0).contains(&r),
-                    "--bridge-rate {r}: 0 to 1000 Hz"
-                );
-                (
-                    rates.state,
-                    rates.command,
-                    rates.disturbance,
-                    rates.telemetry,
-                ) = (r, r, r, r);
-            }
-            let opts = auv_bridge::service::BridgeOptions {
-                vehicle: scenario.runtime.vehicle_id.clone(),
-                scenario: scenario.name.clone(),
-                rates,
-                zenoh: auv_bridge::zconfig::bridge(
-                    zenoh.zenoh_config.as_deref(),
-                    zenoh.zenoh_listen.as_deref(),
-                )?,
-            };
+            let opts = auv_bridge::options::resolve(scenario, &bridge_overrides(zenoh))?;
             auv_bridge::service::run(opts, &stop)
         }
     }

@@ -286,6 +286,9 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
         if let Some(r) = z.bridge_rate {
             args.extend(["--bridge-rate".to_string(), r.to_string()]);
         }
+        if let Some(k) = &z.signing_key {
+            args.extend(["--signing-key".to_string(), k.display().to_string()]);
+        }
         match Child::spawn("bridge", &exe, &args) {
             Ok(c) => kids.push(c),
             Err(e) => {

@@ -45,6 +45,9 @@ pub struct BridgeSection {
     pub enabled: bool,
     /// Forwarding rate per topic (Hz, at most 1000).
     pub rates: BridgeRates,
+    /// The vehicle's secret key file (`auv keygen`); `--signing-key` overrides it. None:
+    /// an ephemeral key, which no monitor can trust.
+    pub signing_key: Option<String>,
 }
 
 impl Default for BridgeSection {
@@ -52,6 +55,7 @@ impl Default for BridgeSection {
         Self {
             enabled: true,
             rates: BridgeRates::default(),
+            signing_key: None,
         }
     }
 }

@@ -1,0 +1,156 @@
+//! The bridge's options, resolved and checked before anything starts: everything that can
+//! be validated without opening the network is, so `auv run` can refuse a bad
+//! `--zenoh-config`, `--zenoh-listen`, `--bridge-rate` or key before the stack starts.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use anyhow::{Context, Result};
+use auv_shared::scenario::Scenario;
+use ed25519_dalek::SigningKey;
+
+use crate::rate::Rates;
+
+/// What the bridge runs with.
+pub struct BridgeOptions {
+    pub vehicle: String,
+    pub scenario: String,
+    pub rates: Rates,
+    pub zenoh: zenoh::Config,
+    /// The vehicle's key; None: the bridge makes an ephemeral one (and warns).
+    pub signing_key: Option<SigningKey>,
+}
+
+/// The command line's say (`--zenoh-config`, `--zenoh-listen`, `--bridge-rate`,
+/// `--signing-key`), over the scenario's.
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    pub zenoh_config: Option<PathBuf>,
+    pub zenoh_listen: Option<String>,
+    pub bridge_rate: Option<f64>,
+    pub signing_key: Option<PathBuf>,
+}
+
+/// The bridge's options for `scenario` (its vehicle id already final), or the first thing
+/// wrong with them, in one line that names the file or the value.
+pub fn resolve(scenario: &Scenario, o: &Overrides) -> Result<BridgeOptions> {
+    let vehicle = scenario.runtime.vehicle_id.clone();
+    let mut rates = scenario.bridge.rates.clone();
+    if let Some(r) = o.bridge_rate {
+        anyhow::ensure!(
+            r.is_finite() && (0.0..=1000.0).contains(&r),
+            "--bridge-rate {r}: 0 to 1000 Hz"
+        );
+        (
+            rates.state,
+            rates.command,
+            rates.disturbance,
+            rates.telemetry,
+        ) = (r, r, r, r);
+    }
+    if let Some(f) = &o.zenoh_config {
+        anyhow::ensure!(f.is_file(), "zenoh config {}: no such file", f.display());
+    }
+    if let Some(l) = &o.zenoh_listen {
+        zenoh::config::EndPoint::from_str(l).map_err(|e| {
+            anyhow::anyhow!(
+                "--zenoh-listen {l:?}: not a Zenoh endpoint ({e}); e.g. tcp/127.0.0.1:7447"
+            )
+        })?;
+    }
+    let zenoh = crate::zconfig::bridge(o.zenoh_config.as_deref(), o.zenoh_listen.as_deref())?;
+    let key_file: Option<PathBuf> = o
+        .signing_key
+        .clone()
+        .or_else(|| scenario.bridge.signing_key.as_ref().map(PathBuf::from));
+    let signing_key = key_file
+        .as_deref()
+        .map(|p: &Path| {
+            crate::keyfile::load_secret(p, Some(&vehicle))
+                .map(|(_, k)| k)
+                .context("bridge signing key")
+        })
+        .transpose()?;
+    Ok(BridgeOptions {
+        vehicle,
+        scenario: scenario.name.clone(),
+        rates,
+        zenoh,
+        signing_key,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario() -> Scenario {
+        let mut s = auv_shared::scenario::load("paper").unwrap();
+        s.runtime.vehicle_id = "rov1".into();
+        s
+    }
+
+    fn err(o: Overrides) -> String {
+        match resolve(&scenario(), &o) {
+            Ok(_) => panic!("{o:?} resolved"),
+            Err(e) => format!("{e:#}"),
+        }
+    }
+
+    #[test]
+    fn defaults_resolve_without_a_key() {
+        let o = resolve(&scenario(), &Overrides::default()).unwrap();
+        assert!(o.signing_key.is_none());
+        assert_eq!(o.vehicle, "rov1");
+    }
+
+    #[test]
+    fn every_bad_option_is_refused_before_the_network() {
+        let e = err(Overrides {
+            bridge_rate: Some(1001.0),
+            ..Default::default()
+        });
+        assert!(e.contains("--bridge-rate"), "{e}");
+        let e = err(Overrides {
+            zenoh_listen: Some("nowhere".into()),
+            ..Default::default()
+        });
+        assert!(e.contains("\"nowhere\""), "{e}");
+        let e = err(Overrides {
+            zenoh_config: Some("/nonexistent/z.json5".into()),
+            ..Default::default()
+        });
+        assert!(e.contains("/nonexistent/z.json5"), "{e}");
+        let d = std::env::temp_dir().join(format!("auv-options-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let bad = d.join("bad.json5");
+        std::fs::write(&bad, "{ mode: ").unwrap();
+        let e = err(Overrides {
+            zenoh_config: Some(bad.clone()),
+            ..Default::default()
+        });
+        assert!(e.contains("bad.json5"), "{e}");
+        let e = err(Overrides {
+            signing_key: Some(d.join("none.key")),
+            ..Default::default()
+        });
+        assert!(e.contains("none.key"), "{e}");
+        let (sp, _, _) = crate::keyfile::generate(&d, "rov2", true).unwrap();
+        let e = err(Overrides {
+            signing_key: Some(sp),
+            ..Default::default()
+        });
+        assert!(e.contains("rov2"), "{e}");
+        let (sp, _, public) = crate::keyfile::generate(&d, "rov1", true).unwrap();
+        let o = resolve(
+            &scenario(),
+            &Overrides {
+                signing_key: Some(sp),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(o.signing_key.unwrap().verifying_key(), public);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
