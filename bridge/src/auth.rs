@@ -14,7 +14,9 @@
 
 use std::collections::HashMap;
 
-use ed25519_dalek::{Signature, Signer as _, SigningKey, VerifyingKey};
+use ed25519_dalek::{Signature, Signer as _};
+/// Re-exported for tools and tests that sign or verify.
+pub use ed25519_dalek::{SigningKey, VerifyingKey};
 
 use crate::envelope::{decode_parts, DecodeError, Envelope, KEY_ID_LEN, TRAILER_LEN};
 

@@ -27,7 +27,48 @@ pub mod zconfig;
 /// Re-exported for tools and tests that speak to the bridge.
 pub use zenoh;
 
-/// `zenoh::Error` is a boxed error that `?` cannot convert into anyhow.
+/// `zenoh::Error` is a boxed error that `?` cannot convert into anyhow. Its message names
+/// the source lines it came from (" at /.../file.rs:61."): cut, so a user reads one line.
 pub(crate) fn zerr(e: zenoh::Error) -> anyhow::Error {
-    anyhow::anyhow!("zenoh: {e}")
+    anyhow::anyhow!("zenoh: {}", without_locations(&e.to_string()))
+}
+
+pub(crate) fn without_locations(msg: &str) -> String {
+    let mut out = String::new();
+    let mut rest = msg;
+    while let Some(i) = rest.find(" at /") {
+        out.push_str(&rest[..i]);
+        let tail = &rest[i..];
+        // Up to the end of ".rs:<line>" and a following '.'.
+        match tail.find(".rs:") {
+            Some(j) => {
+                let after = &tail[j + 4..];
+                let digits = after.chars().take_while(char::is_ascii_digit).count();
+                let mut k = j + 4 + digits;
+                if tail[k..].starts_with('.') {
+                    k += 1;
+                }
+                rest = &tail[k..];
+            }
+            None => {
+                rest = tail;
+                break;
+            }
+        }
+    }
+    out.push_str(rest);
+    out.trim_end().to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn zenoh_messages_lose_their_source_locations() {
+        let m = "Can not bind tcp/127.0.0.1:1: [127.0.0.1:1: Address already in use (os error 98) at /r/zenoh-link-commons/src/tcp.rs:61.] at /r/unicast.rs:338.";
+        assert_eq!(
+            super::without_locations(m),
+            "Can not bind tcp/127.0.0.1:1: [127.0.0.1:1: Address already in use (os error 98)]"
+        );
+        assert_eq!(super::without_locations("plain"), "plain");
+    }
 }
