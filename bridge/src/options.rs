@@ -54,7 +54,8 @@ pub fn resolve(scenario: &Scenario, o: &Overrides) -> Result<BridgeOptions> {
     if let Some(l) = &o.zenoh_listen {
         zenoh::config::EndPoint::from_str(l).map_err(|e| {
             anyhow::anyhow!(
-                "--zenoh-listen {l:?}: not a Zenoh endpoint ({e}); e.g. tcp/127.0.0.1:7447"
+                "--zenoh-listen {l:?}: not a Zenoh endpoint ({}); e.g. tcp/127.0.0.1:7447",
+                crate::without_locations(&e.to_string())
             )
         })?;
     }
