@@ -146,6 +146,22 @@ mod tests {
         let o = resolve(
             &scenario(),
             &Overrides {
+                signing_key: Some(sp.clone()),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(o.signing_key.unwrap().verifying_key(), public);
+        // The scenario's [bridge] signing_key, and --signing-key over it.
+        let mut s = scenario();
+        s.bridge.signing_key = Some(sp.display().to_string());
+        let o = resolve(&s, &Overrides::default()).unwrap();
+        assert_eq!(o.signing_key.unwrap().verifying_key(), public);
+        s.bridge.signing_key = Some("/nonexistent/rov1.key".into());
+        assert!(resolve(&s, &Overrides::default()).is_err());
+        let o = resolve(
+            &s,
+            &Overrides {
                 signing_key: Some(sp),
                 ..Default::default()
             },

@@ -79,13 +79,13 @@ fn signer(opts: &mut BridgeOptions) -> Result<Signer> {
 pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     let v = opts.vehicle.clone();
     let run_id = unix_ns();
-    let signer = signer(&mut opts)?;
     // Before READY: a listen port held by another process ends the bridge here, with one
     // line, and the supervisor never counts it as started.
-    let session = zenoh::open(opts.zenoh)
+    let session = zenoh::open(opts.zenoh.clone())
         .wait()
         .map_err(zerr)
         .context("cannot open the Zenoh session")?;
+    let signer = signer(&mut opts)?;
     let bus = Bus::new(&v, "bridge")?;
     let state_sub = bus.subscriber::<PlantState>(names::STATE, 2048)?;
     let state_ev = bus.listener(names::STATE)?;

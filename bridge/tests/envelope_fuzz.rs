@@ -191,6 +191,9 @@ fn mutation() -> impl Strategy<Value = Mutation> {
 
 fn apply(b: &mut Vec<u8>, m: &Mutation) {
     let n = b.len();
+    if n == 0 && !matches!(m, Mutation::Insert { .. }) {
+        return;
+    }
     match *m {
         Mutation::Flip { at, bit } => b[at % n] ^= 1 << bit,
         Mutation::Set { at, to } => b[at % n] = to,
