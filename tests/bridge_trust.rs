@@ -397,7 +397,7 @@ fn a_trusting_monitor_shows_nothing_forged() {
     // A trusting listing: our vehicle, with its real services; not the fake one.
     assert_ok(&listing);
     let list = String::from_utf8_lossy(&listing.stdout);
-    assert!(list.contains(&format!("{v}: ")), "{list}");
+    assert!(list.contains(&format!("{v}: scenario paper")), "{list}");
     assert!(list.contains("plant"), "{list}");
     assert!(
         !list.contains(&fake) && !list.contains("ghost") && !list.contains("forged"),

@@ -17,7 +17,7 @@ use auv_shared::runtime::clock::now_ns;
 use ed25519_dalek::VerifyingKey;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::key_expr::KeyExpr;
-use zenoh::query::Reply;
+use zenoh::query::{ConsolidationMode, QueryTarget, Reply};
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::Wait;
 
@@ -124,6 +124,8 @@ impl Feed {
             }
             info = session
                 .get(keys::info(vehicle))
+                .target(QueryTarget::All)
+                .consolidation(ConsolidationMode::None)
                 .timeout(Duration::from_secs(5))
                 .wait()
                 .ok();
@@ -364,7 +366,13 @@ pub fn list_vehicles(
             }
         }
         for (v, seen) in out.iter_mut() {
-            if let Ok(replies) = session.get(keys::info(v)).timeout(wait).wait() {
+            if let Ok(replies) = session
+                .get(keys::info(v))
+                .target(QueryTarget::All)
+                .consolidation(ConsolidationMode::None)
+                .timeout(wait)
+                .wait()
+            {
                 while let Ok(r) = replies.recv() {
                     if let Ok(s) = r.result() {
                         seen.info = decode(&s.payload().to_bytes()).ok().and_then(info_of);
@@ -379,8 +387,11 @@ pub fn list_vehicles(
         .declare_subscriber("auv/*/roster")
         .wait()
         .map_err(zerr)?;
+    // Every reply, not one per key: a forger's reply must not displace the vehicle's.
     let replies = session
         .get("auv/*/info")
+        .target(QueryTarget::All)
+        .consolidation(ConsolidationMode::None)
         .timeout(wait)
         .wait()
         .map_err(zerr)?;
