@@ -67,6 +67,9 @@ pub struct BridgeSection {
     pub required: bool,
     /// Forwarding rate per topic (Hz, at most 1000).
     pub rates: BridgeRates,
+    /// The vehicle's secret key file (`auv keygen`); `--signing-key` overrides it. None:
+    /// an ephemeral key, which no monitor can trust.
+    pub signing_key: Option<String>,
 }
 
 impl Default for BridgeSection {
@@ -75,6 +78,7 @@ impl Default for BridgeSection {
             enabled: true,
             required: true,
             rates: BridgeRates::default(),
+            signing_key: None,
         }
     }
 }
