@@ -13,7 +13,6 @@ use auv_shared::scenario::Scenario;
 
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::Args;
 
 use super::common::{load_scenario, with_vehicle};

@@ -77,7 +77,21 @@ enum Ending {
     BridgeFailed(String),
 }
 
-pub fn run(plan: RunPlan) -> Result<ExitCode> {
+pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
+    // The bridge's options, checked before anything starts (what needs the network, a
+    // port another process holds, shows when the bridge opens its session).
+    if let Some(z) = &plan.bridge {
+        let overrides = crate::command::service::bridge_overrides(z);
+        if let Err(e) = auv_bridge::options::resolve(&plan.scenario, &overrides) {
+            if plan.scenario.bridge.required {
+                return Err(e.context(
+                    "the Zenoh bridge cannot start (--no-bridge, or [bridge] required = false, runs without it)",
+                ));
+            }
+            eprintln!("auv: warning: the Zenoh bridge cannot start ({e:#}); the run goes on without remote monitoring (bridge.required = false)");
+            plan.bridge = None;
+        }
+    }
     let s = &plan.scenario;
     if s.evaluation == Evaluation::Stage {
         bail!(
