@@ -244,6 +244,11 @@ fn only_the_vehicle_is_heard_under_its_keys_and_only_operators_hear_it() {
         net.operator(),
         net.intruder(),
     );
+    // Declared first, so the router knows of it once `heard` hears anything.
+    let other_vehicle = operator
+        .declare_subscriber("auv/rov2/state")
+        .wait()
+        .unwrap();
     // Sessions of their own for listening: a session hears its own puts locally, without
     // the router.
     let heard = operator.declare_subscriber(STATE).wait().unwrap();
@@ -267,6 +272,9 @@ fn only_the_vehicle_is_heard_under_its_keys_and_only_operators_hear_it() {
             .wait()
             .unwrap();
     }
+    // The vehicle under another vehicle's key: sent before "vehicle 1" on the same link,
+    // so it would reach the operator first.
+    vehicle.put("auv/rov2/state", "impostor").wait().unwrap();
     let mut seen = put_until_heard(
         || publisher.put("vehicle 1").wait().unwrap(),
         &heard,
@@ -276,6 +284,10 @@ fn only_the_vehicle_is_heard_under_its_keys_and_only_operators_hear_it() {
     assert!(
         seen.iter().all(|s| s.starts_with("vehicle")),
         "forged samples reached the operator: {seen:?}"
+    );
+    assert!(
+        other_vehicle.try_recv().unwrap().is_none(),
+        "rov1 spoke for rov2"
     );
     let leaked: Vec<String> = linger(&overheard).iter().map(text).collect();
     assert!(leaked.is_empty(), "the intruder heard {leaked:?}");
@@ -325,8 +337,10 @@ fn only_the_vehicle_can_declare_its_services_alive() {
     seen.extend(linger(&alive).iter().map(|s| s.key_expr().to_string()));
     assert_eq!(seen, ["auv/rov1/alive/bridge"]);
 
-    // The liveliness query of auv monitor: the same answer.
-    let replies = operator
+    // The liveliness query of auv monitor (without --vehicle), from a session of its own
+    // as the monitor's: the same answer.
+    let lister = net.operator();
+    let replies = lister
         .liveliness()
         .get(ALIVE)
         .timeout(ARRIVES)
