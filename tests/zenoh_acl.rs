@@ -97,11 +97,17 @@ fn quoted(s: &str) -> String {
 struct Net {
     dir: PathBuf,
     port: u16,
-    _router: Session,
+    router: Session,
 }
 
 impl Net {
     fn start(test: &str) -> Net {
+        Net::start_for(test, "rov1")
+    }
+
+    /// With `vehicle` in place of the router file's vehicle id `rov1` (the placeholder),
+    /// and a vehicle certificate `<vehicle>.pem` with that common name.
+    fn start_for(test: &str, vehicle: &str) -> Net {
         let dir = common::tmp(&format!("acl-{test}"));
         std::fs::create_dir_all(&dir).unwrap();
         let ca = Ca::new(&dir, "ca");
@@ -111,7 +117,7 @@ impl Net {
             &["localhost", "127.0.0.1"],
             ExtendedKeyUsagePurpose::ServerAuth,
         );
-        ca.client("rov1", "rov1");
+        ca.client(vehicle, vehicle);
         ca.client("operator", "operator");
         ca.client("intruder", "intruder");
         // Same CN as the vehicle, from a CA the router does not trust.
@@ -122,7 +128,8 @@ impl Net {
             .local_addr()
             .unwrap()
             .port();
-        let mut c = Config::from_file(deploy("acl-router.json5")).unwrap();
+        let text = std::fs::read_to_string(deploy("acl-router.json5")).unwrap();
+        let mut c = Config::from_json5(&text.replace("rov1", vehicle)).unwrap();
         set(
             &mut c,
             "listen/endpoints",
@@ -145,11 +152,7 @@ impl Net {
             &p("router.key"),
         );
         let router = zenoh::open(c).wait().expect("the ACL router opens");
-        Net {
-            dir,
-            port,
-            _router: router,
-        }
+        Net { dir, port, router }
     }
 
     /// The shipped client file `file`, connecting to this router with certificate `cert`.
@@ -353,6 +356,24 @@ fn only_the_vehicle_can_declare_its_services_alive() {
     assert_eq!(keys, ["auv/rov1/alive/bridge"]);
 }
 
+#[test]
+fn the_bridge_can_itself_be_the_router() {
+    // On the vehicle, the bridge may run with acl-router.json5 itself (no zenohd): its own
+    // publications are local to the router, and the ACL still decides who receives them.
+    let net = Net::start("bridge-router");
+    let (operator, intruder) = (net.operator(), net.intruder());
+    let eavesdropper = intruder.declare_subscriber(STATE).wait().unwrap();
+    let heard = operator.declare_subscriber(STATE).wait().unwrap();
+    let publisher = net.router.declare_publisher(STATE).wait().unwrap();
+    put_until_heard(
+        || publisher.put("vehicle 0").wait().unwrap(),
+        &heard,
+        "vehicle 0",
+    );
+    let leaked: Vec<String> = linger(&eavesdropper).iter().map(text).collect();
+    assert!(leaked.is_empty(), "the intruder heard {leaked:?}");
+}
+
 /// Replies to a `get` on `auv/rov1/info`: (payload, error) strings.
 fn ask(session: &Session, timeout: Duration) -> Vec<String> {
     let replies = session.get(INFO).timeout(timeout).wait().unwrap();
@@ -431,4 +452,60 @@ fn a_certificate_from_another_ca_or_none_gets_no_session() {
     let mut none = net.client_config("acl-operator.json5", "operator");
     set(&mut none, "transport/link/tls/enable_mtls", "false");
     assert_refused(none, "no client certificate");
+}
+
+#[test]
+fn the_bridge_publishes_through_the_router_with_the_vehicle_file() {
+    // A vehicle id of this test's own (shared-memory names contain it), in place of rov1.
+    let v = common::vehicle("acl");
+    let net = Net::start_for("bridge", &v);
+    // The shipped vehicle file with its placeholders, and nothing else, replaced.
+    let file = net.dir.join("vehicle.json5");
+    let text = std::fs::read_to_string(deploy("acl-vehicle.json5"))
+        .unwrap()
+        .replace("ROUTER_HOST:7447", &format!("127.0.0.1:{}", net.port))
+        .replace("/etc/auv/tls/", &format!("{}/", net.dir.display()))
+        .replace("rov1.", &format!("{v}."));
+    std::fs::write(&file, text).unwrap();
+
+    let operator = net.operator();
+    let states = operator
+        .declare_subscriber(format!("auv/{v}/state"))
+        .wait()
+        .unwrap();
+    let alive = operator
+        .liveliness()
+        .declare_subscriber(format!("auv/{v}/alive/bridge"))
+        .history(true)
+        .wait()
+        .unwrap();
+    let run = common::auv()
+        .args([
+            "run",
+            "--clock",
+            "realtime",
+            "--duration",
+            "3",
+            "--vehicle",
+            &v,
+        ])
+        .arg("--zenoh-config")
+        .arg(&file)
+        .arg("--out")
+        .arg(net.dir.join("run"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let token = alive.recv_timeout(ARRIVES).unwrap();
+    let sample = states.recv_timeout(ARRIVES).unwrap();
+    let status = run.wait_with_output().unwrap().status;
+    assert!(
+        token.is_some(),
+        "the bridge's liveliness token never arrived"
+    );
+    let sample = sample.expect("no state arrived from the bridge");
+    let envelope = auv_bridge::envelope::decode(&sample.payload().to_bytes()).unwrap();
+    assert_eq!(envelope.vehicle_id, v);
+    assert!(out.status.success(), "auv run: {}; {stderr}", out.status);
 }
