@@ -499,12 +499,13 @@ fn the_bridge_publishes_through_the_router_with_the_vehicle_file() {
         .unwrap();
     let token = alive.recv_timeout(ARRIVES).unwrap();
     let sample = states.recv_timeout(ARRIVES).unwrap();
-    let status = run.wait_with_output().unwrap().status;
+    let out = run.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         token.is_some(),
-        "the bridge's liveliness token never arrived"
+        "no liveliness token from the bridge; {stderr}"
     );
-    let sample = sample.expect("no state arrived from the bridge");
+    let sample = sample.unwrap_or_else(|| panic!("no state from the bridge; {stderr}"));
     let envelope = auv_bridge::envelope::decode(&sample.payload().to_bytes()).unwrap();
     assert_eq!(envelope.vehicle_id, v);
     assert!(out.status.success(), "auv run: {}; {stderr}", out.status);
