@@ -455,18 +455,38 @@ fn a_certificate_from_another_ca_or_none_gets_no_session() {
 }
 
 #[test]
-fn the_bridge_publishes_through_the_router_with_the_vehicle_file() {
+fn auv_run_and_auv_monitor_work_through_the_router_with_the_shipped_files() {
     // A vehicle id of this test's own (shared-memory names contain it), in place of rov1.
     let v = common::vehicle("acl");
     let net = Net::start_for("bridge", &v);
-    // The shipped vehicle file with its placeholders, and nothing else, replaced.
-    let file = net.dir.join("vehicle.json5");
-    let text = std::fs::read_to_string(deploy("acl-vehicle.json5"))
-        .unwrap()
-        .replace("ROUTER_HOST:7447", &format!("127.0.0.1:{}", net.port))
-        .replace("/etc/auv/tls/", &format!("{}/", net.dir.display()))
-        .replace("rov1.", &format!("{v}."));
-    std::fs::write(&file, text).unwrap();
+    // The shipped client files with their placeholders, and nothing else, replaced.
+    let shipped = |name: &str| {
+        let file = net.dir.join(name);
+        let text = std::fs::read_to_string(deploy(name))
+            .unwrap()
+            .replace("ROUTER_HOST:7447", &format!("127.0.0.1:{}", net.port))
+            .replace("/etc/auv/tls/", &format!("{}/", net.dir.display()))
+            .replace("rov1.", &format!("{v}."));
+        std::fs::write(&file, text).unwrap();
+        file
+    };
+    let (file, monitor_file) = (shipped("acl-vehicle.json5"), shipped("acl-operator.json5"));
+    let monitor = common::auv()
+        .args([
+            "monitor",
+            "--vehicle",
+            &v,
+            "--json",
+            "3",
+            "--topic",
+            "state",
+        ])
+        .args(["--timeout", "20", "--config"])
+        .arg(&monitor_file)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
 
     let operator = net.operator();
     let states = operator
@@ -509,4 +529,23 @@ fn the_bridge_publishes_through_the_router_with_the_vehicle_file() {
     let envelope = auv_bridge::envelope::decode(&sample.payload().to_bytes()).unwrap();
     assert_eq!(envelope.vehicle_id, v);
     assert!(out.status.success(), "auv run: {}; {stderr}", out.status);
+
+    // auv monitor, with the operator file.
+    let mon = monitor.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&mon.stdout);
+    assert!(
+        mon.status.success(),
+        "auv monitor: {}; {}",
+        mon.status,
+        String::from_utf8_lossy(&mon.stderr)
+    );
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    assert!(
+        lines.iter().all(|l| l["vehicle_id"] == v.as_str()),
+        "{text}"
+    );
 }
