@@ -158,6 +158,12 @@ impl Net {
     /// The shipped client file `file`, connecting to this router with certificate `cert`.
     fn client_config(&self, file: &str, cert: &str) -> Config {
         let mut c = Config::from_file(deploy(file)).unwrap();
+        // The files wait for the router forever; a test must not.
+        set(
+            &mut c,
+            "connect/timeout_ms",
+            &ARRIVES.as_millis().to_string(),
+        );
         let p = |f: &str| quoted(&self.dir.join(f).to_string_lossy());
         set(
             &mut c,
