@@ -4,8 +4,10 @@
 //! same CA signed but whose name is in no subject (CN `intruder`) can neither speak nor
 //! listen, and a client with a certificate from another CA, or with none, gets no session.
 //!
-//! What the ACL refuses is shown against something it allows on the same link, sent after
-//! it: a test can then not pass because a link was dead. Every wait is bounded; nothing
+//! What the ACL refuses is shown against something it allows that was sent after it (on
+//! the same link where there is one, so that it would have arrived first): a test can then
+//! not pass because a link was dead. Across links Zenoh does not order, so the tests also
+//! keep listening a little (`LINGER`) after the proof. Every wait is bounded; nothing
 //! asserts on speed.
 
 use std::path::{Path, PathBuf};
@@ -16,6 +18,7 @@ use rcgen::{
     KeyPair, KeyUsagePurpose,
 };
 use zenoh::handlers::FifoChannelHandler;
+use zenoh::query::{ConsolidationMode, QueryTarget};
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Config, Session, Wait};
 
@@ -380,9 +383,16 @@ fn the_bridge_can_itself_be_the_router() {
     assert!(leaked.is_empty(), "the intruder heard {leaked:?}");
 }
 
-/// Replies to a `get` on `auv/rov1/info`: (payload, error) strings.
+/// Replies to a `get` on `auv/rov1/info`, from every queryable and none merged: payload or
+/// error strings.
 fn ask(session: &Session, timeout: Duration) -> Vec<String> {
-    let replies = session.get(INFO).timeout(timeout).wait().unwrap();
+    let replies = session
+        .get(INFO)
+        .target(QueryTarget::All)
+        .consolidation(ConsolidationMode::None)
+        .timeout(timeout)
+        .wait()
+        .unwrap();
     let mut out = Vec::new();
     while let Ok(r) = replies.recv() {
         match r.result() {
@@ -433,13 +443,16 @@ fn only_the_vehicle_answers_queries_and_an_intruder_gets_no_answer() {
         std::thread::sleep(Duration::from_millis(50));
     };
     assert_eq!(answers, ["vehicle"]);
+    // The forged queryables were declared first, but on other links: once more later.
+    std::thread::sleep(LINGER);
+    assert_eq!(ask(&operator, ARRIVES), ["vehicle"]);
     // The router drops an intruder's query (from a session without the forged queryable,
     // which would answer locally): it ends empty at its timeout.
     assert_eq!(ask(&net.intruder(), LINGER), Vec::<String>::new());
 }
 
 fn assert_refused(mut c: Config, who: &str) {
-    // One attempt: the shipped files retry forever.
+    // One attempt.
     set(&mut c, "connect/timeout_ms", "0");
     if zenoh::open(c).wait().is_ok() {
         panic!("{who}: a session opened");
