@@ -76,6 +76,9 @@ mod tests {
             "router.json5",
             "remote-client.json5",
             "tls-usrpwd.json5",
+            "acl-router.json5",
+            "acl-vehicle.json5",
+            "acl-operator.json5",
         ] {
             Config::from_file(format!("{root}{f}")).unwrap_or_else(|e| panic!("{f}: {e}"));
         }
