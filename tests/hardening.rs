@@ -359,3 +359,74 @@ fn a_stopped_recorder_is_detected() {
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bad_bridge_options_are_refused_before_anything_starts() {
+    let v = vehicle("badbridge");
+    let lockstep = [
+        "run",
+        "--clock",
+        "lockstep",
+        "--duration",
+        "1",
+        "--vehicle",
+        &v,
+    ];
+    for (opt, value, says) in [
+        ("--bridge-rate", "5000", "--bridge-rate 5000: 0 to 1000 Hz"),
+        ("--zenoh-listen", "garbage", "not a Zenoh endpoint"),
+        ("--zenoh-config", "/nonexistent.json5", "no such file"),
+    ] {
+        let dir = tmp("badbridge");
+        let mut args = lockstep.to_vec();
+        args.extend([opt, value]);
+        let out = output_in(&dir, &args);
+        let err = stderr_of(&out);
+        assert_eq!(out.status.code(), Some(1), "{opt}: {err}");
+        assert!(
+            err.contains(says) && err.lines().count() == 1,
+            "{opt}: {err}"
+        );
+        assert!(!dir.exists(), "{opt}: nothing was started or written");
+    }
+
+    // A port another process holds: the bridge cannot listen, the run does not start, and
+    // the directory is left as it was (the same --out works next time).
+    let holder = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let held = format!("tcp/127.0.0.1:{}", holder.local_addr().unwrap().port());
+    let dir = tmp("badbridge-port");
+    let mut args = lockstep.to_vec();
+    args.extend(["--zenoh-listen", &held]);
+    let out = output_in(&dir, &args);
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("Address already in use") && err.contains("the run was not started"),
+        "{err}"
+    );
+    assert!(!dir.join("trajectory.csv").exists());
+    assert_no_leftovers(&v);
+
+    // Not required: a warning, and the run goes on without it.
+    let scenario = tmp("badbridge.toml");
+    let paper = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/deploy/scenarios/paper.toml"
+    ))
+    .unwrap();
+    std::fs::write(&scenario, format!("{paper}\n[bridge]\nrequired = false\n")).unwrap();
+    let scenario = scenario.display().to_string();
+    let mut args = lockstep.to_vec();
+    args.extend(["--scenario", &scenario, "--zenoh-listen", &held]);
+    let out = output_in(&dir, &args);
+    let err = stderr_of(&out);
+    assert_ok(&out);
+    assert!(
+        err.contains("warning") && err.contains("bridge.required = false"),
+        "{err}"
+    );
+    assert_eq!(summary(&dir)["ticks"], 1000);
+    drop(holder);
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_file(&scenario);
+}
