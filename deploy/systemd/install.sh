@@ -9,6 +9,12 @@ install -d -o auv -g auv /var/lib/auv/runs
 install -d /etc/auv
 [ -f /etc/auv/auv.env ] || install -m 0644 deploy/systemd/auv.env /etc/auv/auv.env
 [ -f /etc/auv/zenoh.json5 ] || install -m 0644 deploy/zenoh/peer-loopback.json5 /etc/auv/zenoh.json5
+# The vehicle's signing key (the bridge signs every sample; give monitors the .pub).
+. /etc/auv/auv.env
+if [ ! -f "/etc/auv/keys/${AUV_VEHICLE}.key" ]; then
+  /usr/local/bin/auv keygen --vehicle "$AUV_VEHICLE" --out /etc/auv/keys
+fi
+chown auv:auv /etc/auv/keys "/etc/auv/keys/${AUV_VEHICLE}.key"
 install -m 0644 deploy/systemd/*.service deploy/systemd/auv.target /etc/systemd/system/
 systemctl daemon-reload
 echo "installed: edit /etc/auv/auv.env, then: systemctl start auv.target"
