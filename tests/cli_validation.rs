@@ -105,6 +105,21 @@ fn a_cpu_the_machine_does_not_have_is_refused() {
     );
 }
 
+/// The adversarial pass's controller that faulted on every tick (kp = 1e308 overflows to
+/// inf): `auv run` reported it as a success; now it never starts.
+#[test]
+fn a_gain_that_overflows_the_controller_is_refused() {
+    both_refuse(
+        "kp-huge",
+        &PAPER.replace(
+            "kp = [275.0, 275.0, 275.0, 25.0, 25.0, 25.0]",
+            "kp = [1e308, 275.0, 275.0, 25.0, 25.0, 25.0]",
+        ),
+        "kp = [1e308",
+        "controller.pid_ftsmc.kp",
+    );
+}
+
 #[test]
 fn an_infinite_mass_is_refused() {
     both_refuse(
