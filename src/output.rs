@@ -6,17 +6,24 @@ use std::path::PathBuf;
 
 use auv_shared::rundir::RunDir;
 
-/// `runs/<scenario>-<UTC timestamp>`, with a suffix if that exists already.
+/// `runs/<scenario>-<UTC timestamp>`, with a suffix if that exists already. The directory
+/// is made here, atomically (`mkdir` fails on an existing one), so two runs started in the
+/// same second get two directories.
 pub fn default_run_dir(scenario: &str) -> PathBuf {
     let stamp = humantime::format_rfc3339_seconds(std::time::SystemTime::now())
         .to_string()
         .replace(['-', ':'], "");
     let base = PathBuf::from("runs").join(format!("{scenario}-{stamp}"));
+    let _ = std::fs::create_dir_all("runs");
     let mut dir = base.clone();
-    let mut n = 1;
-    while dir.exists() {
-        n += 1;
-        dir = PathBuf::from(format!("{}-{n}", base.display()));
+    for n in 2.. {
+        match std::fs::create_dir(&dir) {
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                dir = PathBuf::from(format!("{}-{n}", base.display()));
+            }
+            // Made, or an error that claiming the directory will report.
+            _ => break,
+        }
     }
     dir
 }

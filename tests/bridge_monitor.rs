@@ -195,8 +195,8 @@ fn a_killed_bridge_leaves_the_vehicle_running() {
     let s = summary(&dir);
     assert_eq!(s["recording"]["state"]["gaps"], 0);
     // The bridge's death never costs the plant its commands: no failsafe tick (no run of
-    // command_timeout = 20 ticks without a fresh command) from 100 ms before the kill to
-    // 2 s after it. The stale counts before and after are printed, not compared: on a
+    // command_timeout = 20 ticks without a fresh command) and no stall of more than 15
+    // ticks from 100 ms before the kill to 2 s after it. The stale counts before and after are printed, not compared: on a
     // loaded machine they swing by tens either way (timings belong to the benchmark).
     let status: Vec<(bool, bool)> = csv_lines(&dir.join("status.csv"))
         .iter()
@@ -218,6 +218,15 @@ fn a_killed_bridge_leaves_the_vehicle_running() {
         .filter(|(fs, _)| *fs)
         .count();
     assert_eq!(failsafe, 0, "failsafe ticks around the bridge's death");
+    let longest = window(k.saturating_sub(100), k + 2000)
+        .split(|(_, st)| !*st)
+        .map(<[(bool, bool)]>::len)
+        .max()
+        .unwrap_or(0);
+    assert!(
+        longest <= 15,
+        "a stall of {longest} ticks with stale commands around the kill"
+    );
     let misses = s["services"]["plant"]["deadline_misses"].as_u64().unwrap();
     assert!(misses < 400, "{misses} plant deadline misses in 8000 ticks");
     assert_no_leftovers(&v);

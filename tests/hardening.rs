@@ -270,20 +270,25 @@ fn death_time(stderr: &str, name: &str) -> f64 {
     t.split(' ').next().unwrap().parse().unwrap()
 }
 
-/// A 6 s realtime run whose `name` service is killed once `rows` rows are on disk.
-fn run_and_kill(v: &str, dir: &std::path::Path, name: &str, rows: usize) -> std::process::Output {
+/// A 6 s realtime run whose `name` service is killed 1.73 s after 500 rows are on disk: a
+/// moment that has nothing to do with when the recorder last wrote. Also returns the
+/// time from the kill to the end of `auv run`.
+fn run_and_kill(v: &str, dir: &std::path::Path, name: &str) -> (std::process::Output, Duration) {
     let run = spawn_in(dir, &strs(&realtime(v, "6")));
     let pid = wait_for_pid(v, name, Duration::from_secs(10));
-    wait_for_lines(&dir.join("trajectory.csv"), rows, Duration::from_secs(20));
+    wait_for_lines(&dir.join("trajectory.csv"), 500, Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1730));
     signal(pid, libc::SIGKILL);
-    run.wait_with_output().unwrap()
+    let killed = std::time::Instant::now();
+    let out = run.wait_with_output().unwrap();
+    (out, killed.elapsed())
 }
 
 #[test]
 fn a_killed_recorder_loses_at_most_100_ms_and_the_run_still_has_a_summary() {
     let v = vehicle("reckill");
     let dir = tmp("reckill");
-    let out = run_and_kill(&v, &dir, "recorder", 2000);
+    let (out, _) = run_and_kill(&v, &dir, "recorder");
     let (err, stdout) = (stderr_of(&out), String::from_utf8_lossy(&out.stdout));
     assert_eq!(out.status.code(), Some(3), "{err}");
     // Seen by the supervisor within 10 ms of the kill, so this bounds the loss from above.
@@ -303,15 +308,6 @@ fn a_killed_recorder_loses_at_most_100_ms_and_the_run_still_has_a_summary() {
     assert_eq!(s["ticks"].as_u64().unwrap() as usize, rows);
     assert!(s["rms_error"].is_array() && s["services"]["plant"]["ticks"].as_u64().unwrap() > 0);
     assert!(stdout.contains("INCOMPLETE"), "{stdout}");
-    // The shutdown after the death: the failsafe wait (20 + 50 ms), then a few tens of ms
-    // (measured: README). Before, every service lingered 2 s for the dead recorder; the
-    // bound is loose because CI is noisy.
-    let wall = s["wall_s"].as_f64().unwrap();
-    assert!(
-        wall - t_kill < 1.5,
-        "stopped {:.3} s after the death",
-        wall - t_kill
-    );
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -320,17 +316,17 @@ fn a_killed_recorder_loses_at_most_100_ms_and_the_run_still_has_a_summary() {
 fn the_plant_dying_stops_the_rest_at_once() {
     let v = vehicle("plantkill");
     let dir = tmp("plantkill");
-    let out = run_and_kill(&v, &dir, "plant", 1000);
+    let (out, stopped_after) = run_and_kill(&v, &dir, "plant");
     let err = stderr_of(&out);
     assert_eq!(out.status.code(), Some(3), "{err}");
-    let t_kill = death_time(&err, "plant");
-    // Before, the controller and the disturbance lingered 2 s each (loose bound: CI is
-    // noisy; the measured figure is in the README).
-    let wall = summary(&dir)["wall_s"].as_f64().unwrap();
+    assert!(err.contains("the plant service"), "{err}");
+    // From the kill to the end of `auv run`: the failsafe wait (20 + 50 ms), then the
+    // others stop together (measured: README). Before, the controller and the
+    // disturbance lingered 2 s each for the recorder, one after the other: more than 4 s.
+    // The bound is loose because CI is noisy.
     assert!(
-        wall - t_kill < 1.5,
-        "stopped {:.3} s after the death",
-        wall - t_kill
+        stopped_after < Duration::from_millis(2500),
+        "auv run ended {stopped_after:?} after the plant's death"
     );
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);

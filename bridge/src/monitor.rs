@@ -10,7 +10,7 @@
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::io::Write;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime};
 
 use anyhow::Result;
 use auv_shared::runtime::clock::now_ns;
@@ -337,6 +337,11 @@ fn info_of(env: Envelope) -> Option<Info> {
     }
 }
 
+/// How far a roster's signing time may be from this machine's clock for a listing to take
+/// it as "alive now" (10 s: the bridge signs one a second; the clocks must agree to a few
+/// seconds, as NTP keeps them).
+const ROSTER_FRESH_NS: u64 = 10_000_000_000;
+
 /// The vehicles that can be seen, with their live services and info. Without a trust
 /// store: every vehicle with a liveliness token, as it says. With one: only vehicles whose
 /// signed roster or info reply verifies with a trusted key (the rest counted in `ignored`).
@@ -404,22 +409,43 @@ pub fn list_vehicles(
         let env = verifiers.get_mut(&v)?.authentic(key, bytes).ok()?;
         Some((v, env))
     };
+    // A replayed (but authentic) reply of an earlier run must not displace the current
+    // one: per vehicle the newest run wins.
+    let mut newest: BTreeMap<String, (u64, u64)> = BTreeMap::new();
     while let Ok(r) = replies.recv() {
         let Ok(s) = r.result() else { continue };
         match check(s.key_expr().as_str(), &s.payload().to_bytes()) {
-            Some((v, env)) => out.entry(v).or_default().info = info_of(env),
+            Some((v, env)) => {
+                let at = (env.run_id, env.timestamp_ns);
+                if newest.get(&v).is_none_or(|n| at > *n) {
+                    newest.insert(v.clone(), at);
+                    out.entry(v).or_default().info = info_of(env);
+                }
+            }
             None => *ignored += 1,
         }
     }
+    // A roster says who is alive now only if it is fresh: the bridge signs one a second,
+    // so one older than ROSTER_FRESH_NS (by the wall clocks of the vehicle and this
+    // machine) is a replay of a vehicle that may be gone.
+    let now_ns = SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
     while let Ok(Some(s)) = rosters.recv_timeout(until.saturating_duration_since(Instant::now())) {
         match check(s.key_expr().as_str(), &s.payload().to_bytes()) {
             Some((
                 v,
                 Envelope {
                     payload: Payload::Roster { alive },
+                    run_id,
+                    timestamp_ns,
                     ..
                 },
-            )) => out.entry(v).or_default().alive = alive.into_iter().collect(),
+            )) if now_ns.abs_diff(timestamp_ns) <= ROSTER_FRESH_NS
+                && newest.get(&v).is_none_or(|(r, _)| run_id >= *r) =>
+            {
+                out.entry(v).or_default().alive = alive.into_iter().collect()
+            }
             _ => *ignored += 1,
         }
         if Instant::now() >= until {

@@ -126,6 +126,8 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
     let mut kids;
     let beats;
     let wall_s;
+    let started;
+    let claimed;
     let ticks = crate::sim::ticks_of(s.duration_s);
     {
         let bus = Bus::new(vehicle, "supervisor")?;
@@ -170,6 +172,7 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
         };
         // 2. The epoch, 3. the run.
         let epoch_ns = epoch(plan.clock);
+        started = ready.is_ok();
         ending = match ready {
             Err(e) => e,
             Ok(()) => {
@@ -189,11 +192,15 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
                 supervise(&mut kids, &mut mon, &stop, epoch_ns, ticks, plan.clock)
             }
         };
+        // The run's wall time ends here: the shutdown is not part of it.
+        wall_s = now_ns().saturating_sub(epoch_ns) as f64 * 1e-9;
         mon.finish_line();
         shutdown(&mut kids, &mut mon, &recorded, &ending, s, plan.grace);
         mon.drain();
         beats = mon.beats();
-        wall_s = now_ns().saturating_sub(epoch_ns) as f64 * 1e-9;
+        // The recorder claims the run directory before it says READY: until then the
+        // directory is not ours to write or clean (another process may have taken it).
+        claimed = mon.phase(ServiceKind::Recorder) >= phase::READY;
     }
     // Everything stopped: clean up what killed processes left, and check nothing is left.
     bus::cleanup_dead_nodes();
@@ -201,7 +208,25 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
     if !leftovers.is_empty() {
         tracing::warn!("iceoryx2 services left behind: {}", leftovers.join(", "));
     }
-    report(&plan, &kids, &ending, ticks, &beats, wall_s)
+    let run = RunEnd {
+        started,
+        claimed,
+        beats,
+        wall_s,
+    };
+    report(&plan, &kids, &ending, ticks, &run)
+}
+
+/// What the report needs to know of how far the run got.
+struct RunEnd {
+    /// The epoch was published.
+    started: bool,
+    /// The recorder claimed the run directory.
+    claimed: bool,
+    /// The last heartbeat of each service.
+    beats: Vec<Heartbeat>,
+    /// From the epoch to the end of supervision (the shutdown excluded).
+    wall_s: f64,
 }
 
 /// Tick 0: 20 ms from now in realtime (every service is asleep on it by then), now in
@@ -575,16 +600,25 @@ fn report(
     kids: &[Child],
     ending: &Ending,
     planned_ticks: u64,
-    beats: &[Heartbeat],
-    wall_s: f64,
+    run: &RunEnd,
 ) -> Result<ExitCode> {
     let out = &plan.out;
-    if let Ending::BridgeFailed(why) = ending {
-        // Nothing ran: leave the directory as it was, so the same --out works next time.
-        if let Ok(dir) = RunDir::reopen(out) {
-            dir.discard();
+    if !run.started {
+        // Nothing ran: leave the directory as it was (without the recorder's empty files,
+        // if it claimed it), so the same --out works next time.
+        if run.claimed {
+            if let Ok(dir) = RunDir::reopen(out) {
+                dir.discard();
+            }
         }
-        bail!("{why}; the run was not started (--no-bridge, or [bridge] required = false, runs without it)");
+        return ending_status(ending, false);
+    }
+    if !run.claimed {
+        eprintln!(
+            "auv: no recording: the recorder never claimed {}",
+            out.display()
+        );
+        return ending_status(ending, true);
     }
     let recorder = kids.iter().find(|k| k.name == "recorder");
     let recorder_clean = recorder.is_some_and(|k| k.exit == Some(Exit::Code(0)));
@@ -592,13 +626,14 @@ fn report(
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
     let mut sum = match written {
-        Some(sum) if recorder_clean => sum,
+        // Written whole by the recorder (which may still have been killed in teardown).
+        Some(sum) if recorder_clean || sum.complete => sum,
         _ => {
             let why = match recorder.and_then(|k| k.exit) {
                 Some(Exit::Code(0)) | None => "the recorder wrote no summary".to_string(),
                 Some(e) => format!("the recorder {e}"),
             };
-            salvage::summary_from_disk(out, &plan.scenario, beats, wall_s, why)
+            salvage::summary_from_disk(out, &plan.scenario, &run.beats, run.wall_s, why)
         }
     };
     // The kernel's account of each process's CPU time is better than its own.
@@ -673,25 +708,43 @@ fn report(
             }
             Ok(ExitCode::SUCCESS)
         }
+        other => ending_status(other, true),
+    }
+}
+
+/// The exit status of a run that did not complete (`started`: after the epoch).
+fn ending_status(ending: &Ending, started: bool) -> Result<ExitCode> {
+    let what = if started {
+        ""
+    } else {
+        "; the run was not started"
+    };
+    match ending {
+        Ending::Completed => Ok(ExitCode::SUCCESS),
         Ending::Died {
             name,
             pid,
             exit,
             t_s,
         } => {
-            eprintln!("auv: the {name} service (pid {pid}) {exit} at t = {t_s:.3} s; the rest of the stack was stopped");
+            eprintln!("auv: the {name} service (pid {pid}) {exit} at t = {t_s:.3} s; the rest of the stack was stopped{what}");
             Ok(ExitCode::from(EXIT_SERVICE_DIED))
         }
         Ending::Hung { name, pid, t_s } => {
-            eprintln!("auv: the {name} service (pid {pid}) stopped ticking (no heartbeat for 2 s) at t = {t_s:.3} s; it was killed and the rest of the stack stopped");
+            eprintln!("auv: the {name} service (pid {pid}) stopped ticking (no heartbeat for 2 s) at t = {t_s:.3} s; it was killed and the rest of the stack stopped{what}");
             Ok(ExitCode::from(EXIT_SERVICE_DIED))
         }
         Ending::Interrupted => {
-            eprintln!("auv: interrupted; the stack was stopped");
+            eprintln!("auv: interrupted; the stack was stopped{what}");
             Ok(ExitCode::from(EXIT_INTERRUPTED))
         }
-        Ending::Timeout => bail!("the run did not finish in time; the stack was stopped"),
-        Ending::BridgeFailed(why) => bail!("{why}"),
+        Ending::Timeout if started => {
+            bail!("the run did not finish in time; the stack was stopped")
+        }
+        Ending::Timeout => bail!("the services were not all ready within 30 s{what}"),
+        Ending::BridgeFailed(why) => {
+            bail!("{why}{what} (--no-bridge, or [bridge] required = false, runs without it)")
+        }
     }
 }
 

@@ -3,6 +3,7 @@
 //! services' last heartbeats, and marked incomplete.
 
 use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
 use std::path::Path;
 
 use auv_shared::input_faults::InputFaults;
@@ -78,15 +79,20 @@ pub fn summary_from_disk(
     }
 }
 
-/// The complete lines of a file (none if it cannot be read): what follows the last newline
-/// was cut by the kill and is left out.
+/// The complete lines of a file, streamed (a recording can be hours long), none if it
+/// cannot be read: a last line without its newline was cut by the kill and is left out.
 fn lines(path: &Path) -> impl Iterator<Item = String> {
-    let mut bytes = std::fs::read(path).unwrap_or_default();
-    let end = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
-    bytes.truncate(end);
-    String::from_utf8_lossy(&bytes)
-        .lines()
-        .map(str::to_string)
-        .collect::<Vec<_>>()
-        .into_iter()
+    let mut reader = std::fs::File::open(path).ok().map(BufReader::new);
+    let mut buf = Vec::new();
+    std::iter::from_fn(move || {
+        let r = reader.as_mut()?;
+        buf.clear();
+        match r.read_until(b'\n', &mut buf) {
+            Ok(_) if buf.last() == Some(&b'\n') => {
+                buf.pop();
+                Some(String::from_utf8_lossy(&buf).into_owned())
+            }
+            _ => None,
+        }
+    })
 }

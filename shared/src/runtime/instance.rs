@@ -8,14 +8,16 @@
 //! refusal of a second publisher came later and said less, and never covered the recorder
 //! or the bridge, which only subscribe).
 //!
-//! The lock dir is `$AUV_LOCK_DIR`, else `/dev/shm/auv-locks` (the same tmpfs iceoryx2
-//! uses, so every process that can reach the vehicle's shared memory sees the same locks).
+//! The lock dir is `$AUV_LOCK_DIR` (the systemd units use `/run/auv`), else
+//! `/dev/shm/auv-locks-<euid>`. It must be a directory of the user's own, mode 0700: in a
+//! directory that others can write, any local user could hold or plant a lock and keep
+//! the vehicle's services from starting.
 
 use std::fs::File;
-use std::os::unix::fs::PermissionsExt;
-use std::path::PathBuf;
+use std::os::unix::fs::{MetadataExt, PermissionsExt};
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 
 use crate::lockfile::{lock_exclusive, LockError};
 
@@ -23,7 +25,38 @@ use crate::lockfile::{lock_exclusive, LockError};
 pub fn lock_dir() -> PathBuf {
     std::env::var_os("AUV_LOCK_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/dev/shm/auv-locks"))
+        .unwrap_or_else(|| {
+            // SAFETY: geteuid cannot fail and touches no memory.
+            PathBuf::from(format!("/dev/shm/auv-locks-{}", unsafe { libc::geteuid() }))
+        })
+}
+
+/// Create `dir` (0700) if needed; refuse one that is not a directory of ours, or that
+/// others may write.
+fn private_dir(dir: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create the lock directory {}", dir.display()))?;
+            std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
+                .with_context(|| format!("cannot make {} private", dir.display()))?;
+            private_dir(dir)
+        }
+        Err(e) => Err(e).with_context(|| format!("lock directory {}", dir.display())),
+        Ok(m) => {
+            // SAFETY: geteuid cannot fail and touches no memory.
+            let me = unsafe { libc::geteuid() };
+            if !m.file_type().is_dir() || m.uid() != me || m.mode() & 0o022 != 0 {
+                bail!(
+                    "lock directory {} is not a private directory of this user (uid {me}; it is owned by uid {}, mode {:o}): remove it, or set AUV_LOCK_DIR",
+                    dir.display(),
+                    m.uid(),
+                    m.mode() & 0o7777
+                );
+            }
+            Ok(())
+        }
+    }
 }
 
 /// Held for as long as the process runs as `service` of `vehicle`.
@@ -37,12 +70,7 @@ impl InstanceLock {
     /// in the message (e.g. "the recorder service", "a run").
     pub fn acquire(vehicle: &str, service: &str, what: &str) -> Result<Self> {
         let dir = lock_dir();
-        if !dir.exists() {
-            std::fs::create_dir_all(&dir)
-                .with_context(|| format!("cannot create the lock directory {}", dir.display()))?;
-            // Shared by the services of every user of this machine, like /tmp.
-            let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o1777));
-        }
+        private_dir(&dir)?;
         let path = dir.join(format!("{vehicle}.{service}.lock"));
         let file = lock_exclusive(&path).map_err(|e| match e {
             LockError::Held(pid) => {
@@ -87,5 +115,24 @@ mod tests {
         let _plant = InstanceLock::service(&v, "plant").unwrap();
         drop(first);
         InstanceLock::service(&v, "recorder").expect("free once the first is gone");
+    }
+
+    #[test]
+    fn a_lock_directory_others_can_write_is_refused() {
+        let base = std::env::temp_dir().join(format!("auv-lockdir-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        let open = base.join("open");
+        std::fs::create_dir_all(&open).unwrap();
+        std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o777)).unwrap();
+        let e = private_dir(&open).unwrap_err().to_string();
+        assert!(e.contains("not a private directory"), "{e}");
+        let link = base.join("link");
+        std::os::unix::fs::symlink(&open, &link).unwrap();
+        assert!(private_dir(&link).is_err(), "a symlink is not a directory of ours");
+        let fresh = base.join("fresh");
+        private_dir(&fresh).unwrap();
+        let mode = std::fs::metadata(&fresh).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o700);
+        let _ = std::fs::remove_dir_all(&base);
     }
 }
