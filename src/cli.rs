@@ -7,6 +7,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::command::{
     monitor::MonitorArgs, run::RunArgs, service::ServiceArgs, sim::SimArgs, start::StartArgs,
+    sweep::SweepArgs, tune::TuneArgs,
 };
 
 #[derive(Parser, Debug)]
@@ -36,6 +37,10 @@ pub enum Command {
     Monitor(MonitorArgs),
     /// List the built-in scenarios.
     Scenarios,
+    /// Search a controller's gains for a scenario (CMA-ES over in-process runs, in parallel).
+    Tune(TuneArgs),
+    /// Run a scenario over a grid or a random sample of model and disturbance parameters.
+    Sweep(SweepArgs),
 }
 
 /// How the bridge reaches Zenoh.

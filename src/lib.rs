@@ -9,4 +9,5 @@ pub mod cli;
 pub mod command;
 pub mod output;
 pub mod sim;
+pub mod study;
 pub mod supervisor;

@@ -42,6 +42,8 @@ fn main() -> ExitCode {
         Command::Monitor(args) => command::monitor::run(args),
         Command::Start(args) => command::start::run(args),
         Command::Scenarios => command::scenarios::run(),
+        Command::Tune(args) => command::tune::run(args),
+        Command::Sweep(args) => command::sweep::run(args),
     };
     match result {
         Ok(code) => code,

@@ -9,7 +9,7 @@ use auv_disturbance::{AnyDisturbance, Disturbance};
 use auv_plant::{Plant, PlantError};
 use auv_shared::limits::{admit_wrench, ActuatorLimits, AdmittedTau, AdmittedWrench};
 use auv_shared::metrics::{AxisMetrics, MetricsAccumulator};
-use auv_shared::model::{Model, SingularMass};
+use auv_shared::model::{Model, SingularMass, VehicleParams};
 use auv_shared::reference::{AnyReference, Reference};
 use auv_shared::scenario::{Evaluation, Scenario};
 use auv_shared::summary::RunSummary;
@@ -47,7 +47,19 @@ pub fn ticks_of(duration_s: f64) -> u64 {
 
 impl Simulation {
     pub fn new(scenario: Scenario) -> Result<Self, SingularMass> {
+        let plant = scenario.vehicle.clone();
+        Self::with_plant_vehicle(scenario, plant)
+    }
+
+    /// A run whose plant is `plant` while the controller keeps the scenario's vehicle: a
+    /// model-based controller designed for a vehicle that is not quite the one it drives
+    /// (what `auv sweep` studies). `plant = scenario.vehicle` is [`Simulation::new`].
+    pub fn with_plant_vehicle(
+        scenario: Scenario,
+        plant: VehicleParams,
+    ) -> Result<Self, SingularMass> {
         let model = Model::new(scenario.vehicle.clone())?;
+        let plant_model = Model::new(plant)?;
         let limits = scenario.actuator.limits();
         let x0 = State::new(
             Vector6::from(scenario.initial.eta),
@@ -57,7 +69,7 @@ impl Simulation {
         Ok(Self {
             evaluation: scenario.evaluation,
             ticks: ticks_of(scenario.duration_s),
-            plant: Plant::new(model.clone(), limits, x0),
+            plant: Plant::new(plant_model, limits, x0),
             controller: AnyController::from_scenario(&scenario, model),
             disturbance: AnyDisturbance::from_scenario(&scenario),
             reference: AnyReference::from_scenario(&scenario),

@@ -7,3 +7,5 @@ pub mod scenarios;
 pub mod service;
 pub mod sim;
 pub mod start;
+pub mod sweep;
+pub mod tune;

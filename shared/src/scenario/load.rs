@@ -8,7 +8,7 @@ use super::validate::validate;
 
 /// The scenarios of `deploy/scenarios/`, built into the binary so that `--scenario paper`
 /// works from any directory.
-const BUILTIN: &[(&str, &str)] = &[
+pub(super) const BUILTIN: &[(&str, &str)] = &[
     (
         "paper",
         include_str!("../../../deploy/scenarios/paper.toml"),

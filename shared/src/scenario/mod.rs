@@ -6,6 +6,7 @@
 mod error;
 mod load;
 mod schema;
+pub mod study;
 mod validate;
 
 pub use error::ScenarioError;

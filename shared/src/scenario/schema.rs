@@ -36,6 +36,9 @@ pub struct Scenario {
     pub runtime: RuntimeSection,
     #[serde(default)]
     pub bridge: BridgeSection,
+    /// `[study]`: bounds for `auv tune`, ranges for `auv sweep`.
+    #[serde(default)]
+    pub study: super::study::StudySection,
 }
 
 /// `[bridge]`: the Zenoh bridge that `auv run` starts with the services.

@@ -1,0 +1,138 @@
+//! `[study]`: the keys `auv tune` and `auv sweep` may read from a scenario file, and the
+//! two things those commands need of the loader: the scenario's source text (the tuned
+//! scenario is that text with the gains replaced, comments and all) and the loader's own
+//! validation of a scenario changed in memory (a varied mass of 0 or a gain of -1 is
+//! refused exactly as it would be in a file, and never simulated).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use super::error::ScenarioError;
+use super::load::{self, BUILTIN};
+use super::schema::Scenario;
+
+/// `[study]`, optional; the command line takes precedence over it.
+#[derive(Clone, Debug, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StudySection {
+    pub tune: TuneSection,
+    pub sweep: SweepSection,
+}
+
+/// `[study.tune]`.
+#[derive(Clone, Debug, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TuneSection {
+    /// Search bounds per gain of the controller, e.g. `kp = [1.0, 1000.0]` (both > 0: the
+    /// search is log-scaled). Gains not named keep the built-in bounds.
+    pub bounds: BTreeMap<String, [f64; 2]>,
+}
+
+/// `[study.sweep]`.
+#[derive(Clone, Debug, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SweepSection {
+    /// What `--vary` takes: `KEY=LOW..HIGH[:N]` or `KEY*=LOW..HIGH[:N]`.
+    pub vary: Vec<String>,
+    /// A random sample of this many points instead of the grid.
+    pub samples: Option<u64>,
+    pub seed: Option<u64>,
+}
+
+/// A scenario's text and how errors name it.
+#[derive(Clone, Debug)]
+pub struct Source {
+    pub text: String,
+    /// `deploy/scenarios/paper.toml` or the path given.
+    pub file: String,
+    /// The name used when the file has none.
+    pub stem: String,
+}
+
+/// The text of a scenario, found as [`load::load`] finds it (a path, else a built-in name).
+pub fn source(name_or_path: &str) -> Result<Source, ScenarioError> {
+    let path = Path::new(name_or_path);
+    if path.is_file() || name_or_path.ends_with(".toml") {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("scenario");
+        return Ok(Source {
+            text,
+            file: path.display().to_string(),
+            stem: stem.to_string(),
+        });
+    }
+    match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+        Some((n, text)) => Ok(Source {
+            text: text.to_string(),
+            file: format!("deploy/scenarios/{n}.toml"),
+            stem: n.to_string(),
+        }),
+        None => Err(ScenarioError::NotFound {
+            name: name_or_path.to_string(),
+            builtins: load::builtin_names().join(", "),
+        }),
+    }
+}
+
+/// [`load::load`], keeping the text.
+pub fn load_with_source(name_or_path: &str) -> Result<(Scenario, Source), ScenarioError> {
+    let src = source(name_or_path)?;
+    let scenario = load::parse(&src.text, &src.file, &src.stem)?;
+    Ok((scenario, src))
+}
+
+/// The loader's checks on a scenario changed in memory: `Err((key, why))`.
+pub fn revalidate(s: &Scenario) -> Result<(), (String, String)> {
+    super::validate::validate(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_has_its_source_and_parses_to_what_load_gives() {
+        for name in load::builtin_names() {
+            let (s, src) = load_with_source(name).unwrap();
+            assert_eq!(s, load::load(name).unwrap(), "{name}");
+            assert!(src.text.contains("[controller]"), "{name}");
+        }
+    }
+
+    #[test]
+    fn revalidate_refuses_what_the_loader_refuses() {
+        let mut s = load::load("paper").unwrap();
+        assert!(revalidate(&s).is_ok());
+        s.vehicle.m = 0.0;
+        assert!(revalidate(&s).is_err());
+        let mut s = load::load("paper").unwrap();
+        s.controller.pid_ftsmc.as_mut().unwrap().kp[0] = -1.0;
+        let (key, _) = revalidate(&s).unwrap_err();
+        assert_eq!(key, "controller.pid_ftsmc.kp");
+    }
+
+    #[test]
+    fn a_study_section_parses_and_unknown_keys_in_it_are_refused() {
+        let base = load_with_source("paper").unwrap().1.text;
+        let ok = format!(
+            "{base}\n[study.sweep]\nvary = [\"vehicle.m*=0.7..1.3:3\"]\nseed = 4\n\n[study.tune.bounds]\nkp = [1.0, 500.0]\n"
+        );
+        let s = load::parse(&ok, "t.toml", "t").unwrap();
+        assert_eq!(
+            s.study.sweep.vary,
+            vec!["vehicle.m*=0.7..1.3:3".to_string()]
+        );
+        assert_eq!(s.study.tune.bounds["kp"], [1.0, 500.0]);
+        let bad = format!("{base}\n[study.sweep]\nvaryy = []\n");
+        let e = load::parse(&bad, "t.toml", "t").unwrap_err().to_string();
+        assert!(e.contains("study.sweep.varyy"), "{e}");
+    }
+}
