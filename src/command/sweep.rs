@@ -111,6 +111,10 @@ fn run_sweep(a: SweepRunArgs) -> anyhow::Result<ExitCode> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(anyhow::Error::msg)?;
     let samples = a.samples.or(file.samples.map(|n| n as usize));
+    anyhow::ensure!(
+        a.seed.is_none() || samples.is_some(),
+        "--seed is the seed of a random sample: give --samples N too (a grid has no seed)"
+    );
     let design = match samples {
         Some(samples) => Design::Random {
             samples,

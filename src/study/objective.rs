@@ -4,7 +4,7 @@
 //! J = w_settle    * sum_i t_s,i               (s; t_s,i = the run's duration if axis i never settles)
 //!   + w_ise       * sum_i int_0^T e_i^2 dt    (m^2 s, rad^2 s; over the whole run)
 //!   + w_overshoot * sum_i overshoot_i         (m, rad)
-//!   + w_chatter   * sum_i rms(dtau_i)         (N, N m; over the metrics window)
+//!   + w_chatter   * sum_i rms(dtau_i)         (N, N m; over the metrics window, 0 if it holds no tick)
 //! ```
 //!
 //! over the six axes x y z phi theta psi, with the sec. 8 measures of

@@ -45,12 +45,20 @@ pub fn tuned_toml(
     let gains = controller[section.as_str()]
         .as_table_mut()
         .expect("a table");
-    for (name, v) in gain_names(cfg.kind).iter().zip(&r.tuned_gains) {
+    for (i, (name, v)) in gain_names(cfg.kind).iter().zip(&r.tuned_gains).enumerate() {
         let mut a = Array::new();
         for x in v {
             a.push(*x);
         }
         gains[*name] = value(a);
+        // The comments above the old gains described them, not these.
+        if let Some(mut key) = gains.key_mut(name) {
+            key.leaf_decor_mut().set_prefix(if i == 0 {
+                "# Tuned by auv tune, order x y z phi theta psi.\n"
+            } else {
+                ""
+            });
+        }
     }
     let text = format!(
         "# Tuned by `auv tune --scenario {} --controller {kind} --budget {} --seed {}`\n# from {}.\n{doc}",
