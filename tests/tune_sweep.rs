@@ -213,6 +213,7 @@ fn bad_input_is_one_line_and_exit_status_1_and_writes_nothing() {
             "vehicle.inertia",
         ),
         (sweep(&[]), "nothing to vary"),
+        (sweep(&["--vary", "vehicle.m=10..14", "--seed", "3"]), "--samples"),
         (
             vec![
                 "tune",
@@ -261,5 +262,41 @@ fn bad_input_is_one_line_and_exit_status_1_and_writes_nothing() {
             .unwrap_or(0);
         assert_eq!(written, 0, "{args:?} wrote files");
     }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_scenario_file_can_hold_the_sweep_ranges_and_the_tune_bounds() {
+    let d = tmp("study-section");
+    std::fs::create_dir_all(&d).unwrap();
+    let ctc = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/deploy/scenarios/ctc.toml"
+    ))
+    .unwrap();
+    let file = d.join("study.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "{ctc}\n[study.sweep]\nvary = [\"vehicle.m*=0.8..1.2:2\"]\n\n[study.tune.bounds]\nkp = [2.0, 3.0]\nkd = [1.0, 1.5]\n"
+        ),
+    )
+    .unwrap();
+    let f = file.to_str().unwrap();
+    assert_ok(&output_in(
+        &d.join("sweep"),
+        &["sweep", "--scenario", f, "--duration", "1"],
+    ));
+    let runs = std::fs::read_to_string(d.join("sweep/runs.csv")).unwrap();
+    assert!(runs.starts_with("sample,vehicle.m*,"), "{runs}");
+    assert_eq!(runs.lines().count(), 3);
+    assert_ok(&output_in(
+        &d.join("tune"),
+        &["tune", "--scenario", f, "--duration", "2", "--budget", "9"],
+    ));
+    let tuned = auv_shared::scenario::load(d.join("tune/tuned.toml").to_str().unwrap()).unwrap();
+    let g = tuned.controller.ctc.unwrap();
+    assert!(g.kp.iter().all(|k| (2.0..=3.0).contains(k)), "{:?}", g.kp);
+    assert!(g.kd.iter().all(|k| (1.0..=1.5).contains(k)), "{:?}", g.kd);
     let _ = std::fs::remove_dir_all(&d);
 }
