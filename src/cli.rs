@@ -7,6 +7,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::command::{
     monitor::MonitorArgs, run::RunArgs, service::ServiceArgs, sim::SimArgs, start::StartArgs,
+    sweep::SweepArgs, tune::TuneArgs,
 };
 
 #[derive(Parser, Debug)]
@@ -38,6 +39,10 @@ pub enum Command {
     Scenarios,
     /// Make a vehicle's signing key pair (secret for the bridge, public for monitors).
     Keygen(crate::command::keygen::KeygenArgs),
+    /// Search a controller's gains for a scenario (CMA-ES over in-process runs, in parallel).
+    Tune(TuneArgs),
+    /// Run a scenario over a grid or a random sample of model and disturbance parameters.
+    Sweep(SweepArgs),
 }
 
 /// How the bridge reaches Zenoh.

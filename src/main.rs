@@ -43,6 +43,8 @@ fn main() -> ExitCode {
         Command::Start(args) => command::start::run(args),
         Command::Scenarios => command::scenarios::run(),
         Command::Keygen(args) => command::keygen::run(args),
+        Command::Tune(args) => command::tune::run(args),
+        Command::Sweep(args) => command::sweep::run(args),
     };
     match result {
         Ok(code) => code,

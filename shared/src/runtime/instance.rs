@@ -128,7 +128,10 @@ mod tests {
         assert!(e.contains("not a private directory"), "{e}");
         let link = base.join("link");
         std::os::unix::fs::symlink(&open, &link).unwrap();
-        assert!(private_dir(&link).is_err(), "a symlink is not a directory of ours");
+        assert!(
+            private_dir(&link).is_err(),
+            "a symlink is not a directory of ours"
+        );
         let fresh = base.join("fresh");
         private_dir(&fresh).unwrap();
         let mode = std::fs::metadata(&fresh).unwrap().permissions().mode();

@@ -38,6 +38,9 @@ pub struct Scenario {
     pub bridge: BridgeSection,
     #[serde(default)]
     pub supervision: SupervisionSection,
+    /// `[study]`: bounds for `auv tune`, ranges for `auv sweep`.
+    #[serde(default)]
+    pub study: super::study::StudySection,
 }
 
 /// `[supervision]`: what `auv run` holds a run to.
