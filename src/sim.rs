@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use auv_controller::{AnyController, ControlError, Controller};
 use auv_disturbance::{AnyDisturbance, Disturbance};
-use auv_plant::{Plant, PlantError};
-use auv_shared::limits::{admit_wrench, ActuatorLimits, AdmittedTau, AdmittedWrench};
+use auv_plant::gate::timeout_ticks;
+use auv_plant::{InputGate, Plant, PlantError};
+use auv_shared::limits::{admit_wrench, ActuatorLimits, AdmittedWrench};
 use auv_shared::metrics::{AxisMetrics, MetricsAccumulator};
 use auv_shared::model::{Model, SingularMass};
 use auv_shared::reference::{AnyReference, Reference};
@@ -26,6 +27,8 @@ pub struct Simulation {
     disturbance: AnyDisturbance,
     reference: AnyReference,
     limits: ActuatorLimits,
+    /// The plant's input gate, as in the process (here every input is fresh).
+    gate: InputGate,
     metrics: MetricsAccumulator,
 }
 
@@ -62,6 +65,7 @@ impl Simulation {
             disturbance: AnyDisturbance::from_scenario(&scenario),
             reference: AnyReference::from_scenario(&scenario),
             limits,
+            gate: InputGate::new(limits, timeout_ticks(scenario.runtime.command_timeout_ms)),
             metrics: MetricsAccumulator::new(m.window_s, m.settle_band, DT),
             scenario,
         })
@@ -97,8 +101,11 @@ impl Simulation {
             .evaluate(&x, &r)
             .map_err(|e: ControlError| (t, format!("controller failed at t = {t:.3} s: {e}")))?;
         let d = self.disturbance.wrench(t, &x);
-        let tau = self.limits.admit(&out.tau).unwrap_or(AdmittedTau::ZERO);
-        let d_k = admit_wrench(&d).unwrap_or(AdmittedWrench::ZERO);
+        // The inputs of tick k for the step k -> k+1, through the plant's gate.
+        self.gate.offer_command(k + 1, k, &out.tau, 0);
+        self.gate.offer_disturbance(k + 1, k, &d);
+        let applied = self.gate.apply(k + 1);
+        let (tau, d_k) = (applied.tau, applied.d);
         let row = TrajectoryRow {
             t,
             eta: x.eta,

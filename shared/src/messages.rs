@@ -8,7 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bump on any change of a message below.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 
 /// Status bits of [`PlantState::status`].
 pub mod plant_status {
@@ -47,7 +47,7 @@ pub mod command_status {
 /// applied over the step `[t_k-1, t_k)` that led here.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::PlantState::v1")]
+#[type_name("auv::PlantState::v2")]
 pub struct PlantState {
     pub tick: u64,
     pub status: u32,
@@ -67,7 +67,7 @@ pub struct PlantState {
 /// `tau_k`, computed by the controller from `x_k`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Command::v1")]
+#[type_name("auv::Command::v2")]
 pub struct Command {
     pub tick: u64,
     pub status: u32,
@@ -82,7 +82,7 @@ pub struct Command {
 /// `d_k`, computed by the disturbance injector from `x_k`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Disturbance::v1")]
+#[type_name("auv::Disturbance::v2")]
 pub struct DisturbanceWrench {
     pub tick: u64,
     pub status: u32,
@@ -93,7 +93,7 @@ pub struct DisturbanceWrench {
 /// What the controller saw and computed at tick `k` (names of the paper).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Telemetry::v1")]
+#[type_name("auv::Telemetry::v2")]
 pub struct Telemetry {
     pub tick: u64,
     pub status: u32,
@@ -181,7 +181,7 @@ pub mod heartbeat_status {
 /// Health from the loop itself, published from the tick (PX4's lesson).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Heartbeat::v1")]
+#[type_name("auv::Heartbeat::v2")]
 pub struct Heartbeat {
     /// [`ServiceKind`] as u32.
     pub service: u32,
@@ -198,6 +198,9 @@ pub struct Heartbeat {
     pub rejected: u64,
     /// Samples missing from a sequence (recorder).
     pub gaps: u64,
+    /// Publishes that failed (no sample to loan, or the send failed): the data of those
+    /// ticks never left the process.
+    pub publish_failures: u64,
     /// Heap allocations counted on the tick path after start-up.
     pub tick_allocations: u64,
     pub lateness_p50_ns: u64,
@@ -219,7 +222,7 @@ pub mod clock_mode {
 /// From the supervisor: when tick 0 is (CLOCK_MONOTONIC, ns), how many ticks, which clock.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::RunControl::v1")]
+#[type_name("auv::RunControl::v2")]
 pub struct RunControl {
     pub epoch_ns: u64,
     pub ticks: u64,
@@ -230,7 +233,7 @@ pub struct RunControl {
 /// From the recorder, in lockstep: every tick up to `tick` is recorded (flow control).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Progress::v1")]
+#[type_name("auv::Progress::v2")]
 pub struct Progress {
     pub tick: u64,
 }

@@ -24,6 +24,9 @@ pub struct ServiceStats {
     pub gaps: u64,
     /// Heap allocations counted on the tick path after start-up.
     pub tick_allocations: u64,
+    /// Publishes that failed (the data of those ticks never left the process).
+    #[serde(default)]
+    pub publish_failures: u64,
     /// Plant only: state publish to command available back at the plant (us).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loop_latency_p50_us: Option<f64>,
@@ -45,6 +48,7 @@ impl ServiceStats {
             rejected: hb.rejected,
             gaps: hb.gaps,
             tick_allocations: hb.tick_allocations,
+            publish_failures: hb.publish_failures,
             loop_latency_p50_us: (hb.loop_latency_p50_ns > 0)
                 .then(|| hb.loop_latency_p50_ns as f64 / 1e3),
             loop_latency_p99_us: (hb.loop_latency_p99_ns > 0)

@@ -6,12 +6,12 @@ use anyhow::Result;
 use auv_shared::messages::{command_status, Command, ServiceKind, Telemetry};
 use auv_shared::model::Model;
 use auv_shared::reference::Reference;
-use auv_shared::runtime::bus::publish;
 use auv_shared::runtime::clock::now_ns;
 use auv_shared::runtime::core::ServiceCore;
-use auv_shared::runtime::follower::{follow, StateInput};
-use auv_shared::runtime::handshake::ProgressInput;
+use auv_shared::runtime::follower::follow;
+use auv_shared::runtime::input::{ProgressInput, StateInput};
 use auv_shared::runtime::names;
+use auv_shared::runtime::output::Output;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::scenario::Scenario;
 use auv_shared::{State, Vector6, DT};
@@ -22,11 +22,10 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
     let rt = &scenario.runtime;
     let mut core = ServiceCore::new(rt, ServiceKind::Controller)?;
     let bus = &core.bus;
-    let input = StateInput::open(bus)?;
-    let cmd_pub = bus.publisher::<Command>(names::COMMAND)?;
-    let cmd_ev = bus.notifier(names::COMMAND)?;
-    let tel_pub = bus.publisher::<Telemetry>(names::TELEMETRY)?;
-    let progress = ProgressInput::open(bus)?;
+    let input = StateInput::open_state(bus)?;
+    let cmd_out = Output::<Command>::notifying(bus, names::COMMAND)?;
+    let tel_out = Output::<Telemetry>::silent(bus, names::TELEMETRY)?;
+    let progress = ProgressInput::open_progress(bus)?;
     let mut controller =
         AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
     let start = core.await_start(stop)?;
@@ -40,7 +39,7 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
         &mut core.stats,
         &core.heart,
         state_timeout_ns,
-        |x| {
+        |x, ctx| {
             let t = x.tick as f64 * DT;
             let r = reference.sample(t);
             let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
@@ -98,9 +97,8 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
                 publish_ns: now_ns(),
                 ..command
             };
-            publish(&cmd_pub, command);
-            let _ = cmd_ev.notify();
-            publish(&tel_pub, telemetry);
+            ctx.publish(&cmd_out, command);
+            ctx.publish(&tel_out, telemetry);
         },
     );
     progress.linger(&core.heart, &core.stats);

@@ -3,11 +3,11 @@
 
 use anyhow::Result;
 use auv_shared::messages::{DisturbanceWrench, ServiceKind};
-use auv_shared::runtime::bus::publish;
 use auv_shared::runtime::core::ServiceCore;
-use auv_shared::runtime::follower::{follow, StateInput};
-use auv_shared::runtime::handshake::ProgressInput;
+use auv_shared::runtime::follower::follow;
+use auv_shared::runtime::input::{ProgressInput, StateInput};
 use auv_shared::runtime::names;
+use auv_shared::runtime::output::Output;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::scenario::Scenario;
 use auv_shared::{State, Vector6, DT};
@@ -18,10 +18,9 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     let rt = &scenario.runtime;
     let mut core = ServiceCore::new(rt, ServiceKind::Disturbance)?;
     let bus = &core.bus;
-    let input = StateInput::open(bus)?;
-    let d_pub = bus.publisher::<DisturbanceWrench>(names::DISTURBANCE)?;
-    let d_ev = bus.notifier(names::DISTURBANCE)?;
-    let progress = ProgressInput::open(bus)?;
+    let input = StateInput::open_state(bus)?;
+    let d_out = Output::<DisturbanceWrench>::notifying(bus, names::DISTURBANCE)?;
+    let progress = ProgressInput::open_progress(bus)?;
     let mut disturbance = AnyDisturbance::from_scenario(scenario);
     let start = core.await_start(stop)?;
     let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
@@ -33,11 +32,11 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         &mut core.stats,
         &core.heart,
         state_timeout_ns,
-        |x| {
+        |x, ctx| {
             let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
             let d = disturbance.wrench(x.tick as f64 * DT, &state);
-            publish(
-                &d_pub,
+            ctx.publish(
+                &d_out,
                 DisturbanceWrench {
                     tick: x.tick,
                     status: 0,
@@ -45,7 +44,6 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
                     wrench: d.into(),
                 },
             );
-            let _ = d_ev.notify();
         },
     );
     progress.linger(&core.heart, &core.stats);

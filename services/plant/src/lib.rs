@@ -2,10 +2,14 @@
 //!
 //! Pure step code: [`Plant::step`] for the tick scheme (inputs held over the step),
 //! [`Plant::step_with`] for the stage scheme. Commands arrive as [`AdmittedTau`], so a
-//! non-finite or out-of-box command cannot reach the integrator. [`service`] wraps it as a
-//! 1 kHz process.
+//! non-finite or out-of-box command cannot reach the integrator. [`gate`] decides which
+//! inputs a step applies (fresh, held, failsafe, refused), for the process and for
+//! `auv sim` alike. [`service`] wraps both as a 1 kHz process.
 
+pub mod gate;
 pub mod service;
+
+pub use gate::{Applied, InputGate, Offer};
 
 use auv_shared::integrator::rk4;
 use auv_shared::limits::{ActuatorLimits, AdmittedTau, AdmittedWrench};

@@ -2,7 +2,10 @@
 //! one goes missing anyway), and writes the same `trajectory.csv` and `summary.json` as
 //! `auv sim`, plus `status.csv` (the plant's input status per tick).
 //!
-//! [`assemble`] is the pure part (state messages in, rows out); [`service`] is the process.
+//! [`assemble`] is the pure part (state messages in, rows out); [`ticker`] is one tick of
+//! the loop, [`writer`] the thread that writes the files, [`service`] the process.
 
 pub mod assemble;
 pub mod service;
+pub mod ticker;
+pub mod writer;

@@ -7,8 +7,9 @@ use anyhow::{bail, Result};
 
 use crate::messages::{clock_mode, phase, RunControl};
 use crate::runtime::bus::Bus;
-use crate::runtime::clock::ClockMode;
+use crate::runtime::clock::{now_ns, ClockMode};
 use crate::runtime::heart::Heart;
+pub use crate::runtime::input::ProgressInput;
 use crate::runtime::names;
 use crate::runtime::stats::TickStats;
 use crate::runtime::stop::StopFlag;
@@ -63,40 +64,21 @@ pub fn await_start(
 /// After its loop, a service keeps its publishers alive until the recorder says it has
 /// everything (progress tick `u64::MAX`), or 2 s: the last samples are not lost with the
 /// process.
-pub fn linger_until_recorded(
-    progress_sub: &crate::runtime::bus::Sub<crate::messages::Progress>,
-    progress_ev: &iceoryx2::port::listener::Listener<crate::runtime::bus::Svc>,
-    heart: &Heart,
-    stats: &TickStats,
-) {
-    use crate::runtime::clock::now_ns;
+pub fn linger_until_recorded(progress: &ProgressInput, heart: &Heart, stats: &TickStats) {
     let until = now_ns() + 2_000_000_000;
     while now_ns() < until {
-        while let Ok(Some(s)) = progress_sub.receive() {
-            if s.payload().tick == u64::MAX {
+        while let Some(p) = progress.next() {
+            if p.tick == u64::MAX {
                 return;
             }
         }
-        crate::runtime::wait::wait_any(&[progress_ev], (now_ns() + 50_000_000).min(until));
+        progress.wait((now_ns() + 50_000_000).min(until));
         heart.send(stats, phase::FINAL);
     }
 }
 
-/// The recorder's progress topic and its event, opened at start-up.
-pub struct ProgressInput {
-    pub sub: crate::runtime::bus::Sub<crate::messages::Progress>,
-    pub event: iceoryx2::port::listener::Listener<crate::runtime::bus::Svc>,
-}
-
 impl ProgressInput {
-    pub fn open(bus: &Bus) -> Result<Self> {
-        Ok(Self {
-            sub: bus.subscriber(names::PROGRESS, 64)?,
-            event: bus.listener(names::PROGRESS)?,
-        })
-    }
-
     pub fn linger(&self, heart: &Heart, stats: &TickStats) {
-        linger_until_recorded(&self.sub, &self.event, heart, stats)
+        linger_until_recorded(self, heart, stats)
     }
 }

@@ -1,5 +1,7 @@
 //! Heartbeats published from the tick loop itself: every 100 ticks, and a final one.
 
+use std::cell::Cell;
+
 use anyhow::Result;
 
 use crate::alloc_count;
@@ -14,6 +16,8 @@ pub const EVERY: u64 = 100;
 pub struct Heart {
     publisher: Pub<Heartbeat>,
     kind: ServiceKind,
+    /// Heartbeats that could not be published, added to the tick's own publish failures.
+    failed: Cell<u64>,
 }
 
 impl Heart {
@@ -21,14 +25,16 @@ impl Heart {
         Ok(Self {
             publisher: bus.publisher::<Heartbeat>(names::HEARTBEAT)?,
             kind,
+            failed: Cell::new(0),
         })
     }
 
     pub fn send(&self, stats: &TickStats, phase: u32) {
-        publish(
-            &self.publisher,
-            stats.heartbeat(self.kind as u32, phase, alloc_count::counted()),
-        );
+        let mut hb = stats.heartbeat(self.kind as u32, phase, alloc_count::counted());
+        hb.publish_failures += self.failed.get();
+        if !publish(&self.publisher, hb) {
+            self.failed.set(self.failed.get() + 1);
+        }
     }
 
     /// Call once per tick: publishes every [`EVERY`] ticks.

@@ -7,7 +7,9 @@
 //! - `lockstep`: no wall clock; each service waits for its inputs of tick k (iceoryx2
 //!   events), so a run is deterministic and as fast as the machine allows.
 //!
-//! Nothing here busy-spins.
+//! Every service ticks in the one loop of [`tick_loop`], reads through [`input::Input`]
+//! (a subscriber with its event's listener) and publishes through [`output::Output`]
+//! (failures counted in the heartbeat). Nothing here busy-spins.
 
 pub mod bus;
 pub mod clock;
@@ -16,9 +18,12 @@ pub mod cpus;
 pub mod follower;
 pub mod handshake;
 pub mod heart;
+pub mod input;
 pub mod instance;
 pub mod names;
+pub mod output;
 pub mod rt_setup;
 pub mod stats;
 pub mod stop;
+pub mod tick_loop;
 pub mod wait;

@@ -15,6 +15,8 @@ pub struct TickStats {
     pub deadline_misses: u64,
     pub rejected: u64,
     pub gaps: u64,
+    /// Publishes that failed (see [`crate::runtime::output`]).
+    pub publish_failures: u64,
     pub tick: u64,
     pub status: u32,
 }
@@ -29,6 +31,7 @@ impl TickStats {
             deadline_misses: 0,
             rejected: 0,
             gaps: 0,
+            publish_failures: 0,
             tick: 0,
             status: 0,
         }
@@ -92,6 +95,7 @@ impl TickStats {
             deadline_misses: self.deadline_misses,
             rejected: self.rejected,
             gaps: self.gaps,
+            publish_failures: self.publish_failures,
             tick_allocations,
             lateness_p50_ns: p50,
             lateness_p99_ns: p99,

@@ -1,0 +1,194 @@
+//! One recorder tick: take every state (rows to the writer, metrics, input episodes),
+//! count the other topics' gaps, keep the last heartbeat of each service, report progress
+//! (lockstep) and hand rows to the writer every [`FLUSH_EVERY_NS`].
+
+use anyhow::Result;
+use auv_shared::input_faults::InputFaults;
+use auv_shared::messages::{
+    Command, DisturbanceWrench, Heartbeat, Progress, ServiceKind, Telemetry,
+};
+use auv_shared::metrics::MetricsAccumulator;
+use auv_shared::reference::AnyReference;
+use auv_shared::runtime::bus::{Bus, Sub, ZeroCopySend};
+use auv_shared::runtime::clock::now_ns;
+use auv_shared::runtime::input::StateInput;
+use auv_shared::runtime::names;
+use auv_shared::runtime::output::Output;
+use auv_shared::runtime::tick_loop::{Flow, Poll, TickContext, Ticker};
+use auv_shared::runtime::wait::Woke;
+use auv_shared::scenario::Scenario;
+use auv_shared::DT;
+
+use crate::assemble::Assembler;
+use crate::writer::Rows;
+
+/// Progress is reported every this many ticks in lockstep.
+const PROGRESS_EVERY: u64 = 64;
+
+/// Rows are handed to the writer at least this often, so a recorder killed with SIGKILL
+/// loses at most about this much of the recording (the writer writes each batch to the
+/// kernel at once).
+pub const FLUSH_EVERY_NS: u64 = 50_000_000;
+
+/// Counts gaps in the tick sequence of one topic.
+pub struct Sequence {
+    next: Option<u64>,
+    pub gaps: u64,
+    pub received: u64,
+}
+
+impl Sequence {
+    fn new() -> Self {
+        Self {
+            next: None,
+            gaps: 0,
+            received: 0,
+        }
+    }
+    fn see(&mut self, tick: u64) {
+        if let Some(n) = self.next {
+            self.gaps += tick.saturating_sub(n);
+        }
+        self.next = Some(tick.saturating_add(1));
+        self.received += 1;
+    }
+}
+
+fn drain_seq<T: std::fmt::Debug + ZeroCopySend>(
+    sub: &Sub<T>,
+    seq: &mut Sequence,
+    tick: impl Fn(&T) -> u64,
+) {
+    while let Ok(Some(s)) = sub.receive() {
+        seq.see(tick(s.payload()));
+    }
+}
+
+pub struct Recorder {
+    state: StateInput,
+    cmd_sub: Sub<Command>,
+    dist_sub: Sub<DisturbanceWrench>,
+    tel_sub: Sub<Telemetry>,
+    hb_sub: Sub<Heartbeat>,
+    progress: Output<Progress>,
+    pub assembler: Assembler,
+    pub metrics: MetricsAccumulator,
+    pub cmd_seq: Sequence,
+    pub dist_seq: Sequence,
+    pub tel_seq: Sequence,
+    /// The last heartbeat of each service, indexed by ServiceKind.
+    pub beats: [Option<Heartbeat>; 5],
+    pub inputs: InputFaults,
+    pub spool: Rows,
+    rows: u64,
+    last_progress: u64,
+    last_flush_ns: u64,
+}
+
+impl Recorder {
+    /// Every topic with a buffer of 4 s (the recorder never drops a sample).
+    pub fn open(bus: &Bus, scenario: &Scenario, spool: Rows) -> Result<Self> {
+        let m = &scenario.metrics;
+        Ok(Self {
+            state: StateInput::open(bus, names::STATE, 4096)?,
+            cmd_sub: bus.subscriber(names::COMMAND, 4096)?,
+            dist_sub: bus.subscriber(names::DISTURBANCE, 4096)?,
+            tel_sub: bus.subscriber(names::TELEMETRY, 4096)?,
+            hb_sub: bus.subscriber(names::HEARTBEAT, 256)?,
+            progress: Output::notifying(bus, names::PROGRESS)?,
+            assembler: Assembler::new(AnyReference::from_scenario(scenario)),
+            metrics: MetricsAccumulator::new(m.window_s, m.settle_band, DT),
+            cmd_seq: Sequence::new(),
+            dist_seq: Sequence::new(),
+            tel_seq: Sequence::new(),
+            beats: [None; 5],
+            inputs: InputFaults::default(),
+            spool,
+            rows: 0,
+            last_progress: 0,
+            last_flush_ns: now_ns(),
+        })
+    }
+
+    pub fn take_heartbeats(&mut self) {
+        while let Ok(Some(s)) = self.hb_sub.receive() {
+            let hb = *s.payload();
+            if let Some(slot) = self.beats.get_mut(hb.service as usize) {
+                *slot = Some(hb);
+            }
+        }
+    }
+
+    /// Count what arrived on the topics the rows are not made of.
+    pub fn take_sequences(&mut self) {
+        drain_seq(&self.cmd_sub, &mut self.cmd_seq, |c| c.tick);
+        drain_seq(&self.dist_sub, &mut self.dist_seq, |d| d.tick);
+        drain_seq(&self.tel_sub, &mut self.tel_seq, |t| t.tick);
+    }
+
+    pub fn gaps(&self) -> u64 {
+        self.assembler.gaps + self.cmd_seq.gaps + self.dist_seq.gaps + self.tel_seq.gaps
+    }
+
+    /// Whether every service of `wanted` has sent its final heartbeat.
+    pub fn all_final(&self, wanted: &[ServiceKind]) -> bool {
+        use auv_shared::messages::phase;
+        wanted
+            .iter()
+            .all(|w| self.beats[*w as usize].is_some_and(|b| b.phase == phase::FINAL))
+    }
+
+    /// Tell the plant and the services that everything is recorded.
+    pub fn publish_done(&self, stats: &mut auv_shared::runtime::stats::TickStats) {
+        self.progress.publish(Progress { tick: u64::MAX }, stats);
+    }
+}
+
+impl Ticker for Recorder {
+    /// Realtime: every tick of the clock. Lockstep: after every wake-up (a state event, or
+    /// the poll timeout, so that rows are flushed even when the stack stalls).
+    fn poll(&mut self, ctx: &mut TickContext) -> Poll {
+        if !ctx.lockstep() || ctx.woke.is_some() {
+            Poll::Ready(ctx.tick)
+        } else if ctx.stop.is_set() {
+            Poll::End
+        } else {
+            Poll::Wait
+        }
+    }
+
+    fn wait(&self, deadline_ns: u64) -> Woke {
+        self.state.wait(deadline_ns)
+    }
+
+    fn tick(&mut self, ctx: &mut TickContext, _tick: u64) -> Flow {
+        while let Some(x) = self.state.next() {
+            if let Some((row, status)) = self.assembler.push(&x) {
+                let e = row.eta - row.eta_ref;
+                self.metrics.push(row.t, &e, &row.nu, &row.tau);
+                self.inputs.push(status.tick, status.input_status, DT);
+                self.spool.push((row, status));
+                self.rows += 1;
+            }
+        }
+        self.take_sequences();
+        self.take_heartbeats();
+        if ctx.lockstep() && self.rows >= self.last_progress + PROGRESS_EVERY {
+            self.last_progress = self.rows;
+            let tick = self.rows.saturating_sub(1);
+            ctx.publish(&self.progress, Progress { tick });
+        }
+        let now = now_ns();
+        if now.saturating_sub(self.last_flush_ns) >= FLUSH_EVERY_NS {
+            self.spool.flush();
+            self.last_flush_ns = now;
+        }
+        ctx.stats.tick = self.rows;
+        ctx.stats.gaps = self.gaps();
+        if self.assembler.finished {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+}
