@@ -197,3 +197,25 @@ impl RunSummary {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn publish_failures_come_from_the_heartbeat_and_default_to_zero_in_old_summaries() {
+        let hb = Heartbeat {
+            publish_failures: 7,
+            ticks: 9,
+            ..Default::default()
+        };
+        let st = ServiceStats::from_heartbeat(&hb);
+        assert_eq!((st.publish_failures, st.ticks), (7, 9));
+        let json = serde_json::to_value(&st).unwrap();
+        assert_eq!(json["publish_failures"], 7);
+        let mut old = json.clone();
+        old.as_object_mut().unwrap().remove("publish_failures");
+        let back: ServiceStats = serde_json::from_value(old).unwrap();
+        assert_eq!(back.publish_failures, 0);
+    }
+}
