@@ -101,6 +101,13 @@ fn lockstep_tick_loops_allocate_only_what_iceoryx2_loans_do() {
             "{name}: {allocs} allocations in {ticks} ticks (bound {bound})"
         );
     }
+    // Every publish is counted if it fails; in a lockstep run on a healthy stack none does.
+    for name in ["plant", "controller", "disturbance", "recorder"] {
+        assert_eq!(
+            s["services"][name]["publish_failures"], 0,
+            "{name}: publish failures"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
