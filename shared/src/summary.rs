@@ -24,6 +24,9 @@ pub struct ServiceStats {
     pub gaps: u64,
     /// Heap allocations counted on the tick path after start-up.
     pub tick_allocations: u64,
+    /// Publishes that failed (the data of those ticks never left the process).
+    #[serde(default)]
+    pub publish_failures: u64,
     /// Plant only: state publish to command available back at the plant (us).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loop_latency_p50_us: Option<f64>,
@@ -45,6 +48,7 @@ impl ServiceStats {
             rejected: hb.rejected,
             gaps: hb.gaps,
             tick_allocations: hb.tick_allocations,
+            publish_failures: hb.publish_failures,
             loop_latency_p50_us: (hb.loop_latency_p50_ns > 0)
                 .then(|| hb.loop_latency_p50_ns as f64 / 1e3),
             loop_latency_p99_us: (hb.loop_latency_p99_ns > 0)
@@ -191,5 +195,27 @@ impl RunSummary {
             }
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn publish_failures_come_from_the_heartbeat_and_default_to_zero_in_old_summaries() {
+        let hb = Heartbeat {
+            publish_failures: 7,
+            ticks: 9,
+            ..Default::default()
+        };
+        let st = ServiceStats::from_heartbeat(&hb);
+        assert_eq!((st.publish_failures, st.ticks), (7, 9));
+        let json = serde_json::to_value(&st).unwrap();
+        assert_eq!(json["publish_failures"], 7);
+        let mut old = json.clone();
+        old.as_object_mut().unwrap().remove("publish_failures");
+        let back: ServiceStats = serde_json::from_value(old).unwrap();
+        assert_eq!(back.publish_failures, 0);
     }
 }
