@@ -15,34 +15,6 @@ use auv_bridge::zenoh::{self, Wait};
 mod common;
 use common::*;
 
-/// These tests run one at a time (a realtime stack and its bridge are measured by the
-/// other tests' load too).
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-fn endpoint(port: u16) -> String {
-    format!("tcp/127.0.0.1:{port}")
-}
-
-fn json(line: &str) -> serde_json::Value {
-    serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"))
-}
-
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 const FORGED_TICK: u64 = 999_999;
 
 fn forged_state(vehicle: &str, run_id: u64) -> Envelope {
@@ -132,7 +104,7 @@ fn a_trusting_monitor_shows_nothing_forged() {
         .arg(&keys)
         .output()
         .unwrap();
-    assert!(!again.status.success() && stderr(&again).contains("exists"));
+    assert!(!again.status.success() && stderr_of(&again).contains("exists"));
     assert_eq!(std::fs::read(&secret).unwrap(), before);
 
     let run = auv()
@@ -318,7 +290,11 @@ fn a_trusting_monitor_shows_nothing_forged() {
     stop.store(true, Ordering::Relaxed);
     forger.join().unwrap();
     let out = run.wait_with_output().unwrap();
-    assert!(out.status.success(), "the run completes: {}", stderr(&out));
+    assert!(
+        out.status.success(),
+        "the run completes: {}",
+        stderr_of(&out)
+    );
     drop(queryables);
     let _ = session.close().wait();
 
@@ -326,9 +302,9 @@ fn a_trusting_monitor_shows_nothing_forged() {
     // monitor on this network, and the trusted monitor's silence about them means something).
     assert_ok(&untrusted);
     assert!(
-        stderr(&untrusted).contains("not verifying authenticity"),
+        stderr_of(&untrusted).contains("not verifying authenticity"),
         "{}",
-        stderr(&untrusted)
+        stderr_of(&untrusted)
     );
     let shown: Vec<serde_json::Value> = String::from_utf8_lossy(&untrusted.stdout)
         .lines()
@@ -338,13 +314,13 @@ fn a_trusting_monitor_shows_nothing_forged() {
         shown.iter().any(|l| l["tick"] == FORGED_TICK),
         "an untrusting monitor shows the forged tick: {} lines, {}",
         shown.len(),
-        stderr(&untrusted)
+        stderr_of(&untrusted)
     );
 
     // With --trust: every state is the recorded one, no ghost, and each kind of forgery
     // was seen and refused for its reason.
     assert_ok(&trusted);
-    let err = stderr(&trusted);
+    let err = stderr_of(&trusted);
     assert!(!err.contains("not verifying"), "{err}");
     for kind in ["unsigned", "wrong key", "bad signature", "replayed"] {
         assert!(err.contains(kind), "no {kind} sample refused: {err}");
@@ -393,7 +369,7 @@ fn a_trusting_monitor_shows_nothing_forged() {
         "aliveness from the signed roster: {alive:?}"
     );
 
-    eprintln!("trusted monitor: {err}\nlisting: {}", stderr(&listing));
+    eprintln!("trusted monitor: {err}\nlisting: {}", stderr_of(&listing));
     // A trusting listing: our vehicle, with its real services; not the fake one.
     assert_ok(&listing);
     let list = String::from_utf8_lossy(&listing.stdout);
@@ -425,8 +401,8 @@ fn the_dashboard_without_a_terminal_is_one_line_and_exit_1() {
         .stdin(Stdio::null())
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
-    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr_of(&out));
+    let err = stderr_of(&out);
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
         err.contains("needs a terminal") && err.contains("--json"),
@@ -454,7 +430,7 @@ fn a_bridge_that_cannot_listen_exits_non_zero_before_ready() {
         ])
         .output()
         .unwrap();
-    let err = stderr(&out);
+    let err = stderr_of(&out);
     assert!(!out.status.success(), "{err}");
     let last = err.lines().last().unwrap_or("");
     assert!(last.contains("Zenoh"), "{err}");

@@ -150,3 +150,20 @@ pub fn signal(pid: i32, sig: i32) {
     // SAFETY: kill(2) on a pid this test started or found; no memory is involved.
     assert_eq!(unsafe { libc::kill(pid, sig) }, 0, "kill({pid}, {sig})");
 }
+
+/// A Zenoh TCP endpoint on loopback.
+pub fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+pub fn json(line: &str) -> serde_json::Value {
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}"))
+}
+
+/// Tests of one binary that measure a realtime stack run one at a time (each would be
+/// measured by the others' load too).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}

@@ -8,7 +8,7 @@ use super::validate::validate;
 
 /// The scenarios of `deploy/scenarios/`, built into the binary so that `--scenario paper`
 /// works from any directory.
-pub(super) const BUILTIN: &[(&str, &str)] = &[
+const BUILTIN: &[(&str, &str)] = &[
     (
         "paper",
         include_str!("../../../deploy/scenarios/paper.toml"),
@@ -33,12 +33,21 @@ pub fn builtin_names() -> Vec<&'static str> {
     BUILTIN.iter().map(|(n, _)| *n).collect()
 }
 
-/// Load a scenario by path (anything that names an existing file, or ends in `.toml`) or
-/// by built-in name.
-pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
+/// A scenario's text and how errors name it.
+#[derive(Clone, Debug)]
+pub struct Source {
+    pub text: String,
+    /// `deploy/scenarios/paper.toml` or the path given.
+    pub file: String,
+    /// The name used when the file has none.
+    pub stem: String,
+}
+
+/// The text of a scenario, found as [`load`] finds it (a path, else a built-in name).
+pub fn source(name_or_path: &str) -> Result<Source, ScenarioError> {
     let path = Path::new(name_or_path);
     if path.is_file() || name_or_path.ends_with(".toml") {
-        let src = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
             path: path.to_path_buf(),
             source,
         })?;
@@ -46,15 +55,30 @@ pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
             .file_stem()
             .and_then(|s| s.to_str())
             .unwrap_or("scenario");
-        return parse(&src, &path.display().to_string(), stem);
+        return Ok(Source {
+            text,
+            file: path.display().to_string(),
+            stem: stem.to_string(),
+        });
     }
     match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-        Some((n, src)) => parse(src, &format!("deploy/scenarios/{n}.toml"), n),
+        Some((n, text)) => Ok(Source {
+            text: text.to_string(),
+            file: format!("deploy/scenarios/{n}.toml"),
+            stem: n.to_string(),
+        }),
         None => Err(ScenarioError::NotFound {
             name: name_or_path.to_string(),
             builtins: builtin_names().join(", "),
         }),
     }
+}
+
+/// Load a scenario by path (anything that names an existing file, or ends in `.toml`) or
+/// by built-in name.
+pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
+    let src = source(name_or_path)?;
+    parse(&src.text, &src.file, &src.stem)
 }
 
 /// Parse and check scenario text. `file` names it in errors; `default_name` is used when

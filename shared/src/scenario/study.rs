@@ -5,12 +5,12 @@
 //! refused exactly as it would be in a file, and never simulated).
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use serde::Deserialize;
 
 use super::error::ScenarioError;
-use super::load::{self, BUILTIN};
+use super::load;
+pub use super::load::Source;
 use super::schema::Scenario;
 
 /// `[study]`, optional; the command line takes precedence over it.
@@ -41,50 +41,9 @@ pub struct SweepSection {
     pub seed: Option<u64>,
 }
 
-/// A scenario's text and how errors name it.
-#[derive(Clone, Debug)]
-pub struct Source {
-    pub text: String,
-    /// `deploy/scenarios/paper.toml` or the path given.
-    pub file: String,
-    /// The name used when the file has none.
-    pub stem: String,
-}
-
-/// The text of a scenario, found as [`load::load`] finds it (a path, else a built-in name).
-pub fn source(name_or_path: &str) -> Result<Source, ScenarioError> {
-    let path = Path::new(name_or_path);
-    if path.is_file() || name_or_path.ends_with(".toml") {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let stem = path
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .unwrap_or("scenario");
-        return Ok(Source {
-            text,
-            file: path.display().to_string(),
-            stem: stem.to_string(),
-        });
-    }
-    match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-        Some((n, text)) => Ok(Source {
-            text: text.to_string(),
-            file: format!("deploy/scenarios/{n}.toml"),
-            stem: n.to_string(),
-        }),
-        None => Err(ScenarioError::NotFound {
-            name: name_or_path.to_string(),
-            builtins: load::builtin_names().join(", "),
-        }),
-    }
-}
-
 /// [`load::load`], keeping the text.
 pub fn load_with_source(name_or_path: &str) -> Result<(Scenario, Source), ScenarioError> {
-    let src = source(name_or_path)?;
+    let src = load::source(name_or_path)?;
     let scenario = load::parse(&src.text, &src.file, &src.stem)?;
     Ok((scenario, src))
 }
