@@ -38,6 +38,14 @@ pub enum Command {
     Scenarios,
     /// Make a vehicle's signing key pair (secret for the bridge, public for monitors).
     Keygen(crate::command::keygen::KeygenArgs),
+    /// The sec. 8 measures of several runs side by side (from each run's summary.json).
+    Compare(crate::command::compare::CompareArgs),
+    /// PNG figures of one or more runs (path, pose, error, velocity, thrust, disturbance,
+    /// timing), several runs overlaid.
+    Plot(crate::command::plot::PlotArgs),
+    /// Run paper-exact, paper, paper-bad-gains, ctc and smc in process and write their
+    /// figures, the comparison table and a README into one directory.
+    Paper(crate::command::paper::PaperArgs),
 }
 
 /// How the bridge reaches Zenoh.

@@ -8,5 +8,7 @@
 pub mod cli;
 pub mod command;
 pub mod output;
+pub mod plot;
+pub mod run_dir_read;
 pub mod sim;
 pub mod supervisor;

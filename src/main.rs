@@ -43,6 +43,9 @@ fn main() -> ExitCode {
         Command::Start(args) => command::start::run(args),
         Command::Scenarios => command::scenarios::run(),
         Command::Keygen(args) => command::keygen::run(args),
+        Command::Compare(args) => command::compare::run(args),
+        Command::Plot(args) => command::plot::run(args),
+        Command::Paper(args) => command::paper::run(args),
     };
     match result {
         Ok(code) => code,

@@ -1,8 +1,11 @@
 //! One file per `auv` subcommand, each with its own Args type (`main.rs` only dispatches).
 
 pub mod common;
+pub mod compare;
 pub mod keygen;
 pub mod monitor;
+pub mod paper;
+pub mod plot;
 pub mod run;
 pub mod scenarios;
 pub mod service;

@@ -1,0 +1,250 @@
+//! The 3x2 figures (pose, error, velocity, thrust, disturbance): one panel per degree of
+//! freedom, translations in the left column and rotations in the right, as in the paper,
+//! under a common title and legend.
+
+use std::path::Path;
+
+use anyhow::{anyhow, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::decimate::min_max;
+use super::font::FAMILY;
+use super::style::{GRID, SIZE};
+
+/// Columns a panel's series is decimated to: more than the panel has pixels.
+const COLUMNS: usize = 700;
+
+pub struct Series {
+    pub colour: RGBColor,
+    pub dashed: bool,
+    /// (t, value), t ascending.
+    pub points: Vec<(f64, f64)>,
+}
+
+impl Series {
+    /// A series from all its points, decimated for drawing.
+    pub fn new(
+        colour: RGBColor,
+        dashed: bool,
+        points: impl IntoIterator<Item = (f64, f64)>,
+        t: (f64, f64),
+    ) -> Self {
+        Self {
+            colour,
+            dashed,
+            points: min_max(points, t, COLUMNS),
+        }
+    }
+}
+
+pub struct Panel {
+    pub title: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    /// Log scale (the errors: values are drawn as given, so pass magnitudes).
+    pub log: bool,
+    /// Horizontal dashed lines (e.g. the actuator limits), and their colour.
+    pub hlines: Vec<(f64, RGBColor)>,
+}
+
+pub struct LegendEntry {
+    pub label: String,
+    pub colour: RGBColor,
+    pub dashed: bool,
+}
+
+pub fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow!("drawing: {e}")
+}
+
+/// Draw a figure of six panels (in axis order x y z phi theta psi) into a PNG.
+pub fn draw(
+    path: &Path,
+    title: &str,
+    legend: &[LegendEntry],
+    panels: &[Panel],
+    t: (f64, f64),
+) -> Result<()> {
+    super::font::register();
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(58);
+    header(&top, title, legend)?;
+    let cells = body.split_evenly((3, 2));
+    for (i, cell) in cells.iter().enumerate() {
+        // Row r, column c holds axis 3c + r: x y z down the left, phi theta psi the right.
+        let (r, c) = (i / 2, i % 2);
+        if let Some(p) = panels.get(3 * c + r) {
+            panel(cell, p, t, r == 2)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The title, and the legend below it in one row.
+pub fn header(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    title: &str,
+    legend: &[LegendEntry],
+) -> Result<()> {
+    area.draw_text(
+        title,
+        &(FAMILY, 22)
+            .into_font()
+            .style(FontStyle::Bold)
+            .color(&BLACK),
+        (14, 6),
+    )
+    .map_err(err)?;
+    let font = (FAMILY, 16).into_font().color(&BLACK);
+    let mut x = 16;
+    for e in legend {
+        let y = 44;
+        let style = ShapeStyle::from(&e.colour).stroke_width(3);
+        if e.dashed {
+            for k in 0..3 {
+                area.draw(&PathElement::new(
+                    vec![(x + 12 * k, y), (x + 12 * k + 7, y)],
+                    style,
+                ))
+                .map_err(err)?;
+            }
+        } else {
+            area.draw(&PathElement::new(vec![(x, y), (x + 31, y)], style))
+                .map_err(err)?;
+        }
+        area.draw_text(&e.label, &font, (x + 38, y - 9))
+            .map_err(err)?;
+        let (w, _) = area.estimate_text_size(&e.label, &font).map_err(err)?;
+        x += 38 + w as i32 + 28;
+    }
+    Ok(())
+}
+
+/// A tick label: short, whatever the magnitude.
+pub fn tick(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e5).contains(&a) {
+        format!("{v:.0e}")
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+/// The value range of the panel, padded; positive for a log panel.
+fn y_range(p: &Panel) -> (f64, f64) {
+    let mut values: Vec<f64> = p
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|q| q.1))
+        .chain(p.hlines.iter().map(|h| h.0))
+        .filter(|v| v.is_finite() && (!p.log || *v > 0.0))
+        .collect();
+    if values.is_empty() {
+        return if p.log { (1e-9, 1.0) } else { (-1.0, 1.0) };
+    }
+    values.sort_by(f64::total_cmp);
+    let (lo, hi) = (values[0], values[values.len() - 1]);
+    if p.log {
+        // Whole decades. The bottom is the 1st percentile: below it are the instants an
+        // error crosses zero, which a log scale draws as spikes of no meaning.
+        let p1 = values[values.len() / 100];
+        let bottom = 10f64.powf(p1.log10().floor());
+        let top = 10f64.powf(hi.log10().ceil());
+        (bottom, if top > bottom { top } else { bottom * 10.0 })
+    } else if hi - lo < 1e-12 * hi.abs().max(1.0) {
+        let pad = (hi.abs() * 0.1).max(1e-3);
+        (lo - pad, hi + pad)
+    } else {
+        let pad = (hi - lo) * 0.06;
+        (lo - pad, hi + pad)
+    }
+}
+
+macro_rules! fill_chart {
+    ($chart:expr, $p:expr, $t:expr, $last_row:expr, $y0:expr, $ylabel_fmt:expr) => {{
+        let chart = &mut $chart;
+        let mut mesh = chart.configure_mesh();
+        mesh.light_line_style(WHITE)
+            .bold_line_style(GRID)
+            .x_labels(7)
+            .y_labels(6)
+            .label_style((FAMILY, 13))
+            .axis_desc_style((FAMILY, 14))
+            .y_desc($p.y_label.as_str())
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter($ylabel_fmt);
+        if $last_row {
+            mesh.x_desc("t (s)");
+        }
+        mesh.draw().map_err(err)?;
+        for (v, colour) in &$p.hlines {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [($t.0, *v), ($t.1, *v)],
+                    8,
+                    5,
+                    ShapeStyle::from(colour).stroke_width(2),
+                ))
+                .map_err(err)?;
+        }
+        // Solid lines first, so that the dashed reference stays visible on top.
+        let ordered = $p
+            .series
+            .iter()
+            .filter(|s| !s.dashed)
+            .chain($p.series.iter().filter(|s| s.dashed));
+        for s in ordered {
+            let pts = s.points.iter().map(|q| (q.0, q.1.clamp($y0.0, $y0.1)));
+            // Data lines are 1 px: plotters 0.3.7 draws a thick, near-vertical segment
+            // past its ends (the spikes of min/max decimation reached below the axis).
+            // Dashes are short, so the reference may be 2 px.
+            let style = ShapeStyle::from(&s.colour).stroke_width(if s.dashed { 2 } else { 1 });
+            if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(pts, 7, 5, style))
+                    .map_err(err)?;
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts, style))
+                    .map_err(err)?;
+            }
+        }
+    }};
+}
+
+pub fn panel(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    p: &Panel,
+    t: (f64, f64),
+    last_row: bool,
+) -> Result<()> {
+    let (y0, y1) = y_range(p);
+    let mut b = ChartBuilder::on(area);
+    b.caption(&p.title, (FAMILY, 16))
+        .margin_left(8)
+        .margin_right(18)
+        .margin_top(6)
+        .margin_bottom(2)
+        .x_label_area_size(if last_row { 40 } else { 22 })
+        .y_label_area_size(70);
+    if p.log {
+        let mut chart = b
+            .build_cartesian_2d(t.0..t.1, (y0..y1).log_scale())
+            .map_err(err)?;
+        fill_chart!(chart, p, t, last_row, (y0, y1), &|v: &f64| format!(
+            "{v:.0e}"
+        ));
+    } else {
+        let mut chart = b.build_cartesian_2d(t.0..t.1, y0..y1).map_err(err)?;
+        fill_chart!(chart, p, t, last_row, (y0, y1), &|v: &f64| tick(*v));
+    }
+    Ok(())
+}

@@ -1,0 +1,76 @@
+//! A run as the figures need it: its rows, its status ticks, its label and its actuator
+//! limits.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use auv_shared::summary::RunSummary;
+use auv_shared::trajectory::TrajectoryRow;
+
+use crate::run_dir_read::{read_status, read_summary, read_trajectory, StatusTick};
+
+/// What is known of a run's actuator box.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Limits {
+    /// `|tau_i| <= tau_max_i`.
+    Box([f64; 6]),
+    /// The paper's unlimited model.
+    Unlimited,
+    /// The run directory does not hold the limits, and the scenario of its name does not
+    /// load (a scenario file given by path, since moved): the thrust figure has none.
+    Unknown(String),
+}
+
+pub struct PlotRun {
+    pub dir: PathBuf,
+    pub label: String,
+    pub summary: RunSummary,
+    pub rows: Vec<TrajectoryRow>,
+    /// `status.csv` of a multi-process run.
+    pub status: Option<Vec<StatusTick>>,
+    pub limits: Limits,
+}
+
+impl PlotRun {
+    /// Read a run directory. The limits are not in it (summary.json has only the scenario's
+    /// name), so they come from the scenario of that name, `auv_shared::scenario::load`.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let summary = read_summary(dir)?;
+        let rows = read_trajectory(dir)?;
+        let status = read_status(dir)?;
+        let limits = match auv_shared::scenario::load(&summary.scenario) {
+            Ok(s) => match s.actuator.limits().tau_max {
+                Some(m) => Limits::Box(m),
+                None => Limits::Unlimited,
+            },
+            Err(e) => Limits::Unknown(e.to_string()),
+        };
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            label: summary.scenario.clone(),
+            summary,
+            rows,
+            status,
+            limits,
+        })
+    }
+
+    /// The time span of the rows.
+    pub fn t_range(&self) -> (f64, f64) {
+        match (self.rows.first(), self.rows.last()) {
+            (Some(a), Some(b)) => (a.t, b.t),
+            _ => (0.0, 0.0),
+        }
+    }
+}
+
+/// Labels by scenario; where two runs share one, the directory's name is added.
+pub fn relabel(runs: &mut [PlotRun]) {
+    let names: Vec<String> = runs.iter().map(|r| r.summary.scenario.clone()).collect();
+    for r in runs.iter_mut() {
+        if names.iter().filter(|n| **n == r.summary.scenario).count() > 1 {
+            let dir = r.dir.file_name().map(|n| n.to_string_lossy().into_owned());
+            r.label = format!("{} ({})", r.summary.scenario, dir.unwrap_or_default());
+        }
+    }
+}
