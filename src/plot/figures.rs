@@ -31,6 +31,11 @@ const WRENCH: [&str; 6] = ["X (N)", "Y (N)", "Z (N)", "K (N m)", "M (N m)", "N (
 
 /// The span of time all runs cover.
 pub fn t_span(runs: &[PlotRun]) -> (f64, f64) {
+    t_span_of(&runs.iter().collect::<Vec<_>>())
+}
+
+/// The span of time the given runs cover.
+pub fn t_span_of(runs: &[&PlotRun]) -> (f64, f64) {
     let (a, b) = runs
         .iter()
         .map(|r| r.t_range())
@@ -127,6 +132,7 @@ pub fn pose(runs: &[PlotRun], path: &Path) -> Result<()> {
             series,
             log: false,
             hlines: vec![],
+            at_least: None,
         }
     });
     draw(
@@ -146,6 +152,7 @@ pub fn error(runs: &[PlotRun], path: &Path) -> Result<()> {
         series: per_run(runs, t, a, |w| (w.eta - w.eta_ref).abs()),
         log: true,
         hlines: vec![],
+        at_least: None,
     });
     draw(
         path,
@@ -164,6 +171,7 @@ pub fn velocity(runs: &[PlotRun], path: &Path) -> Result<()> {
         series: per_run(runs, t, a, |w| w.nu),
         log: false,
         hlines: vec![],
+        at_least: None,
     });
     draw(path, "Body velocity nu", &legend(runs, false), &panels, t)
 }
@@ -189,6 +197,7 @@ pub fn thrust(runs: &[PlotRun], path: &Path) -> Result<()> {
             .iter()
             .flat_map(|m| [(m[a], LIMIT), (-m[a], LIMIT)])
             .collect(),
+        at_least: None,
     });
     let mut legend = legend(runs, false);
     if !boxes.is_empty() {
@@ -215,6 +224,7 @@ pub fn disturbance(runs: &[PlotRun], path: &Path) -> Result<()> {
         series: per_run(runs, t, a, |w| w.d),
         log: false,
         hlines: vec![],
+        at_least: None,
     });
     draw(
         path,

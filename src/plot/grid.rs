@@ -46,6 +46,8 @@ pub struct Panel {
     pub log: bool,
     /// Horizontal dashed lines (e.g. the actuator limits), and their colour.
     pub hlines: Vec<(f64, RGBColor)>,
+    /// A value range that the data's own range is widened to (counts: from 0 to at least 1).
+    pub at_least: Option<(f64, f64)>,
 }
 
 pub struct LegendEntry {
@@ -140,6 +142,14 @@ pub fn tick(v: f64) -> String {
 
 /// The value range of the panel, padded; positive for a log panel.
 fn y_range(p: &Panel) -> (f64, f64) {
+    let (lo, hi) = data_range(p);
+    match p.at_least {
+        Some((a, b)) => (lo.min(a), hi.max(b)),
+        None => (lo, hi),
+    }
+}
+
+fn data_range(p: &Panel) -> (f64, f64) {
     let mut values: Vec<f64> = p
         .series
         .iter()

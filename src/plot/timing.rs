@@ -7,8 +7,9 @@ use std::path::Path;
 
 use anyhow::Result;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::figures::t_span;
+use super::figures::t_span_of;
 use super::font::FAMILY;
 use super::grid::{err, header, panel, LegendEntry, Panel, Series};
 use super::run::PlotRun;
@@ -31,7 +32,6 @@ fn counts(r: &PlotRun, f: impl Fn(&crate::run_dir_read::StatusTick) -> bool) -> 
 
 pub fn draw(runs: &[PlotRun], path: &Path) -> Result<()> {
     super::font::register();
-    let t = t_span(runs);
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let (top, body) = root.split_vertically(58);
@@ -48,6 +48,8 @@ pub fn draw(runs: &[PlotRun], path: &Path) -> Result<()> {
             dashed: false,
         })
         .collect();
+    let only: Vec<&PlotRun> = with.iter().map(|(_, r)| *r).collect();
+    let t = t_span_of(&only);
     header(
         &top,
         "Timing of the multi-process run (status.csv, summary.json)",
@@ -66,6 +68,7 @@ pub fn draw(runs: &[PlotRun], path: &Path) -> Result<()> {
             series: per(&|r| counts(r, |x| x.stale_command)),
             log: false,
             hlines: vec![],
+            at_least: Some((0.0, 1.0)),
         },
         Panel {
             title: "failsafe ticks (tau = 0), per 100 ms".into(),
@@ -73,6 +76,7 @@ pub fn draw(runs: &[PlotRun], path: &Path) -> Result<()> {
             series: per(&|r| counts(r, |x| x.failsafe)),
             log: false,
             hlines: vec![],
+            at_least: Some((0.0, 1.0)),
         },
         Panel {
             title: "age of the applied command".into(),
@@ -86,6 +90,7 @@ pub fn draw(runs: &[PlotRun], path: &Path) -> Result<()> {
             }),
             log: false,
             hlines: vec![],
+            at_least: Some((0.0, 1.0)),
         },
     ];
     for (cell, p) in cells.iter().zip(&panels) {
@@ -123,7 +128,10 @@ fn lateness(
     };
     let n = names.len().max(1) as f64;
     let mut chart = ChartBuilder::on(area)
-        .caption("lateness per service: p50 / p99 / max (us)", (FAMILY, 16))
+        .caption(
+            "lateness per service (summary.json): p50 dark, p99 mid, max light",
+            (FAMILY, 16),
+        )
         .margin_left(8)
         .margin_right(18)
         .x_label_area_size(40)
@@ -165,17 +173,12 @@ fn lateness(
                 }
             }
         }
-        chart
-            .draw_series(std::iter::once(Text::new(
-                name.clone(),
-                (s as f64 - 0.4, lo),
-                TextStyle::from((FAMILY, 14).into_font()).pos(
-                    plotters::style::text_anchor::Pos::new(
-                        plotters::style::text_anchor::HPos::Left,
-                        plotters::style::text_anchor::VPos::Top,
-                    ),
-                ),
-            )))
+        // The service's name under its bars, in the label area.
+        let (px, py) = chart.backend_coord(&(s as f64, lo));
+        let (bx, by) = area.get_base_pixel();
+        let style =
+            TextStyle::from((FAMILY, 14).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
+        area.draw_text(name, &style, (px - bx, py - by + 6))
             .map_err(err)?;
     }
     Ok(())
