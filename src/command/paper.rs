@@ -110,6 +110,19 @@ fn sci(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.1e}")).unwrap_or_else(|| "-".into())
 }
 
+/// A ratio to two significant digits.
+fn ratio(x: f64) -> String {
+    if !x.is_finite() {
+        "-".into()
+    } else if x >= 10.0 {
+        format!("{x:.0}")
+    } else if x >= 0.1 {
+        format!("{x:.2}")
+    } else {
+        format!("{x:.1e}")
+    }
+}
+
 fn max_of(v: &[f64; 6]) -> f64 {
     v.iter().copied().fold(0.0, f64::max)
 }
@@ -135,7 +148,7 @@ fn readme(runs: &[(PathBuf, RunSummary)], table: &str) -> String {
         let _ = writeln!(
             s,
             "- `path3d.png` (the paper's Fig. 2): the path in space against the reference \
-             helix; the vehicle joins it within the first second.\n\
+             helix; the vehicle joins it within {:.2} s (the slowest axis's settling).\n\
              - `pose.png` (Fig. 3): the six degrees of freedom against the reference. \
              Settling (|e| below the band for good): x {}, y {}, z {}, phi {}, theta {}, psi {}.\n\
              - `error.png` (Fig. 4): |eta - eta_ref| on a log scale, so the tracking after \
@@ -144,6 +157,11 @@ fn readme(runs: &[(PathBuf, RunSummary)], table: &str) -> String {
              disturbance wrench.\n\
              - `thrust.png`: the control input. Without limits the fixed-time convergence \
              asks for a peak of {:.2e} N or N m, far beyond the BlueROV2's thrusters.\n",
+            e.metrics
+                .settling_time_s
+                .iter()
+                .map(|t| t.unwrap_or(f64::INFINITY))
+                .fold(0.0, f64::max),
             settle(e, 0),
             settle(e, 1),
             settle(e, 2),
@@ -182,27 +200,52 @@ fn readme(runs: &[(PathBuf, RunSummary)], table: &str) -> String {
             );
         }
     };
-    line(
-        &mut s,
-        "paper",
-        "the thrust saturates at the start, so convergence takes seconds instead of a \
-         fraction of one; after it, tracking as tight as without limits.",
+    let paper = get(runs, "paper");
+    let worst = |r: &RunSummary| {
+        r.metrics
+            .max_error
+            .iter()
+            .flatten()
+            .copied()
+            .fold(0.0, f64::max)
+    };
+    let what = paper.map(|p| {
+        format!(
+            "the thrust saturates at the start, so convergence takes seconds instead of a \
+             fraction of one; after it, |e| stays below {:.0e} on every axis.",
+            worst(p)
+        )
+    });
+    line(&mut s, "paper", what.as_deref().unwrap_or(""));
+    let versus = |name: &str| -> String {
+        match (get(runs, name), paper) {
+            (Some(r), Some(p)) => format!(
+                "Against `paper`: RMS of dtau X {}x, largest max error {}x.",
+                ratio(
+                    r.metrics.rms_dtau[0].unwrap_or(f64::NAN)
+                        / p.metrics.rms_dtau[0].unwrap_or(f64::NAN)
+                ),
+                ratio(worst(r) / worst(p))
+            ),
+            _ => String::new(),
+        }
+    };
+    let bad = format!(
+        "the paper's \"badly tuned\" gains. {}",
+        versus("paper-bad-gains")
     );
-    line(
-        &mut s,
-        "paper-bad-gains",
-        "the paper's badly tuned gains: slower and less precise.",
+    line(&mut s, "paper-bad-gains", &bad);
+    let ctc = format!(
+        "computed torque has no integral action, so the disturbance leaves a steady error. {}",
+        versus("ctc")
     );
-    line(
-        &mut s,
-        "ctc",
-        "computed torque: no integral action, so the disturbance leaves a steady error.",
+    line(&mut s, "ctc", &ctc);
+    let smc = format!(
+        "conventional SMC: a discontinuous switching term, visible as chattering in \
+         thrust.png. {}",
+        versus("smc")
     );
-    line(
-        &mut s,
-        "smc",
-        "conventional SMC: converges, but chatters (see the RMS of dtau and thrust.png).",
-    );
+    line(&mut s, "smc", &smc);
     let _ = writeln!(
         s,
         "\nThe figures: `path3d.png`, `pose.png`, `error.png` (log scale), `velocity.png`, \

@@ -178,6 +178,24 @@ fn data_range(p: &Panel) -> (f64, f64) {
     }
 }
 
+/// The order of drawing: the roughest solid line first (a chattering run is a band that
+/// would hide every line under it), the calmest last, then the dashed references on top.
+fn draw_order(series: &[Series]) -> Vec<&Series> {
+    let roughness =
+        |s: &Series| -> f64 { s.points.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum() };
+    let mut solid: Vec<(f64, &Series)> = series
+        .iter()
+        .filter(|s| !s.dashed)
+        .map(|s| (roughness(s), s))
+        .collect();
+    solid.sort_by(|a, b| b.0.total_cmp(&a.0));
+    solid
+        .into_iter()
+        .map(|(_, s)| s)
+        .chain(series.iter().filter(|s| s.dashed))
+        .collect()
+}
+
 macro_rules! fill_chart {
     ($chart:expr, $p:expr, $t:expr, $last_row:expr, $y0:expr, $ylabel_fmt:expr) => {{
         let chart = &mut $chart;
@@ -205,13 +223,7 @@ macro_rules! fill_chart {
                 ))
                 .map_err(err)?;
         }
-        // Solid lines first, so that the dashed reference stays visible on top.
-        let ordered = $p
-            .series
-            .iter()
-            .filter(|s| !s.dashed)
-            .chain($p.series.iter().filter(|s| s.dashed));
-        for s in ordered {
+        for s in draw_order(&$p.series) {
             let pts = s.points.iter().map(|q| (q.0, q.1.clamp($y0.0, $y0.1)));
             // Data lines are 1 px: plotters 0.3.7 draws a thick, near-vertical segment
             // past its ends (the spikes of min/max decimation reached below the axis).
