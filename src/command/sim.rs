@@ -8,6 +8,9 @@ use auv_shared::scenario::Evaluation;
 use auv_shared::spool::Spool;
 use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
 use clap::{Args, ValueEnum};
+use std::sync::{Arc, Mutex};
+
+use crate::recording::McapRecording;
 
 use super::common::load_scenario;
 use crate::cli::ScenarioArgs;
@@ -23,6 +26,15 @@ pub struct SimArgs {
     /// Override the scenario's evaluation scheme.
     #[arg(long, value_enum)]
     pub evaluation: Option<EvaluationArg>,
+    /// The formats of the recording: `csv` (trajectory.csv), `mcap` (recording.mcap).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "csv,mcap")]
+    pub record: Vec<RecordFormat>,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RecordFormat {
+    Csv,
+    Mcap,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,13 +59,37 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
     let mut sim = sim::Simulation::new(scenario)?;
     let dir = RunDir::claim(&dir, args.common.overwrite)?;
     // Rows go to a writer thread in batches: formatting overlaps the simulation.
-    let mut writer = TrajectoryWriter::new(output::trajectory_file(&dir)?)?;
+    let mut csv = match args.record.contains(&RecordFormat::Csv) {
+        true => Some(TrajectoryWriter::new(output::trajectory_file(&dir)?)?),
+        false => None,
+    };
+    // The MCAP writer is shared with this thread only to be finished after the spool: the
+    // simulation's loop never touches it.
+    let mcap = match args.record.contains(&RecordFormat::Mcap) {
+        true => Some(McapRecording::create(dir.create("recording.mcap")?)?),
+        false => None,
+    };
+    let mcap = Arc::new(Mutex::new(mcap));
+    let mcap_w = Arc::clone(&mcap);
     let mut spool = Spool::start("csv-writer", 4096, 8, move |rows: &[TrajectoryRow]| {
-        rows.iter().try_for_each(|r| writer.write(r))?;
-        writer.flush()
+        if let Some(w) = &mut csv {
+            rows.iter().try_for_each(|r| w.write(r))?;
+            w.flush()?;
+        }
+        let mut m = mcap_w.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(m) = m.as_mut() {
+            rows.iter()
+                .try_for_each(|r| m.write(r))
+                .map_err(std::io::Error::other)?;
+        }
+        Ok(())
     })?;
     let outcome = sim.run(|row| spool.push(*row));
-    spool.finish().context("cannot write trajectory.csv")?;
+    spool.finish().context("cannot write the recording")?;
+    let finished = mcap.lock().unwrap_or_else(|p| p.into_inner()).take();
+    if let Some(m) = finished {
+        m.finish().context("cannot write recording.mcap")?;
+    }
     let summary = sim::summary(&sim, &outcome);
     dir.write_atomic("summary.json", summary.to_json().as_bytes())?;
     print!("{}", summary.table());

@@ -1,0 +1,188 @@
+//! `recording.mcap` from `auv sim`: the rows of `trajectory.csv` as MCAP messages that
+//! Foxglove and PlotJuggler plot without plugins: JSON messages, each channel with a JSON
+//! Schema, field names as in the CSV, sim time `t` and `tick` in the payload, log time the
+//! tick's time. Chunks are zstd-compressed and closed every simulated second (1000 ticks),
+//! so a reader of a file cut short loses at most the last second.
+//!
+//! Written on the writer thread of the spool, never on the simulation's loop. Not yet: the
+//! multi-process recorder, Foxglove's 3-D schemas, `auv recover` (issue 9).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::BufWriter;
+
+use anyhow::{Context, Result};
+use auv_shared::trajectory::TrajectoryRow;
+use auv_shared::{Vector6, DT};
+use mcap::records::MessageHeader;
+use mcap::{Compression, WriteOptions, Writer};
+
+/// Ticks per chunk: a chunk is closed (and reaches the file) every simulated second.
+pub const TICKS_PER_CHUNK: u64 = 1000;
+
+/// The channels, their fields (as the CSV names them) and where each comes from.
+pub struct ChannelSpec {
+    pub topic: &'static str,
+    pub schema: &'static str,
+    pub fields: [&'static str; 12],
+    /// How many of `fields` are used (6 or 12).
+    pub n: usize,
+}
+
+pub const CHANNELS: [ChannelSpec; 4] = [
+    ChannelSpec {
+        topic: "/auv/state",
+        schema: "auv.State",
+        fields: [
+            "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
+        ],
+        n: 12,
+    },
+    ChannelSpec {
+        topic: "/auv/command",
+        schema: "auv.Command",
+        fields: [
+            "tau_X", "tau_Y", "tau_Z", "tau_K", "tau_M", "tau_N", "", "", "", "", "", "",
+        ],
+        n: 6,
+    },
+    ChannelSpec {
+        topic: "/auv/disturbance",
+        schema: "auv.Disturbance",
+        fields: [
+            "d_X", "d_Y", "d_Z", "d_K", "d_M", "d_N", "", "", "", "", "", "",
+        ],
+        n: 6,
+    },
+    ChannelSpec {
+        topic: "/auv/telemetry",
+        schema: "auv.Telemetry",
+        fields: [
+            "x_ref",
+            "y_ref",
+            "z_ref",
+            "phi_ref",
+            "theta_ref",
+            "psi_ref",
+            "e_x",
+            "e_y",
+            "e_z",
+            "e_phi",
+            "e_theta",
+            "e_psi",
+        ],
+        n: 12,
+    },
+];
+
+/// The JSON Schema (draft 2020-12) of a channel: an object of `t`, `tick` and its fields.
+pub fn json_schema(c: &ChannelSpec) -> String {
+    let mut props = serde_json::Map::new();
+    props.insert(
+        "t".into(),
+        serde_json::json!({"type": "number", "description": "sim time (s)"}),
+    );
+    props.insert(
+        "tick".into(),
+        serde_json::json!({"type": "integer", "minimum": 0}),
+    );
+    for f in &c.fields[..c.n] {
+        // null: a non-finite value (a diverging run), which JSON cannot carry.
+        props.insert((*f).into(), serde_json::json!({"type": ["number", "null"]}));
+    }
+    let mut required = vec!["t", "tick"];
+    required.extend(&c.fields[..c.n]);
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": c.schema,
+        "type": "object",
+        "properties": props,
+        "required": required,
+        "additionalProperties": false,
+    })
+    .to_string()
+}
+
+pub struct McapRecording {
+    w: Writer<BufWriter<File>>,
+    ids: [u16; 4],
+    buf: String,
+    fmt: ryu::Buffer,
+    seq: u32,
+}
+
+impl McapRecording {
+    pub fn create(file: File) -> Result<Self> {
+        let mut w = WriteOptions::new()
+            .compression(Some(Compression::Zstd))
+            .chunk_size(None)
+            .profile("")
+            .library(concat!("auv ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .context("recording.mcap")?;
+        let mut ids = [0u16; 4];
+        for (i, c) in CHANNELS.iter().enumerate() {
+            let schema = w.add_schema(c.schema, "jsonschema", json_schema(c).as_bytes())?;
+            ids[i] = w.add_channel(schema, c.topic, "json", &BTreeMap::new())?;
+        }
+        Ok(Self {
+            w,
+            ids,
+            buf: String::with_capacity(512),
+            fmt: ryu::Buffer::new(),
+            seq: 0,
+        })
+    }
+
+    fn num(&mut self, name: &str, v: f64) {
+        let _ = write!(self.buf, ",\"{name}\":");
+        if v.is_finite() {
+            self.buf.push_str(self.fmt.format(v));
+        } else {
+            self.buf.push_str("null");
+        }
+    }
+
+    /// The four messages of one row; a chunk ends after every `TICKS_PER_CHUNK`th tick.
+    pub fn write(&mut self, row: &TrajectoryRow) -> Result<()> {
+        let tick = (row.t / DT).round() as u64;
+        let e: Vector6 = row.eta - row.eta_ref;
+        let sources: [[&Vector6; 2]; 4] = [
+            [&row.eta, &row.nu],
+            [&row.tau, &row.tau],
+            [&row.d, &row.d],
+            [&row.eta_ref, &e],
+        ];
+        let log_time = tick * 1_000_000;
+        for (i, c) in CHANNELS.iter().enumerate() {
+            self.buf.clear();
+            self.buf.push_str("{\"t\":");
+            self.buf.push_str(self.fmt.format(row.t));
+            let _ = write!(self.buf, ",\"tick\":{tick}");
+            for (j, f) in c.fields[..c.n].iter().enumerate() {
+                self.num(f, sources[i][j / 6][j % 6]);
+            }
+            self.buf.push('}');
+            self.seq = self.seq.wrapping_add(1);
+            let header = MessageHeader {
+                channel_id: self.ids[i],
+                sequence: self.seq,
+                log_time,
+                publish_time: log_time,
+            };
+            self.w
+                .write_to_known_channel(&header, self.buf.as_bytes())?;
+        }
+        if (tick + 1) % TICKS_PER_CHUNK == 0 {
+            self.w.flush()?;
+        }
+        Ok(())
+    }
+
+    /// The summary section and the footer: a complete, indexed file.
+    pub fn finish(mut self) -> Result<()> {
+        self.w.finish()?;
+        Ok(())
+    }
+}

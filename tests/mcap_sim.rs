@@ -1,0 +1,160 @@
+//! `auv sim` writes `recording.mcap`: read back with the `mcap` crate's reader, one message
+//! per tick per channel, the values of `trajectory.csv`, a JSON Schema per channel that its
+//! messages follow, zstd chunks of one simulated second, and a file cut short still reads up
+//! to its last whole chunk.
+
+mod common;
+
+use std::collections::BTreeSet;
+
+use auv_shared::trajectory::parse_row;
+use common::{assert_ok, csv_lines, output_in, tmp};
+
+fn num(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+#[test]
+fn sim_recording_mcap_matches_the_csv() {
+    let dir = tmp("mcap-sim");
+    assert_ok(&output_in(&dir, &["sim", "--scenario", "paper"]));
+    let bytes = std::fs::read(dir.join("recording.mcap")).unwrap();
+    let rows: Vec<_> = csv_lines(&dir.join("trajectory.csv"))
+        .iter()
+        .map(|l| parse_row(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), 60_000);
+
+    let summary = mcap::read::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    // Closed every simulated second: 60 chunks, zstd.
+    assert_eq!(summary.chunk_indexes.len(), 60);
+    assert!(summary
+        .chunk_indexes
+        .iter()
+        .all(|c| c.compression == "zstd"));
+    let topics: BTreeSet<&str> = summary
+        .channels
+        .values()
+        .map(|c| c.topic.as_str())
+        .collect();
+    assert_eq!(
+        topics,
+        BTreeSet::from([
+            "/auv/state",
+            "/auv/command",
+            "/auv/disturbance",
+            "/auv/telemetry"
+        ])
+    );
+
+    let mut state = 0usize;
+    let mut per_topic = std::collections::BTreeMap::<String, usize>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        assert_eq!(schema.encoding, "jsonschema");
+        assert_eq!(m.channel.message_encoding, "json");
+        let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+        assert_eq!(schema["type"], "object");
+        let msg: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        // The message has exactly the schema's properties, all required.
+        let keys: BTreeSet<&String> = msg.as_object().unwrap().keys().collect();
+        let props: BTreeSet<&String> = schema["properties"].as_object().unwrap().keys().collect();
+        let required: BTreeSet<String> = schema["required"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap().to_string())
+            .collect();
+        assert_eq!(keys, props);
+        assert_eq!(keys.len(), required.len());
+        let tick = msg["tick"].as_u64().unwrap() as usize;
+        assert_eq!(
+            m.log_time,
+            tick as u64 * 1_000_000,
+            "log time is the tick's time"
+        );
+        let row = &rows[tick];
+        assert_eq!(num(&msg["t"]), row.t);
+        *per_topic.entry(m.channel.topic.clone()).or_default() += 1;
+        match m.channel.topic.as_str() {
+            "/auv/state" => {
+                assert_eq!(tick, state, "state messages in tick order");
+                state += 1;
+                let names = ["x", "y", "z", "phi", "theta", "psi"];
+                for (i, n) in names.iter().enumerate() {
+                    assert_eq!(num(&msg[n]), row.eta[i], "{n} at tick {tick}");
+                }
+                for (i, n) in ["u", "v", "w", "p", "q", "r"].iter().enumerate() {
+                    assert_eq!(num(&msg[n]), row.nu[i], "{n} at tick {tick}");
+                }
+            }
+            "/auv/command" => {
+                for (i, n) in ["tau_X", "tau_Y", "tau_Z", "tau_K", "tau_M", "tau_N"]
+                    .iter()
+                    .enumerate()
+                {
+                    assert_eq!(num(&msg[n]), row.tau[i], "{n} at tick {tick}");
+                }
+            }
+            "/auv/disturbance" => {
+                assert_eq!(num(&msg["d_X"]), row.d[0]);
+                assert_eq!(num(&msg["d_N"]), row.d[5]);
+            }
+            "/auv/telemetry" => {
+                assert_eq!(num(&msg["x_ref"]), row.eta_ref[0]);
+                assert_eq!(num(&msg["e_psi"]), row.eta[5] - row.eta_ref[5]);
+            }
+            other => panic!("unexpected topic {other}"),
+        }
+    }
+    assert_eq!(state, 60_000, "ticks 0 to 59 999 on /auv/state");
+    assert!(per_topic.values().all(|n| *n == 60_000), "{per_topic:?}");
+
+    // Cut in the middle of a chunk: the reader yields every message of the whole chunks
+    // before the cut (at most one second is lost), then an error, never a panic.
+    let cut = &bytes[..bytes.len() / 2];
+    let mut read = 0usize;
+    for m in mcap::MessageStream::new(cut).unwrap() {
+        match m {
+            Ok(m) if m.channel.topic == "/auv/state" => read += 1,
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    let whole = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| c.chunk_start_offset + c.chunk_length <= cut.len() as u64)
+        .count();
+    assert!(whole >= 20, "{whole} whole chunks in half the file");
+    assert!(
+        read >= whole * 1000 && read < 60_000,
+        "{read} state messages from {whole} whole chunks"
+    );
+}
+
+#[test]
+fn sim_record_csv_only_writes_no_mcap() {
+    let dir = tmp("mcap-off");
+    assert_ok(&output_in(
+        &dir,
+        &[
+            "sim",
+            "--scenario",
+            "paper",
+            "--duration",
+            "1",
+            "--record",
+            "csv",
+        ],
+    ));
+    assert!(dir.join("trajectory.csv").is_file());
+    assert!(!dir.join("recording.mcap").exists());
+}
