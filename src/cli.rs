@@ -46,6 +46,8 @@ pub enum Command {
     /// Run paper-exact, paper, paper-bad-gains, ctc and smc in process and write their
     /// figures, the comparison table and a README into one directory.
     Paper(crate::command::paper::PaperArgs),
+    /// Rewrite a recording.mcap cut short (its writer killed) into a complete file.
+    Recover(crate::command::recover::RecoverArgs),
 }
 
 /// How the bridge reaches Zenoh.

@@ -46,6 +46,7 @@ fn main() -> ExitCode {
         Command::Compare(args) => command::compare::run(args),
         Command::Plot(args) => command::plot::run(args),
         Command::Paper(args) => command::paper::run(args),
+        Command::Recover(args) => command::recover::run(args),
     };
     match result {
         Ok(code) => code,

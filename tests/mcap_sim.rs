@@ -158,3 +158,53 @@ fn sim_record_csv_only_writes_no_mcap() {
     assert!(dir.join("trajectory.csv").is_file());
     assert!(!dir.join("recording.mcap").exists());
 }
+
+#[test]
+fn recover_turns_a_cut_recording_into_a_complete_one() {
+    let dir = tmp("mcap-recover");
+    assert_ok(&output_in(
+        &dir,
+        &["sim", "--scenario", "paper", "--duration", "10"],
+    ));
+    let path = dir.join("recording.mcap");
+    let bytes = std::fs::read(&path).unwrap();
+    let chunks = mcap::read::Summary::read(&bytes)
+        .unwrap()
+        .unwrap()
+        .chunk_indexes;
+    // Killed in the middle of the 7th chunk: no summary, no footer, half a chunk.
+    let c = &chunks[6];
+    let cut = (c.chunk_start_offset + c.chunk_length / 2) as usize;
+    std::fs::write(&path, &bytes[..cut]).unwrap();
+    assert!(
+        mcap::read::Summary::read(&bytes[..cut]).is_err()
+            || mcap::read::Summary::read(&bytes[..cut]).unwrap().is_none(),
+        "a cut file has no summary"
+    );
+    let out = common::auv().arg("recover").arg(&path).output().unwrap();
+    assert_ok(&out);
+    let fixed = std::fs::read(&path).unwrap();
+    let summary = mcap::read::Summary::read(&fixed)
+        .unwrap()
+        .expect("a summary again");
+    let stats = summary.stats.expect("statistics");
+    // Every message of the six whole chunks (6 s of 4 channels), at most 1 s lost.
+    let n = mcap::MessageStream::new(&fixed)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/auv/state")
+        .count();
+    assert!((6000..7000).contains(&n), "{n} state messages");
+    assert_eq!(
+        stats.message_count as usize,
+        4 * n,
+        "the four channels alike"
+    );
+    // Not an MCAP file: one line, nothing replaced.
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"not mcap").unwrap();
+    let out = common::auv().arg("recover").arg(&junk).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(String::from_utf8_lossy(&out.stderr).lines().count(), 1);
+    assert_eq!(std::fs::read(&junk).unwrap(), b"not mcap");
+}

@@ -6,6 +6,7 @@ pub mod keygen;
 pub mod monitor;
 pub mod paper;
 pub mod plot;
+pub mod recover;
 pub mod run;
 pub mod scenarios;
 pub mod service;
