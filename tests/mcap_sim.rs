@@ -45,11 +45,16 @@ fn sim_recording_mcap_matches_the_csv() {
             "/auv/state",
             "/auv/command",
             "/auv/disturbance",
-            "/auv/telemetry"
+            "/auv/telemetry",
+            "/auv/pose",
+            "/tf",
+            "/auv/reference_path",
         ])
     );
 
     let mut state = 0usize;
+    let mut poses = 0usize;
+    let mut paths = 0usize;
     let mut per_topic = std::collections::BTreeMap::<String, usize>::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
@@ -60,6 +65,56 @@ fn sim_recording_mcap_matches_the_csv() {
             .expect("every channel has a schema");
         assert_eq!(schema.encoding, "jsonschema");
         assert_eq!(m.channel.message_encoding, "json");
+        if ["/auv/pose", "/tf", "/auv/reference_path"].contains(&m.channel.topic.as_str()) {
+            let msg: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let ts = msg
+                .pointer("/timestamp")
+                .or(msg.pointer("/entities/0/timestamp"))
+                .cloned()
+                .unwrap();
+            let ns = ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap();
+            assert_eq!(ns, m.log_time);
+            let tick = (ns / 1_000_000) as usize;
+            let row = &rows[tick];
+            match m.channel.topic.as_str() {
+                "/auv/pose" => {
+                    assert_eq!(schema.name, "foxglove.PoseInFrame");
+                    assert_eq!(msg["frame_id"], "ned");
+                    assert_eq!(tick % 20, 0, "50 Hz");
+                    assert_eq!(num(&msg["pose"]["position"]["x"]), row.eta[0]);
+                    assert_eq!(num(&msg["pose"]["position"]["z"]), row.eta[2]);
+                    let q = &msg["pose"]["orientation"];
+                    let norm: f64 = ["x", "y", "z", "w"]
+                        .iter()
+                        .map(|k| num(&q[k]).powi(2))
+                        .sum();
+                    assert!((norm - 1.0).abs() < 1e-12);
+                    poses += 1;
+                }
+                "/tf" => {
+                    assert_eq!(schema.name, "foxglove.FrameTransform");
+                    assert_eq!(msg["parent_frame_id"], "ned");
+                    assert_eq!(msg["child_frame_id"], "base_link");
+                    assert_eq!(num(&msg["translation"]["y"]), row.eta[1]);
+                }
+                _ => {
+                    assert_eq!(schema.name, "foxglove.SceneUpdate");
+                    let line = &msg["entities"][0]["lines"][0];
+                    assert_eq!(line["type"], 0, "a line strip");
+                    let pts = line["points"].as_array().unwrap();
+                    assert_eq!(pts.len(), tick / 20 + 1);
+                    assert_eq!(num(&pts[0]["x"]), rows[0].eta_ref[0]);
+                    paths += 1;
+                }
+            }
+            // Each key the schema requires is in the message.
+            let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+            for k in schema["required"].as_array().unwrap() {
+                let k = k.as_str().unwrap();
+                assert!(msg.get(k).is_some(), "{k} in {}", m.channel.topic);
+            }
+            continue;
+        }
         let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
         assert_eq!(schema["type"], "object");
         let msg: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
@@ -116,6 +171,8 @@ fn sim_recording_mcap_matches_the_csv() {
     }
     assert_eq!(state, 60_000, "ticks 0 to 59 999 on /auv/state");
     assert!(per_topic.values().all(|n| *n == 60_000), "{per_topic:?}");
+    assert_eq!(poses, 3000, "50 Hz for 60 s");
+    assert_eq!(paths, 60, "once a second");
 
     // Cut in the middle of a chunk: the reader yields every message of the whole chunks
     // before the cut (at most one second is lost), then an error, never a panic.
@@ -195,10 +252,12 @@ fn recover_turns_a_cut_recording_into_a_complete_one() {
         .filter(|m| m.channel.topic == "/auv/state")
         .count();
     assert!((6000..7000).contains(&n), "{n} state messages");
-    assert_eq!(
-        stats.message_count as usize,
-        4 * n,
-        "the four channels alike"
+    // The four data channels alike, the 50 Hz pose and transform, the path once a second.
+    let fox = n.div_ceil(20);
+    let msgs = stats.message_count as usize;
+    assert!(
+        (4 * n + 2 * fox..=4 * n + 2 * fox + 7).contains(&msgs),
+        "{msgs} messages"
     );
     // Not an MCAP file: one line, nothing replaced.
     let junk = dir.join("junk.mcap");

@@ -25,7 +25,10 @@ pub fn run(args: RecoverArgs) -> Result<ExitCode> {
     let input = &args.file;
     let bytes = std::fs::read(input).with_context(|| format!("{}", input.display()))?;
     if !bytes.starts_with(mcap::MAGIC) {
-        bail!("{}: not an MCAP file (no MCAP magic at its start)", input.display());
+        bail!(
+            "{}: not an MCAP file (no MCAP magic at its start)",
+            input.display()
+        );
     }
     let out = args.out.clone().unwrap_or_else(|| input.clone());
     // Written beside the target and renamed over it: a failure leaves the input as it was.

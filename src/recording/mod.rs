@@ -4,8 +4,11 @@
 //! tick's time. Chunks are zstd-compressed and closed every simulated second (1000 ticks),
 //! so a reader of a file cut short loses at most the last second.
 //!
-//! Written on the writer thread of the spool, never on the simulation's loop. Not yet: the
-//! multi-process recorder, Foxglove's 3-D schemas, `auv recover` (issue 9).
+//! The 3-D channels in Foxglove's schemas are in [`foxglove`]. Written on the writer thread
+//! of the spool, never on the simulation's loop. Not yet: the multi-process recorder
+//! (issue 9).
+
+pub mod foxglove;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -107,6 +110,10 @@ pub fn json_schema(c: &ChannelSpec) -> String {
 pub struct McapRecording {
     w: Writer<BufWriter<File>>,
     ids: [u16; 4],
+    /// `/auv/pose`, `/tf`, `/auv/reference_path`.
+    fox: [u16; 3],
+    /// The reference's positions at 50 Hz so far.
+    path: Vec<[f64; 3]>,
     buf: String,
     fmt: ryu::Buffer,
     seq: u32,
@@ -126,9 +133,21 @@ impl McapRecording {
             let schema = w.add_schema(c.schema, "jsonschema", json_schema(c).as_bytes())?;
             ids[i] = w.add_channel(schema, c.topic, "json", &BTreeMap::new())?;
         }
+        let mut fox = [0u16; 3];
+        let topics = [
+            foxglove::POSE_TOPIC,
+            foxglove::TF_TOPIC,
+            foxglove::PATH_TOPIC,
+        ];
+        for (i, (name, schema)) in foxglove::schemas().iter().enumerate() {
+            let id = w.add_schema(name, "jsonschema", schema.as_bytes())?;
+            fox[i] = w.add_channel(id, topics[i], "json", &BTreeMap::new())?;
+        }
         Ok(Self {
             w,
             ids,
+            fox,
+            path: Vec::with_capacity(4096),
             buf: String::with_capacity(512),
             fmt: ryu::Buffer::new(),
             seq: 0,
@@ -174,9 +193,35 @@ impl McapRecording {
             self.w
                 .write_to_known_channel(&header, self.buf.as_bytes())?;
         }
+        if tick % foxglove::POSE_EVERY == 0 {
+            self.buf.clear();
+            foxglove::pose_in_frame(&mut self.buf, tick, row);
+            self.put(self.fox[0], log_time)?;
+            self.buf.clear();
+            foxglove::frame_transform(&mut self.buf, tick, row);
+            self.put(self.fox[1], log_time)?;
+            let r = &row.eta_ref;
+            self.path.push([r[0], r[1], r[2]]);
+        }
         if (tick + 1) % TICKS_PER_CHUNK == 0 {
+            self.buf.clear();
+            foxglove::scene_update(&mut self.buf, tick, &self.path);
+            self.put(self.fox[2], log_time)?;
             self.w.flush()?;
         }
+        Ok(())
+    }
+
+    fn put(&mut self, channel_id: u16, log_time: u64) -> Result<()> {
+        self.seq = self.seq.wrapping_add(1);
+        let header = MessageHeader {
+            channel_id,
+            sequence: self.seq,
+            log_time,
+            publish_time: log_time,
+        };
+        self.w
+            .write_to_known_channel(&header, self.buf.as_bytes())?;
         Ok(())
     }
 
