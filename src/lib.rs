@@ -9,7 +9,7 @@ pub mod cli;
 pub mod command;
 pub mod output;
 pub mod plot;
-pub mod recording;
+
 pub mod run_dir_read;
 pub mod sim;
 pub mod supervisor;

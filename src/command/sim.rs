@@ -10,7 +10,7 @@ use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
 use clap::{Args, ValueEnum};
 use std::sync::{Arc, Mutex};
 
-use crate::recording::McapRecording;
+use auv_recorder::mcap_out::McapRecording;
 
 use super::common::load_scenario;
 use crate::cli::ScenarioArgs;

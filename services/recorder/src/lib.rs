@@ -1,8 +1,10 @@
 //! The recorder: subscribes to every topic, never drops a sample (and counts the gaps if
 //! one goes missing anyway), and writes the same `trajectory.csv` and `summary.json` as
-//! `auv sim`, plus `status.csv` (the plant's input status per tick).
+//! `auv sim`, plus `status.csv` (the plant's input status per tick), and `recording.mcap`
+//! ([`mcap_out`], on the writer thread).
 //!
 //! [`assemble`] is the pure part (state messages in, rows out); [`service`] is the process.
 
 pub mod assemble;
+pub mod mcap_out;
 pub mod service;

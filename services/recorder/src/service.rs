@@ -26,6 +26,9 @@ use auv_shared::runtime::wait::wait_any;
 use auv_shared::scenario::Scenario;
 use auv_shared::spool::Spool;
 use auv_shared::summary::{RunSummary, ServiceStats, TopicStats};
+use std::sync::{Arc, Mutex};
+
+use crate::mcap_out::McapRecording;
 use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
 use auv_shared::{AXES, DT};
 
@@ -81,6 +84,12 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()>
     let mut traj = TrajectoryWriter::new(BufWriter::with_capacity(1 << 20, csv))?;
     let mut status_out = BufWriter::with_capacity(1 << 18, status_csv);
     writeln!(status_out, "{}", StatusRow::HEADER)?;
+    // recording.mcap is written by the writer thread too; shared with this thread only to
+    // be finished after the spool (the tick loop never touches it).
+    let mcap = Arc::new(Mutex::new(Some(McapRecording::create_with_status(
+        out_dir.create("recording.mcap")?,
+    )?)));
+    let mcap_w = Arc::clone(&mcap);
     // 32 batches of 1024 rows: in realtime a flush every 50 ms sends about 50 rows, so the
     // writer may fall 1.6 s behind before a batch has to be allocated.
     let mut spool = Spool::start(
@@ -107,7 +116,15 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()>
                 )?;
             }
             traj.flush()?;
-            status_out.flush()
+            status_out.flush()?;
+            let mut m = mcap_w.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some(m) = m.as_mut() {
+                for (r, s) in rows {
+                    m.write_status(r, s).map_err(std::io::Error::other)?;
+                    m.write(r).map_err(std::io::Error::other)?;
+                }
+            }
+            Ok(())
         },
     )?;
 
@@ -245,6 +262,10 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()>
     let _ = progress_ev.notify();
 
     let written = spool.finish().context("cannot write the recording")?;
+    let finished = mcap.lock().unwrap_or_else(|p| p.into_inner()).take();
+    if let Some(m) = finished {
+        m.finish().context("cannot write recording.mcap")?;
+    }
     let mut services = BTreeMap::new();
     for hb in beats.iter().flatten() {
         let Some(kind) = ServiceKind::from_u32(hb.service) else {

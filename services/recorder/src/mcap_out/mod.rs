@@ -1,12 +1,12 @@
-//! `recording.mcap` from `auv sim`: the rows of `trajectory.csv` as MCAP messages that
+//! `recording.mcap` (from `auv sim` and the recorder): the rows of `trajectory.csv` as MCAP messages that
 //! Foxglove and PlotJuggler plot without plugins: JSON messages, each channel with a JSON
 //! Schema, field names as in the CSV, sim time `t` and `tick` in the payload, log time the
 //! tick's time. Chunks are zstd-compressed and closed every simulated second (1000 ticks),
 //! so a reader of a file cut short loses at most the last second.
 //!
 //! The 3-D channels in Foxglove's schemas are in [`foxglove`]. Written on the writer thread
-//! of the spool, never on the simulation's loop. Not yet: the multi-process recorder
-//! (issue 9).
+//! of the spool, never on a tick loop. The recorder adds `/auv/status` (the plant's input
+//! status per tick, as `status.csv`). Not yet (issue 9): `/auv/health/<service>`.
 
 pub mod foxglove;
 
@@ -17,6 +17,8 @@ use std::io::BufWriter;
 
 use anyhow::{Context, Result};
 use auv_shared::trajectory::TrajectoryRow;
+
+use crate::assemble::StatusRow;
 use auv_shared::{Vector6, DT};
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions, Writer};
@@ -112,11 +114,69 @@ pub struct McapRecording {
     ids: [u16; 4],
     /// `/auv/pose`, `/tf`, `/auv/reference_path`.
     fox: [u16; 3],
+    /// `/auv/status`, recorder only.
+    status: Option<u16>,
     /// The reference's positions at 50 Hz so far.
     path: Vec<[f64; 3]>,
     buf: String,
     fmt: ryu::Buffer,
     seq: u32,
+}
+
+/// The JSON Schema of `/auv/status`.
+pub fn status_schema() -> String {
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "auv.Status",
+        "type": "object",
+        "properties": {
+            "t": {"type": "number"},
+            "tick": {"type": "integer", "minimum": 0},
+            "input_status": {"type": "integer", "minimum": 0},
+            "failsafe": {"type": "integer", "enum": [0, 1]},
+            "stale_command": {"type": "integer", "enum": [0, 1]},
+            "command_tick": {"type": "integer", "minimum": -1},
+        },
+        "required": ["t", "tick", "input_status", "failsafe", "stale_command", "command_tick"],
+        "additionalProperties": false,
+    })
+    .to_string()
+}
+
+impl McapRecording {
+    /// With `/auv/status` (the recorder).
+    pub fn create_with_status(file: File) -> Result<Self> {
+        let mut r = Self::create(file)?;
+        let schema =
+            r.w.add_schema("auv.Status", "jsonschema", status_schema().as_bytes())?;
+        r.status = Some(r.w.add_channel(schema, "/auv/status", "json", &BTreeMap::new())?);
+        Ok(r)
+    }
+
+    /// The status of the tick of `row` (before [`write`](Self::write) of that row, which
+    /// may close the chunk).
+    pub fn write_status(&mut self, row: &TrajectoryRow, s: &StatusRow) -> Result<()> {
+        let Some(id) = self.status else {
+            return Ok(());
+        };
+        self.buf.clear();
+        self.buf.push_str("{\"t\":");
+        self.buf.push_str(self.fmt.format(row.t));
+        let _ = write!(
+            self.buf,
+            ",\"tick\":{},\"input_status\":{},\"failsafe\":{},\"stale_command\":{},\"command_tick\":{}}}",
+            s.tick,
+            s.input_status,
+            s.failsafe() as u8,
+            (s.input_status & auv_shared::messages::input_status::STALE_COMMAND != 0) as u8,
+            if s.command_tick == u64::MAX {
+                -1
+            } else {
+                s.command_tick as i64
+            }
+        );
+        self.put(id, s.tick * 1_000_000)
+    }
 }
 
 impl McapRecording {
@@ -147,6 +207,7 @@ impl McapRecording {
             w,
             ids,
             fox,
+            status: None,
             path: Vec::with_capacity(4096),
             buf: String::with_capacity(512),
             fmt: ryu::Buffer::new(),
