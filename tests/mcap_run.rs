@@ -34,7 +34,7 @@ fn recorder_writes_recording_mcap() {
     let summary = mcap::read::Summary::read(&bytes)
         .unwrap()
         .expect("a complete file");
-    assert_eq!(summary.chunk_indexes.len(), 2, "a chunk per second");
+    assert_eq!(summary.chunk_indexes.len(), 4, "a chunk per half second");
     let (mut states, mut statuses) = (0usize, 0usize);
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
@@ -62,4 +62,63 @@ fn recorder_writes_recording_mcap() {
         }
     }
     assert_eq!((states, statuses), (2000, 2000));
+}
+
+/// The tick of the recorder's death, from the supervisor's report.
+fn death_time(stderr: &str) -> f64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("the recorder service") && l.contains(" at t = "))
+        .unwrap_or_else(|| panic!("no death of the recorder reported: {stderr}"));
+    let t = line.split(" at t = ").nth(1).unwrap();
+    t.split(' ').next().unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_recorder_killed_mid_run_leaves_a_recording_that_recover_completes() {
+    let v = vehicle("mcapkill");
+    let dir = tmp("mcap-kill");
+    let run = common::spawn_in(
+        &dir,
+        &["run", "--no-bridge", "--duration", "6", "--vehicle", &v],
+    );
+    let pid = common::wait_for_pid(&v, "recorder", std::time::Duration::from_secs(10));
+    common::wait_for_lines(
+        &dir.join("trajectory.csv"),
+        2500,
+        std::time::Duration::from_secs(20),
+    );
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let out = run.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    let t_kill = death_time(&err);
+    let path = dir.join("recording.mcap");
+    let cut = std::fs::read(&path).unwrap();
+    assert!(
+        !matches!(mcap::read::Summary::read(&cut), Ok(Some(_))),
+        "a killed recorder wrote no summary"
+    );
+    let rec = common::auv().arg("recover").arg(&path).output().unwrap();
+    assert_ok(&rec);
+    let bytes = std::fs::read(&path).unwrap();
+    assert!(matches!(mcap::read::Summary::read(&bytes), Ok(Some(_))));
+    let ticks: Vec<u64> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/auv/state")
+        .map(|m| {
+            serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["tick"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    // Every tick from 0, none missing, up to at most 1 s before the kill.
+    assert!(ticks.iter().enumerate().all(|(i, t)| *t == i as u64));
+    let last_s = *ticks.last().unwrap() as f64 * 1e-3;
+    assert!(
+        last_s >= t_kill - 1.0,
+        "the recording ends at {last_s} s, the recorder was killed at {t_kill} s"
+    );
+    common::assert_no_leftovers(&v);
 }

@@ -1,6 +1,6 @@
 //! `auv sim` writes `recording.mcap`: read back with the `mcap` crate's reader, one message
 //! per tick per channel, the values of `trajectory.csv`, a JSON Schema per channel that its
-//! messages follow, zstd chunks of one simulated second, and a file cut short still reads up
+//! messages follow, zstd chunks of half a simulated second, and a file cut short still reads up
 //! to its last whole chunk.
 
 mod common;
@@ -28,8 +28,8 @@ fn sim_recording_mcap_matches_the_csv() {
     let summary = mcap::read::Summary::read(&bytes)
         .unwrap()
         .expect("a summary section");
-    // Closed every simulated second: 60 chunks, zstd.
-    assert_eq!(summary.chunk_indexes.len(), 60);
+    // Closed every half second: 120 chunks, zstd.
+    assert_eq!(summary.chunk_indexes.len(), 120);
     assert!(summary
         .chunk_indexes
         .iter()
@@ -172,7 +172,7 @@ fn sim_recording_mcap_matches_the_csv() {
     assert_eq!(state, 60_000, "ticks 0 to 59 999 on /auv/state");
     assert!(per_topic.values().all(|n| *n == 60_000), "{per_topic:?}");
     assert_eq!(poses, 3000, "50 Hz for 60 s");
-    assert_eq!(paths, 60, "once a second");
+    assert_eq!(paths, 120, "once a chunk");
 
     // Cut in the middle of a chunk: the reader yields every message of the whole chunks
     // before the cut (at most one second is lost), then an error, never a panic.
@@ -190,9 +190,9 @@ fn sim_recording_mcap_matches_the_csv() {
         .iter()
         .filter(|c| c.chunk_start_offset + c.chunk_length <= cut.len() as u64)
         .count();
-    assert!(whole >= 20, "{whole} whole chunks in half the file");
+    assert!(whole >= 40, "{whole} whole chunks in half the file");
     assert!(
-        read >= whole * 1000 && read < 60_000,
+        read >= whole * 500 && read < 60_000,
         "{read} state messages from {whole} whole chunks"
     );
 }
@@ -245,13 +245,13 @@ fn recover_turns_a_cut_recording_into_a_complete_one() {
         .unwrap()
         .expect("a summary again");
     let stats = summary.stats.expect("statistics");
-    // Every message of the six whole chunks (6 s of 4 channels), at most 1 s lost.
+    // Every message of the six whole chunks (3 s of 4 channels), at most the cut chunk lost.
     let n = mcap::MessageStream::new(&fixed)
         .unwrap()
         .map(|m| m.unwrap())
         .filter(|m| m.channel.topic == "/auv/state")
         .count();
-    assert!((6000..7000).contains(&n), "{n} state messages");
+    assert!((3000..3500).contains(&n), "{n} state messages");
     // The four data channels alike, the 50 Hz pose and transform, the path once a second.
     let fox = n.div_ceil(20);
     let msgs = stats.message_count as usize;

@@ -2,7 +2,7 @@
 //! so Foxglove's 3-D panel shows the vehicle moving along its path: the pose as
 //! `foxglove.PoseInFrame` and a `foxglove.FrameTransform` from `ned` to `base_link` at
 //! 50 Hz, and the reference path so far as a `foxglove.SceneUpdate` line strip once a
-//! second. The JSON Schemas are the subset of Foxglove's that these messages use.
+//! chunk (0.5 s). The JSON Schemas are the subset of Foxglove's that these messages use.
 
 use std::fmt::Write as _;
 

@@ -1,8 +1,9 @@
 //! `recording.mcap` (from `auv sim` and the recorder): the rows of `trajectory.csv` as MCAP messages that
 //! Foxglove and PlotJuggler plot without plugins: JSON messages, each channel with a JSON
 //! Schema, field names as in the CSV, sim time `t` and `tick` in the payload, log time the
-//! tick's time. Chunks are zstd-compressed and closed every simulated second (1000 ticks),
-//! so a reader of a file cut short loses at most the last second.
+//! tick's time. Chunks are zstd-compressed and closed every 500 ticks (0.5 s), so a recorder
+//! killed with SIGKILL loses at most the open chunk and the rows not yet handed to its writer
+//! (50 ms): less than a second; `auv recover` makes the rest a complete file.
 //!
 //! The 3-D channels in Foxglove's schemas are in [`foxglove`]. Written on the writer thread
 //! of the spool, never on a tick loop. The recorder adds `/auv/status` (the plant's input
@@ -23,8 +24,8 @@ use auv_shared::{Vector6, DT};
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions, Writer};
 
-/// Ticks per chunk: a chunk is closed (and reaches the file) every simulated second.
-pub const TICKS_PER_CHUNK: u64 = 1000;
+/// Ticks per chunk: a chunk is closed (and reaches the file) every half second.
+pub const TICKS_PER_CHUNK: u64 = 500;
 
 /// The channels, their fields (as the CSV names them) and where each comes from.
 pub struct ChannelSpec {
