@@ -43,6 +43,16 @@ pub enum Command {
     Tune(TuneArgs),
     /// Run a scenario over a grid or a random sample of model and disturbance parameters.
     Sweep(SweepArgs),
+    /// The sec. 8 measures of several runs side by side (from each run's summary.json).
+    Compare(crate::command::compare::CompareArgs),
+    /// PNG figures of one or more runs (path, pose, error, velocity, thrust, disturbance,
+    /// timing), several runs overlaid.
+    Plot(crate::command::plot::PlotArgs),
+    /// Run paper-exact, paper, paper-bad-gains, ctc and smc in process and write their
+    /// figures, the comparison table and a README into one directory.
+    Paper(crate::command::paper::PaperArgs),
+    /// Rewrite a recording.mcap cut short (its writer killed) into a complete file.
+    Recover(crate::command::recover::RecoverArgs),
 }
 
 /// How the bridge reaches Zenoh.

@@ -45,6 +45,10 @@ fn main() -> ExitCode {
         Command::Keygen(args) => command::keygen::run(args),
         Command::Tune(args) => command::tune::run(args),
         Command::Sweep(args) => command::sweep::run(args),
+        Command::Compare(args) => command::compare::run(args),
+        Command::Plot(args) => command::plot::run(args),
+        Command::Paper(args) => command::paper::run(args),
+        Command::Recover(args) => command::recover::run(args),
     };
     match result {
         Ok(code) => code,

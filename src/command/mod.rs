@@ -1,8 +1,12 @@
 //! One file per `auv` subcommand, each with its own Args type (`main.rs` only dispatches).
 
 pub mod common;
+pub mod compare;
 pub mod keygen;
 pub mod monitor;
+pub mod paper;
+pub mod plot;
+pub mod recover;
 pub mod run;
 pub mod scenarios;
 pub mod service;

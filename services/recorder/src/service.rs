@@ -23,7 +23,7 @@ use crate::writer;
 
 pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()> {
     let rt = &scenario.runtime;
-    let spool = writer::start(out_dir)?;
+    let (spool, mcap) = writer::start(out_dir)?;
     let core = ServiceCore::new(rt, ServiceKind::Recorder)?;
     let mut rec = Recorder::open(&core.bus, scenario, spool)?;
     let start = core.await_start(stop)?;
@@ -70,6 +70,7 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()>
     rec.publish_done(&mut stats);
 
     let written = rec.spool.finish().context("cannot write the recording")?;
+    mcap.finish()?;
     let mut services = BTreeMap::new();
     for hb in rec.beats.iter().flatten() {
         let Some(kind) = ServiceKind::from_u32(hb.service) else {

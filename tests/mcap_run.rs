@@ -1,0 +1,124 @@
+//! The recorder of a multi-process run writes `recording.mcap` too (on its writer thread):
+//! the rows of `trajectory.csv` and `status.csv`, one message per tick and channel.
+
+mod common;
+
+use auv_shared::trajectory::parse_row;
+use common::{assert_ok, csv_lines, output_in, tmp, vehicle};
+
+#[test]
+fn recorder_writes_recording_mcap() {
+    let dir = tmp("mcap-run");
+    let v = vehicle("mcap");
+    assert_ok(&output_in(
+        &dir,
+        &[
+            "run",
+            "--no-bridge",
+            "--clock",
+            "lockstep",
+            "--duration",
+            "2",
+            "--vehicle",
+            &v,
+        ],
+    ));
+    let rows: Vec<_> = csv_lines(&dir.join("trajectory.csv"))
+        .iter()
+        .map(|l| parse_row(l).unwrap())
+        .collect();
+    let status = csv_lines(&dir.join("status.csv"));
+    assert_eq!(rows.len(), 2000);
+    assert_eq!(status.len(), 2000);
+    let bytes = std::fs::read(dir.join("recording.mcap")).unwrap();
+    let summary = mcap::read::Summary::read(&bytes)
+        .unwrap()
+        .expect("a complete file");
+    assert_eq!(summary.chunk_indexes.len(), 4, "a chunk per half second");
+    let (mut states, mut statuses) = (0usize, 0usize);
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let msg: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        match m.channel.topic.as_str() {
+            "/auv/state" => {
+                let k = msg["tick"].as_u64().unwrap() as usize;
+                assert_eq!(k, states);
+                assert_eq!(msg["x"].as_f64().unwrap(), rows[k].eta[0]);
+                assert_eq!(msg["r"].as_f64().unwrap(), rows[k].nu[5]);
+                states += 1;
+            }
+            "/auv/status" => {
+                let k = msg["tick"].as_u64().unwrap() as usize;
+                assert_eq!(k, statuses);
+                // tick,t,input_status,failsafe,stale_command,command_tick
+                let f: Vec<&str> = status[k].split(',').collect();
+                assert_eq!(msg["input_status"].to_string(), f[2]);
+                assert_eq!(msg["failsafe"].to_string(), f[3]);
+                assert_eq!(msg["stale_command"].to_string(), f[4]);
+                assert_eq!(msg["command_tick"].to_string(), f[5]);
+                statuses += 1;
+            }
+            _ => {}
+        }
+    }
+    assert_eq!((states, statuses), (2000, 2000));
+}
+
+/// The tick of the recorder's death, from the supervisor's report.
+fn death_time(stderr: &str) -> f64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("the recorder service") && l.contains(" at t = "))
+        .unwrap_or_else(|| panic!("no death of the recorder reported: {stderr}"));
+    let t = line.split(" at t = ").nth(1).unwrap();
+    t.split(' ').next().unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_recorder_killed_mid_run_leaves_a_recording_that_recover_completes() {
+    let v = vehicle("mcapkill");
+    let dir = tmp("mcap-kill");
+    let run = common::spawn_in(
+        &dir,
+        &["run", "--no-bridge", "--duration", "6", "--vehicle", &v],
+    );
+    let pid = common::wait_for_pid(&v, "recorder", std::time::Duration::from_secs(10));
+    common::wait_for_lines(
+        &dir.join("trajectory.csv"),
+        2500,
+        std::time::Duration::from_secs(20),
+    );
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let out = run.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    let t_kill = death_time(&err);
+    let path = dir.join("recording.mcap");
+    let cut = std::fs::read(&path).unwrap();
+    assert!(
+        !matches!(mcap::read::Summary::read(&cut), Ok(Some(_))),
+        "a killed recorder wrote no summary"
+    );
+    let rec = common::auv().arg("recover").arg(&path).output().unwrap();
+    assert_ok(&rec);
+    let bytes = std::fs::read(&path).unwrap();
+    assert!(matches!(mcap::read::Summary::read(&bytes), Ok(Some(_))));
+    let ticks: Vec<u64> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/auv/state")
+        .map(|m| {
+            serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["tick"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    // Every tick from 0, none missing, up to at most 1 s before the kill.
+    assert!(ticks.iter().enumerate().all(|(i, t)| *t == i as u64));
+    let last_s = *ticks.last().unwrap() as f64 * 1e-3;
+    assert!(
+        last_s >= t_kill - 1.0,
+        "the recording ends at {last_s} s, the recorder was killed at {t_kill} s"
+    );
+    common::assert_no_leftovers(&v);
+}
