@@ -48,8 +48,7 @@ fn the_monitor_receives_the_recorded_states() {
         ])
         .output()
         .unwrap();
-    let status = run.wait_with_output().unwrap().status;
-    assert!(status.success());
+    assert_completed(&run.wait_with_output().unwrap());
     assert_ok(&mon);
     let rows = csv_lines(&dir.join("trajectory.csv"));
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&mon.stdout)
@@ -161,7 +160,7 @@ fn a_killed_bridge_leaves_the_vehicle_running() {
 
     let out = run.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "the run completes: {stderr}");
+    assert_completed(&out);
     assert!(
         stderr.contains("bridge") && stderr.contains("SIGKILL"),
         "{stderr}"

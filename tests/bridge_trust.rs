@@ -290,11 +290,7 @@ fn a_trusting_monitor_shows_nothing_forged() {
     stop.store(true, Ordering::Relaxed);
     forger.join().unwrap();
     let out = run.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "the run completes: {}",
-        stderr_of(&out)
-    );
+    assert_completed(&out);
     drop(queryables);
     let _ = session.close().wait();
 

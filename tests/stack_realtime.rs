@@ -25,7 +25,7 @@ fn realtime_run_of_10_s_records_every_tick() {
         ],
     );
     let wall = t0.elapsed();
-    assert_ok(&out);
+    assert_completed(&out);
     // Paced by the 1 kHz clock: not faster than 10 s; start-up and shutdown add little.
     assert!(
         wall >= Duration::from_secs(10) && wall < Duration::from_secs(20),

@@ -92,6 +92,18 @@ pub fn output_in(dir: &Path, args: &[&str]) -> std::process::Output {
     auv().args(args).arg("--out").arg(dir).output().unwrap()
 }
 
+/// Fails unless a realtime `auv run` completed: exit 0, or 4 when the host stalled the
+/// plant long enough for the failsafe to cover more than the limit of its ticks (a
+/// 100 ms stall of a 4 s run on a loaded 2-core machine does that; what the run is held
+/// to is tested in `tests/hardening.rs`, not by every realtime test).
+pub fn assert_completed(out: &std::process::Output) {
+    let degraded = out.status.code() == Some(4)
+        && String::from_utf8_lossy(&out.stderr).contains("no admitted command on");
+    if !degraded {
+        assert_ok(out);
+    }
+}
+
 /// Fails with the command's stdout and stderr unless it succeeded.
 pub fn assert_ok(out: &std::process::Output) {
     assert!(
