@@ -20,7 +20,7 @@ struct Script {
     default: Poll,
     ran: Vec<u64>,
     woke_at_tick: Vec<Option<Woke>>,
-    waits: usize,
+    waits: std::cell::Cell<usize>,
     stop_at: Option<u64>,
 }
 
@@ -31,7 +31,7 @@ impl Script {
             default,
             ran: Vec::new(),
             woke_at_tick: Vec::new(),
-            waits: 0,
+            waits: std::cell::Cell::new(0),
             stop_at: None,
         }
     }
@@ -46,6 +46,7 @@ impl Ticker for Script {
         }
     }
     fn wait(&self, _deadline_ns: u64) -> Woke {
+        self.waits.set(self.waits.get() + 1);
         Woke::Event
     }
     fn tick(&mut self, ctx: &mut TickContext, tick: u64) -> Flow {
@@ -93,6 +94,7 @@ fn lockstep_clock_runs_every_tick_from_first_to_last_waiting_when_told() {
     let mut s = Script::new(&[READY_HERE, Poll::Wait, Poll::Wait], READY_HERE);
     let stats = run(trigger, start, &StopFlag::new_unregistered(), &mut s);
     assert_eq!(s.ran, [1, 2, 3, 4, 5]);
+    assert_eq!(s.waits.get(), 2, "one wait per Poll::Wait, none for a ready input");
     assert_eq!(
         s.woke_at_tick,
         [None, Some(Woke::Event), None, None, None],
