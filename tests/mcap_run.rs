@@ -64,6 +64,72 @@ fn recorder_writes_recording_mcap() {
     assert_eq!((states, statuses), (2000, 2000));
 }
 
+/// `--record csv` on `auv run`: the recorder writes no recording.mcap.
+#[test]
+fn run_record_csv_writes_no_mcap() {
+    let dir = tmp("mcap-run-off");
+    let v = vehicle("mcapoff");
+    assert_ok(&output_in(
+        &dir,
+        &[
+            "run",
+            "--record",
+            "csv",
+            "--no-bridge",
+            "--clock",
+            "lockstep",
+            "--duration",
+            "1",
+            "--vehicle",
+            &v,
+        ],
+    ));
+    assert_eq!(csv_lines(&dir.join("trajectory.csv")).len(), 1000);
+    assert_eq!(csv_lines(&dir.join("status.csv")).len(), 1000);
+    assert!(!dir.join("recording.mcap").exists());
+}
+
+/// A scenario of `formats = ["mcap"]` on `auv run`: recording.mcap, and the CSV files all
+/// the same (the report reads them), with a note that says so.
+#[test]
+fn run_writes_the_csv_whatever_the_formats() {
+    let dir = tmp("mcap-run-only");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("mcap-only.toml");
+    let paper = include_str!("../deploy/scenarios/paper.toml");
+    std::fs::write(
+        &file,
+        format!("{paper}\n[recording]\nformats = [\"mcap\"]\n"),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let v = vehicle("mcaponly");
+    let res = output_in(
+        &out,
+        &[
+            "run",
+            "--scenario",
+            file.to_str().unwrap(),
+            "--no-bridge",
+            "--clock",
+            "lockstep",
+            "--duration",
+            "1",
+            "--vehicle",
+            &v,
+        ],
+    );
+    assert_ok(&res);
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        err.contains("auv run writes trajectory.csv and status.csv"),
+        "{err}"
+    );
+    assert_eq!(csv_lines(&out.join("trajectory.csv")).len(), 1000);
+    let bytes = std::fs::read(out.join("recording.mcap")).unwrap();
+    assert!(matches!(mcap::read::Summary::read(&bytes), Ok(Some(_))));
+}
+
 /// The tick of the recorder's death, from the supervisor's report.
 fn death_time(stderr: &str) -> f64 {
     let line = stderr

@@ -216,6 +216,33 @@ fn sim_record_csv_only_writes_no_mcap() {
     assert!(!dir.join("recording.mcap").exists());
 }
 
+/// `[recording] formats` in the scenario chooses the files; `--record` overrides it.
+#[test]
+fn the_scenario_chooses_the_formats_and_record_overrides_it() {
+    let dir = tmp("mcap-formats");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("mcap-only.toml");
+    let paper = include_str!("../deploy/scenarios/paper.toml");
+    std::fs::write(
+        &file,
+        format!("{paper}\n[recording]\nformats = [\"mcap\"]\n"),
+    )
+    .unwrap();
+    let file = file.to_str().unwrap();
+    let out = dir.join("a");
+    let args = ["sim", "--scenario", file, "--duration", "1"];
+    assert_ok(&output_in(&out, &args));
+    assert!(out.join("recording.mcap").is_file());
+    assert!(!out.join("trajectory.csv").exists());
+    let out = dir.join("b");
+    assert_ok(&output_in(
+        &out,
+        &[&args[..], &["--record", "csv"]].concat(),
+    ));
+    assert!(out.join("trajectory.csv").is_file());
+    assert!(!out.join("recording.mcap").exists());
+}
+
 #[test]
 fn recover_turns_a_cut_recording_into_a_complete_one() {
     let dir = tmp("mcap-recover");

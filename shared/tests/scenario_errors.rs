@@ -458,3 +458,18 @@ fn a_multi_line_toml_message_is_joined_on_one_line() {
     assert!(!text.chars().any(char::is_control), "{text:?}");
     assert!(text.contains("duplicate key"), "{text}");
 }
+
+#[test]
+fn recording_formats_are_csv_and_or_mcap() {
+    for src in [
+        "[recording]\nformats = []",
+        "[recording]\nformats = [\"csv\", \"png\"]",
+    ] {
+        let message = assert_rejected(&with(src), "formats", "recording.formats");
+        assert!(message.contains("\"csv\" and/or \"mcap\""), "{message}");
+    }
+    let s = scenario::parse(&with("[recording]\nformats = [\"mcap\"]"), "x.toml", "x").unwrap();
+    assert!(s.recording.wants("mcap") && !s.recording.wants("csv"));
+    let s = scenario::parse(GOOD, "x.toml", "x").unwrap();
+    assert!(s.recording.wants("mcap") && s.recording.wants("csv"));
+}

@@ -34,10 +34,19 @@ pub struct RunArgs {
     /// `supervision.max_no_command`, 0.01).
     #[arg(long)]
     pub max_no_command: Option<f64>,
+    /// `mcap` adds recording.mcap to the CSV files, which `auv run` always writes (its
+    /// report and the salvage of a cut-short run read them). Default: the scenario's
+    /// `[recording] formats` (both).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub record: Option<Vec<super::sim::RecordFormat>>,
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
-    let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    let mut scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    super::sim::apply_record(&mut scenario, &args.record);
+    if !scenario.recording.wants("csv") {
+        eprintln!("auv: note: auv run writes trajectory.csv and status.csv whatever the formats");
+    }
     anyhow::ensure!(
         args.grace.is_finite() && args.grace >= 0.0 && args.grace <= 600.0,
         "--grace: 0 to 600 s"

@@ -28,6 +28,7 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         );
         scenario.runtime.start_timeout_s = w;
     }
+    super::sim::apply_record(&mut scenario, &args.record);
     // One instance per service per vehicle: taken before anything else is opened.
     let _instance = InstanceLock::service(&scenario.runtime.vehicle_id, args.name.as_str())?;
     match start(
@@ -58,6 +59,10 @@ pub struct ServiceArgs {
     pub wait_start: Option<f64>,
     #[command(flatten)]
     pub zenoh: ZenohArgs,
+    /// Recorder: the formats besides the CSV files (`mcap`: recording.mcap), over the
+    /// scenario's `[recording] formats`.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub record: Option<Vec<super::sim::RecordFormat>>,
 }
 
 /// The bridge's command-line options, for `auv_bridge::options::resolve` (which the

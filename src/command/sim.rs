@@ -27,14 +27,34 @@ pub struct SimArgs {
     #[arg(long, value_enum)]
     pub evaluation: Option<EvaluationArg>,
     /// The formats of the recording: `csv` (trajectory.csv), `mcap` (recording.mcap).
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "csv,mcap")]
-    pub record: Vec<RecordFormat>,
+    /// Default: the scenario's `[recording] formats` (both).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub record: Option<Vec<RecordFormat>>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RecordFormat {
     Csv,
     Mcap,
+}
+
+impl RecordFormat {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RecordFormat::Csv => "csv",
+            RecordFormat::Mcap => "mcap",
+        }
+    }
+}
+
+/// `--record` over the scenario's `[recording] formats`: the option wins.
+pub fn apply_record(
+    scenario: &mut auv_shared::scenario::Scenario,
+    record: &Option<Vec<RecordFormat>>,
+) {
+    if let Some(r) = record {
+        scenario.recording.formats = r.iter().map(|f| f.as_str().to_string()).collect();
+    }
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,6 +71,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
             EvaluationArg::Stage => Evaluation::Stage,
         };
     }
+    apply_record(&mut scenario, &args.record);
     let dir = args
         .common
         .out
@@ -59,13 +80,13 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
     let mut sim = sim::Simulation::new(scenario)?;
     let dir = RunDir::claim(&dir, args.common.overwrite)?;
     // Rows go to a writer thread in batches: formatting overlaps the simulation.
-    let mut csv = match args.record.contains(&RecordFormat::Csv) {
+    let mut csv = match scenario_wants(&sim, "csv") {
         true => Some(TrajectoryWriter::new(output::trajectory_file(&dir)?)?),
         false => None,
     };
     // The MCAP writer is shared with this thread only to be finished after the spool: the
     // simulation's loop never touches it.
-    let mcap = match args.record.contains(&RecordFormat::Mcap) {
+    let mcap = match scenario_wants(&sim, "mcap") {
         true => Some(McapRecording::create(dir.create("recording.mcap")?)?),
         false => None,
     };
@@ -99,4 +120,8 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(EXIT_DIVERGED));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn scenario_wants(sim: &sim::Simulation, format: &str) -> bool {
+    sim.scenario.recording.wants(format)
 }

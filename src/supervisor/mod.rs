@@ -348,6 +348,11 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
         }
         if name == "recorder" {
             args.extend(["--out".to_string(), plan.out.display().to_string()]);
+            // The formats as `auv run` resolved them (its `--record` over the scenario's).
+            args.extend([
+                "--record".to_string(),
+                plan.scenario.recording.formats.join(","),
+            ]);
             if plan.overwrite {
                 args.push("--overwrite".to_string());
             }

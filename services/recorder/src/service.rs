@@ -23,7 +23,7 @@ use crate::writer;
 
 pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()> {
     let rt = &scenario.runtime;
-    let (spool, mcap) = writer::start(out_dir)?;
+    let (spool, mcap) = writer::start(out_dir, scenario.recording.wants("mcap"))?;
     let core = ServiceCore::new(rt, ServiceKind::Recorder)?;
     let mut rec = Recorder::open(&core.bus, scenario, spool)?;
     let start = core.await_start(stop)?;

@@ -32,16 +32,21 @@ impl Mcap {
     }
 }
 
-/// Create the files in `out_dir` and start the writer.
-pub fn start(out_dir: &RunDir) -> Result<(Rows, Mcap)> {
+/// Create the files in `out_dir` (`recording.mcap` only with `mcap`: the CSV files are
+/// always written, the supervisor's report reads them) and start the writer.
+pub fn start(out_dir: &RunDir, mcap: bool) -> Result<(Rows, Mcap)> {
     let csv = out_dir.create("trajectory.csv")?;
     let status_csv = out_dir.create("status.csv")?;
     let mut traj = TrajectoryWriter::new(BufWriter::with_capacity(1 << 20, csv))?;
     let mut status_out = BufWriter::with_capacity(1 << 18, status_csv);
     writeln!(status_out, "{}", StatusRow::HEADER)?;
-    let mcap = Arc::new(Mutex::new(Some(McapRecording::create_with_status(
-        out_dir.create("recording.mcap")?,
-    )?)));
+    let mcap = match mcap {
+        true => Some(McapRecording::create_with_status(
+            out_dir.create("recording.mcap")?,
+        )?),
+        false => None,
+    };
+    let mcap = Arc::new(Mutex::new(mcap));
     let mcap_w = Arc::clone(&mcap);
     // 32 batches of 1024 rows: in realtime a flush every 50 ms sends about 50 rows, so the
     // writer may fall 1.6 s behind before a batch has to be allocated.

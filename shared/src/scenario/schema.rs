@@ -38,9 +38,38 @@ pub struct Scenario {
     pub bridge: BridgeSection,
     #[serde(default)]
     pub supervision: SupervisionSection,
+    #[serde(default)]
+    pub recording: RecordingSection,
     /// `[study]`: bounds for `auv tune`, ranges for `auv sweep`.
     #[serde(default)]
     pub study: super::study::StudySection,
+}
+
+/// `[recording]`: what a run writes besides `summary.json` (`--record` overrides it).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordingSection {
+    /// `"csv"` (`trajectory.csv`) and/or `"mcap"` (`recording.mcap`); both by default.
+    /// `auv run` always writes its CSV files (its report and the salvage of a cut-short
+    /// run read them): there `formats` only decides whether `recording.mcap` is written.
+    pub formats: Vec<String>,
+}
+
+impl RecordingSection {
+    /// The format names accepted in `formats`.
+    pub const FORMATS: [&'static str; 2] = ["csv", "mcap"];
+
+    pub fn wants(&self, format: &str) -> bool {
+        self.formats.iter().any(|f| f == format)
+    }
+}
+
+impl Default for RecordingSection {
+    fn default() -> Self {
+        Self {
+            formats: Self::FORMATS.iter().map(|f| f.to_string()).collect(),
+        }
+    }
 }
 
 /// `[supervision]`: what `auv run` holds a run to.

@@ -27,6 +27,7 @@
 //! | `runtime.phase_us.*` | < 1000 us (within the tick) |
 //! | `runtime.start_timeout_s` | 0 <= s <= 1e6 (0: wait forever) |
 //! | `bridge.rates.*` | 0 to 1000 Hz |
+//! | `recording.formats` | at least one of `"csv"`, `"mcap"`, nothing else |
 //!
 //! Every comparison is NaN-safe (TOML accepts `nan` and `inf`), so every number above is
 //! also finite.
@@ -91,5 +92,6 @@ pub(super) fn validate(s: &Scenario) -> Check {
     motion::metrics(&s.metrics)?;
     runtime::runtime(&s.runtime)?;
     runtime::supervision(&s.supervision)?;
+    runtime::recording(&s.recording)?;
     runtime::bridge(&s.bridge)
 }

@@ -1,8 +1,11 @@
-//! `[runtime]` and `[bridge]`: what the service processes are told to do.
+//! `[runtime]`, `[bridge]`, `[supervision]` and `[recording]`: what the service processes
+//! are told to do.
 
 use super::check::{fail, within, Check};
 use crate::runtime::cpus;
-use crate::scenario::schema::{BridgeSection, RuntimeSection, SupervisionSection};
+use crate::scenario::schema::{
+    BridgeSection, RecordingSection, RuntimeSection, SupervisionSection,
+};
 use crate::DT;
 
 pub(super) fn runtime(r: &RuntimeSection) -> Check {
@@ -101,4 +104,19 @@ pub(super) fn supervision(s: &SupervisionSection) -> Check {
         1.0,
         "a fraction 0 <= f <= 1",
     )
+}
+
+pub(super) fn recording(r: &RecordingSection) -> Check {
+    let accepted = "expected \"csv\" and/or \"mcap\"";
+    if r.formats.is_empty() {
+        return fail("recording.formats", format!("empty: {accepted}"));
+    }
+    match r
+        .formats
+        .iter()
+        .find(|f| !RecordingSection::FORMATS.contains(&f.as_str()))
+    {
+        Some(f) => fail("recording.formats", format!("{f:?}: {accepted}")),
+        None => Ok(()),
+    }
 }
