@@ -1,5 +1,6 @@
 //! The recorder of a multi-process run writes `recording.mcap` too (on its writer thread):
-//! the rows of `trajectory.csv` and `status.csv`, one message per tick and channel.
+//! the rows of `trajectory.csv` and `status.csv`, one message per tick and channel, and
+//! every service's heartbeats on `/auv/health/<service>`.
 
 mod common;
 
@@ -34,11 +35,42 @@ fn recorder_writes_recording_mcap() {
     let summary = mcap::read::Summary::read(&bytes)
         .unwrap()
         .expect("a complete file");
-    assert_eq!(summary.chunk_indexes.len(), 4, "a chunk per half second");
+    // A chunk per half second of rows, and one of the final heartbeats written after the
+    // last row.
+    let spans: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| (c.message_start_time, c.message_end_time))
+        .collect();
+    assert_eq!(spans.len(), 5, "{spans:?}");
+    assert!(
+        spans[..4].iter().all(|(a, b)| b - a <= 500_000_000),
+        "{spans:?}"
+    );
     let (mut states, mut statuses) = (0usize, 0usize);
+    let mut health: std::collections::BTreeMap<String, Vec<(u64, u64)>> = Default::default();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let msg: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        if let Some(service) = m.channel.topic.strip_prefix("/auv/health/") {
+            let schema = m.channel.schema.as_ref().expect("a schema");
+            assert_eq!(schema.name, "auv.Health");
+            let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+            let fields = schema["properties"].as_object().unwrap();
+            for (k, v) in msg.as_object().unwrap() {
+                assert!(fields.contains_key(k), "{k} not in the schema");
+                assert!(v.is_number(), "{k}: {v}");
+            }
+            let tick = msg["tick"].as_u64().unwrap();
+            assert_eq!(m.log_time, tick * 1_000_000);
+            assert!(msg["pid"].as_u64().unwrap() > 0);
+            let phase = msg["phase"].as_u64().unwrap();
+            health
+                .entry(service.to_string())
+                .or_default()
+                .push((phase, tick));
+            continue;
+        }
         match m.channel.topic.as_str() {
             "/auv/state" => {
                 let k = msg["tick"].as_u64().unwrap() as usize;
@@ -62,6 +94,28 @@ fn recorder_writes_recording_mcap() {
         }
     }
     assert_eq!((states, statuses), (2000, 2000));
+    // One channel per service, heartbeats at 10 Hz of sim time: ready (tick 0), running with
+    // increasing ticks over the whole run, final last.
+    let services: Vec<&str> = health.keys().map(String::as_str).collect();
+    assert_eq!(
+        services,
+        ["controller", "disturbance", "plant", "recorder"],
+        "{health:?}"
+    );
+    for (service, beats) in &health {
+        assert!(
+            beats.windows(2).all(|w| w[0] <= w[1]),
+            "{service}: {beats:?}"
+        );
+        let running: Vec<u64> = beats.iter().filter(|b| b.0 == 2).map(|b| b.1).collect();
+        assert!(
+            running.windows(2).all(|w| w[0] < w[1]),
+            "{service}: {beats:?}"
+        );
+        assert!(running.len() >= 15, "{service}: {beats:?}");
+        assert!(*running.last().unwrap() >= 1900, "{service}: {beats:?}");
+        assert_eq!(beats.last().unwrap().0, 3, "{service}: {beats:?}");
+    }
 }
 
 /// `--record csv` on `auv run`: the recorder writes no recording.mcap.

@@ -65,11 +65,12 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()>
         phase::FINAL,
         alloc_count::counted(),
     );
-    rec.beats[ServiceKind::Recorder as usize] = Some(mine);
+    rec.keep_beat(mine);
     heart.send(&stats, phase::FINAL);
     rec.publish_done(&mut stats);
 
-    let written = rec.spool.finish().context("cannot write the recording")?;
+    rec.spool.finish().context("cannot write the recording")?;
+    let written = rec.rows;
     mcap.finish()?;
     let mut services = BTreeMap::new();
     for hb in rec.beats.iter().flatten() {

@@ -20,7 +20,7 @@ use auv_shared::scenario::Scenario;
 use auv_shared::DT;
 
 use crate::assemble::Assembler;
-use crate::writer::Rows;
+use crate::writer::{Item, Rows};
 
 /// Progress is reported every this many ticks in lockstep.
 const PROGRESS_EVERY: u64 = 64;
@@ -80,7 +80,8 @@ pub struct Recorder {
     pub beats: [Option<Heartbeat>; 5],
     pub inputs: InputFaults,
     pub spool: Rows,
-    rows: u64,
+    /// Rows handed to the writer.
+    pub rows: u64,
     last_progress: u64,
     last_flush_ns: u64,
 }
@@ -113,9 +114,15 @@ impl Recorder {
     pub fn take_heartbeats(&mut self) {
         while let Ok(Some(s)) = self.hb_sub.receive() {
             let hb = *s.payload();
-            if let Some(slot) = self.beats.get_mut(hb.service as usize) {
-                *slot = Some(hb);
-            }
+            self.keep_beat(hb);
+        }
+    }
+
+    /// The last heartbeat of its service, and to the writer for `/auv/health/<service>`.
+    pub fn keep_beat(&mut self, hb: Heartbeat) {
+        if let Some(slot) = self.beats.get_mut(hb.service as usize) {
+            *slot = Some(hb);
+            self.spool.push(Item::Health(hb));
         }
     }
 
@@ -167,7 +174,7 @@ impl Ticker for Recorder {
                 let e = row.eta - row.eta_ref;
                 self.metrics.push(row.t, &e, &row.nu, &row.tau);
                 self.inputs.push(status.tick, status.input_status, DT);
-                self.spool.push((row, status));
+                self.spool.push(Item::Row(row, status));
                 self.rows += 1;
             }
         }

@@ -1,12 +1,14 @@
 //! The recorder's writer thread: `trajectory.csv`, `status.csv` and `recording.mcap`,
-//! written in batches handed over by the tick loop, so file I/O never blocks a tick.
+//! written in batches handed over by the tick loop, so file I/O never blocks a tick. The
+//! services' heartbeats share the spool with the rows (for `/auv/health/<service>`): one
+//! hand-over, in arrival order, nothing allocated on the tick.
 
 use std::io::{BufWriter, Write};
 
 use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result};
-use auv_shared::messages::input_status;
+use auv_shared::messages::{input_status, Heartbeat};
 use auv_shared::rundir::RunDir;
 use auv_shared::spool::Spool;
 use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
@@ -14,7 +16,16 @@ use auv_shared::trajectory::{TrajectoryRow, TrajectoryWriter};
 use crate::assemble::StatusRow;
 use crate::mcap_out::McapRecording;
 
-pub type Rows = Spool<(TrajectoryRow, StatusRow)>;
+/// What the tick loop hands to the writer.
+#[derive(Clone, Copy, Debug)]
+pub enum Item {
+    /// A row of `trajectory.csv` and `status.csv`.
+    Row(TrajectoryRow, StatusRow),
+    /// A service's heartbeat, as received (MCAP only).
+    Health(Heartbeat),
+}
+
+pub type Rows = Spool<Item>;
 
 /// `recording.mcap`, written by the writer thread and finished (its summary section)
 /// once the spool has ended. The tick loop never touches it: the lock is taken by the
@@ -50,40 +61,44 @@ pub fn start(out_dir: &RunDir, mcap: bool) -> Result<(Rows, Mcap)> {
     let mcap_w = Arc::clone(&mcap);
     // 32 batches of 1024 rows: in realtime a flush every 50 ms sends about 50 rows, so the
     // writer may fall 1.6 s behind before a batch has to be allocated.
-    let spool = Spool::start(
-        "recorder-writer",
-        1024,
-        32,
-        move |rows: &[(TrajectoryRow, StatusRow)]| {
-            let mut fmt = ryu::Buffer::new();
-            for (r, s) in rows {
-                traj.write(r)?;
-                writeln!(
-                    status_out,
-                    "{},{},{},{},{},{}",
-                    s.tick,
-                    fmt.format(r.t),
-                    s.input_status,
-                    s.failsafe() as u8,
-                    (s.input_status & input_status::STALE_COMMAND != 0) as u8,
-                    if s.command_tick == u64::MAX {
-                        -1
-                    } else {
-                        s.command_tick as i64
+    let spool = Spool::start("recorder-writer", 1024, 32, move |items: &[Item]| {
+        let mut fmt = ryu::Buffer::new();
+        let rows = items.iter().filter_map(|i| match i {
+            Item::Row(r, s) => Some((r, s)),
+            Item::Health(_) => None,
+        });
+        for (r, s) in rows {
+            traj.write(r)?;
+            writeln!(
+                status_out,
+                "{},{},{},{},{},{}",
+                s.tick,
+                fmt.format(r.t),
+                s.input_status,
+                s.failsafe() as u8,
+                (s.input_status & input_status::STALE_COMMAND != 0) as u8,
+                if s.command_tick == u64::MAX {
+                    -1
+                } else {
+                    s.command_tick as i64
+                }
+            )?;
+        }
+        traj.flush()?;
+        status_out.flush()?;
+        let mut m = mcap_w.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(m) = m.as_mut() {
+            for item in items {
+                match item {
+                    Item::Row(r, s) => {
+                        m.write_status(r, s).map_err(std::io::Error::other)?;
+                        m.write(r).map_err(std::io::Error::other)?;
                     }
-                )?;
-            }
-            traj.flush()?;
-            status_out.flush()?;
-            let mut m = mcap_w.lock().unwrap_or_else(|p| p.into_inner());
-            if let Some(m) = m.as_mut() {
-                for (r, s) in rows {
-                    m.write_status(r, s).map_err(std::io::Error::other)?;
-                    m.write(r).map_err(std::io::Error::other)?;
+                    Item::Health(hb) => m.write_health(hb).map_err(std::io::Error::other)?,
                 }
             }
-            Ok(())
-        },
-    )?;
+        }
+        Ok(())
+    })?;
     Ok((spool, Mcap(mcap)))
 }

@@ -7,9 +7,10 @@
 //!
 //! The 3-D channels in Foxglove's schemas are in [`foxglove`]. Written on the writer thread
 //! of the spool, never on a tick loop. The recorder adds `/auv/status` (the plant's input
-//! status per tick, as `status.csv`). Not yet (issue 9): `/auv/health/<service>`.
+//! status per tick, as `status.csv`) and `/auv/health/<service>` ([`health`]).
 
 pub mod foxglove;
+pub mod health;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -117,6 +118,10 @@ pub struct McapRecording {
     fox: [u16; 3],
     /// `/auv/status`, recorder only.
     status: Option<u16>,
+    /// `auv.Health` and `/auv/health/<service>` by ServiceKind, made at a service's first
+    /// heartbeat.
+    health_schema: Option<u16>,
+    health: [Option<u16>; 5],
     /// The reference's positions at 50 Hz so far.
     path: Vec<[f64; 3]>,
     buf: String,
@@ -209,6 +214,8 @@ impl McapRecording {
             ids,
             fox,
             status: None,
+            health_schema: None,
+            health: [None; 5],
             path: Vec::with_capacity(4096),
             buf: String::with_capacity(512),
             fmt: ryu::Buffer::new(),
