@@ -94,7 +94,11 @@ fn lockstep_clock_runs_every_tick_from_first_to_last_waiting_when_told() {
     let mut s = Script::new(&[READY_HERE, Poll::Wait, Poll::Wait], READY_HERE);
     let stats = run(trigger, start, &StopFlag::new_unregistered(), &mut s);
     assert_eq!(s.ran, [1, 2, 3, 4, 5]);
-    assert_eq!(s.waits.get(), 2, "one wait per Poll::Wait, none for a ready input");
+    assert_eq!(
+        s.waits.get(),
+        2,
+        "one wait per Poll::Wait, none for a ready input"
+    );
     assert_eq!(
         s.woke_at_tick,
         [None, Some(Woke::Event), None, None, None],
