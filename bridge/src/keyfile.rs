@@ -34,10 +34,7 @@ pub fn public_path(dir: &Path, vehicle: &str) -> PathBuf {
 /// the header and one name in a directory.
 pub fn check_vehicle(v: &str) -> Result<()> {
     anyhow::ensure!(
-        !v.is_empty()
-            && v.len() <= 32
-            && v.chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'),
+        auv_shared::runtime::names::is_vehicle_id(v),
         "vehicle {v:?}: expected 1-32 characters of [A-Za-z0-9_-]"
     );
     Ok(())

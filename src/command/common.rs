@@ -22,10 +22,7 @@ pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
 pub fn with_vehicle(mut s: Scenario, vehicle: &Option<String>) -> Result<Scenario> {
     if let Some(v) = vehicle {
         anyhow::ensure!(
-            !v.is_empty()
-                && v.len() <= 32
-                && v.chars()
-                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'),
+            auv_shared::runtime::names::is_vehicle_id(v),
             "--vehicle {v:?}: expected 1-32 characters of [A-Za-z0-9_-]"
         );
         s.runtime.vehicle_id = v.clone();

@@ -3,6 +3,15 @@
 
 use crate::messages::LAYOUT_VERSION;
 
+/// A vehicle id names shared memory, lock files and key files: 1-32 characters of
+/// `[A-Za-z0-9_-]` (the one rule for `runtime.vehicle_id`, `--vehicle` and `auv keygen`).
+pub fn is_vehicle_id(v: &str) -> bool {
+    !v.is_empty()
+        && v.len() <= 32
+        && v.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
 #[derive(Clone, Debug)]
 pub struct Topics {
     prefix: String,

@@ -82,12 +82,14 @@ fn time(buf: &mut String, tick: u64) {
     );
 }
 
-fn pose(buf: &mut String, row: &TrajectoryRow) {
+/// `"<position>":{x,y,z},"<orientation>":{x,y,z,w}` of the pose in `row` (no braces
+/// around: the two Foxglove messages name the pair differently).
+fn pose_fields(buf: &mut String, row: &TrajectoryRow, position: &str, orientation: &str) {
     let e = &row.eta;
     let q = quaternion(n(e[3]), n(e[4]), n(e[5]));
     let _ = write!(
         buf,
-        r#"{{"position":{{"x":{},"y":{},"z":{}}},"orientation":{{"x":{},"y":{},"z":{},"w":{}}}}}"#,
+        r#""{position}":{{"x":{},"y":{},"z":{}}},"{orientation}":{{"x":{},"y":{},"z":{},"w":{}}}"#,
         n(e[0]),
         n(e[1]),
         n(e[2]),
@@ -96,6 +98,12 @@ fn pose(buf: &mut String, row: &TrajectoryRow) {
         q[2],
         q[3]
     );
+}
+
+fn pose(buf: &mut String, row: &TrajectoryRow) {
+    buf.push('{');
+    pose_fields(buf, row, "position", "orientation");
+    buf.push('}');
 }
 
 pub fn pose_in_frame(buf: &mut String, tick: u64, row: &TrajectoryRow) {
@@ -107,21 +115,11 @@ pub fn pose_in_frame(buf: &mut String, tick: u64, row: &TrajectoryRow) {
 }
 
 pub fn frame_transform(buf: &mut String, tick: u64, row: &TrajectoryRow) {
-    let e = &row.eta;
-    let q = quaternion(n(e[3]), n(e[4]), n(e[5]));
     buf.push_str(r#"{"timestamp":"#);
     time(buf, tick);
-    let _ = write!(
-        buf,
-        r#","parent_frame_id":"ned","child_frame_id":"base_link","translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{},"y":{},"z":{},"w":{}}}}}"#,
-        n(e[0]),
-        n(e[1]),
-        n(e[2]),
-        q[0],
-        q[1],
-        q[2],
-        q[3]
-    );
+    buf.push_str(r#","parent_frame_id":"ned","child_frame_id":"base_link","#);
+    pose_fields(buf, row, "translation", "rotation");
+    buf.push('}');
 }
 
 /// The reference path so far (`points`: its positions at 50 Hz) as one line strip in `ned`.

@@ -9,13 +9,7 @@ use crate::scenario::schema::{
 use crate::DT;
 
 pub(super) fn runtime(r: &RuntimeSection) -> Check {
-    if r.vehicle_id.is_empty()
-        || r.vehicle_id.len() > 32
-        || !r
-            .vehicle_id
-            .chars()
-            .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
-    {
+    if !crate::runtime::names::is_vehicle_id(&r.vehicle_id) {
         return fail(
             "runtime.vehicle_id",
             "expected 1-32 characters of [A-Za-z0-9_-]",
