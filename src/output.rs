@@ -28,6 +28,48 @@ pub fn default_run_dir(scenario: &str) -> PathBuf {
     dir
 }
 
+/// The output directory of a command: `--out`, or a fresh [`default_run_dir`]. A default
+/// directory that the command leaves with nothing in it (a run refused before it started:
+/// an option, "already running") is removed again, so a refusal leaves no litter; a
+/// directory the user named is never removed.
+pub struct OutDir {
+    pub path: PathBuf,
+    made: bool,
+}
+
+impl OutDir {
+    pub fn resolve(out: Option<PathBuf>, scenario: &str) -> Self {
+        match out {
+            Some(path) => Self { path, made: false },
+            None => Self {
+                path: default_run_dir(scenario),
+                made: true,
+            },
+        }
+    }
+}
+
+impl Drop for OutDir {
+    fn drop(&mut self) {
+        if !self.made {
+            return;
+        }
+        let unused = std::fs::read_dir(&self.path).is_ok_and(|entries| {
+            entries
+                .flatten()
+                .all(|e| e.file_name() == auv_shared::rundir::LOCK_FILE)
+        });
+        if unused {
+            let _ = std::fs::remove_file(self.path.join(auv_shared::rundir::LOCK_FILE));
+            let _ = std::fs::remove_dir(&self.path);
+            // `runs/` too, if this was all it held (remove_dir refuses a non-empty one).
+            if let Some(parent) = self.path.parent() {
+                let _ = std::fs::remove_dir(parent);
+            }
+        }
+    }
+}
+
 /// A buffered `trajectory.csv` in the run directory.
 pub fn trajectory_file(dir: &RunDir) -> anyhow::Result<BufWriter<File>> {
     Ok(BufWriter::with_capacity(

@@ -436,3 +436,51 @@ fn bad_bridge_options_are_refused_before_anything_starts() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(&scenario);
 }
+
+/// A run refused before it starts leaves nothing behind in the working directory, and a
+/// directory error is one line.
+#[test]
+fn a_refused_run_leaves_no_litter() {
+    let _serial = serial();
+    let cwd = tmp("litter");
+    std::fs::create_dir_all(&cwd).unwrap();
+    let v = vehicle("litter");
+    let out = auv()
+        .current_dir(&cwd)
+        .args([
+            "run",
+            "--bridge-rate",
+            "5000",
+            "--duration",
+            "1",
+            "--vehicle",
+            &v,
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{}", stderr_of(&out));
+    let left: Vec<_> = std::fs::read_dir(&cwd)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+    // Successful runs keep their default directory.
+    let ok = auv()
+        .current_dir(&cwd)
+        .args(["sim", "--duration", "0.01", "--record", "csv"])
+        .output()
+        .unwrap();
+    assert_ok(&ok);
+    assert_eq!(std::fs::read_dir(cwd.join("runs")).unwrap().count(), 1);
+
+    let sim = output_in(
+        std::path::Path::new("/dev/null"),
+        &["sim", "--duration", "0.01"],
+    );
+    let err = stderr_of(&sim);
+    assert_eq!(sim.status.code(), Some(1), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert_eq!(err.matches("os error").count(), 1, "the cause once: {err}");
+    let _ = std::fs::remove_dir_all(&cwd);
+}

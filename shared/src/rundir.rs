@@ -36,10 +36,11 @@ pub enum RunDirError {
     Occupied { dir: PathBuf, file: &'static str },
     #[error("{}: {file} is a symbolic link; a run never writes through one", dir.display())]
     Symlink { dir: PathBuf, file: String },
-    #[error("{}: {what}: {source}", dir.display())]
+    #[error("{}: {what}", dir.display())]
     Io {
         dir: PathBuf,
         what: String,
+        #[source]
         source: io::Error,
     },
 }

@@ -58,16 +58,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         max_no_command.is_finite() && (0.0..=1.0).contains(&max_no_command),
         "--max-no-command {max_no_command}: a fraction from 0 to 1"
     );
-    let out = args
-        .common
-        .out
-        .clone()
-        .unwrap_or_else(|| output::default_run_dir(&scenario.name));
+    let out = output::OutDir::resolve(args.common.out.clone(), &scenario.name);
     let plan = supervisor::RunPlan {
         scenario_arg: args.common.scenario.clone(),
         duration_override: args.common.duration,
         clock: ClockMode::from(args.clock),
-        out,
+        out: out.path.clone(),
         grace: std::time::Duration::from_secs_f64(args.grace),
         bridge: (scenario.bridge.enabled && !args.no_bridge).then_some(args.zenoh.clone()),
         overwrite: args.common.overwrite,

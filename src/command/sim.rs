@@ -72,13 +72,9 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
         };
     }
     apply_record(&mut scenario, &args.record);
-    let dir = args
-        .common
-        .out
-        .clone()
-        .unwrap_or_else(|| output::default_run_dir(&scenario.name));
+    let out = output::OutDir::resolve(args.common.out.clone(), &scenario.name);
     let mut sim = sim::Simulation::new(scenario)?;
-    let dir = RunDir::claim(&dir, args.common.overwrite)?;
+    let dir = RunDir::claim(&out.path, args.common.overwrite)?;
     // Rows go to a writer thread in batches: formatting overlaps the simulation.
     let mut csv = match scenario_wants(&sim, "csv") {
         true => Some(TrajectoryWriter::new(output::trajectory_file(&dir)?)?),
