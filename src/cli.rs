@@ -108,6 +108,17 @@ impl ServiceName {
     }
 }
 
+/// Faults to inject (added to the scenario's `[[fault]]` entries).
+#[derive(Args, Debug, Clone, Default)]
+pub struct FaultArgs {
+    /// `SERVICE:ACTION@TIME[+DURATION][:ARG]`, repeatable: e.g. `controller:kill@3s`,
+    /// `plant:stop@2s+300ms`, `controller:nan@5s+100ms`, `controller:late@4s+1s:1500us`.
+    /// Actions: kill, term, stop (signals from the supervisor); hang, silent, late, nan,
+    /// stuck, reset (inside the service, at the exact tick).
+    #[arg(long = "fault", value_name = "SPEC")]
+    pub faults: Vec<String>,
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct ScenarioArgs {
     /// A built-in scenario name (see `auv scenarios`) or a path to a TOML file.

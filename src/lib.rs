@@ -7,6 +7,7 @@
 
 pub mod cli;
 pub mod command;
+pub mod faults;
 pub mod output;
 pub mod plot;
 

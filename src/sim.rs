@@ -115,7 +115,7 @@ impl Simulation {
         let d = self.disturbance.wrench(t, &x);
         // The inputs of tick k for the step k -> k+1, through the plant's gate.
         self.gate.offer_command(k + 1, k, &out.tau, 0);
-        self.gate.offer_disturbance(k + 1, k, &d);
+        self.gate.offer_disturbance(k + 1, k, &d, 0);
         let applied = self.gate.apply(k + 1);
         let (tau, d_k) = (applied.tau, applied.d);
         let row = TrajectoryRow {

@@ -10,6 +10,7 @@
 //! - [`messages`] and [`runtime`]: what the services exchange, and the tick runtime.
 
 pub mod alloc_count;
+pub mod faults;
 pub mod input_faults;
 pub mod integrator;
 pub mod limits;

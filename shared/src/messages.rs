@@ -8,7 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bump on any change of a message below.
-pub const LAYOUT_VERSION: u32 = 2;
+pub const LAYOUT_VERSION: u32 = 3;
 
 /// Status bits of [`PlantState::status`].
 pub mod plant_status {
@@ -33,6 +33,9 @@ pub mod input_status {
     pub const DISTURBANCE_TIMEOUT: u32 = 1 << 3;
     /// A command arrived that was refused (non-finite or flagged faulty).
     pub const COMMAND_REJECTED: u32 = 1 << 4;
+    /// Integrated by a restarted plant for a tick it was down (tau = 0, the thrusters'
+    /// failsafe, and the scenario's disturbance), published when it rejoined the clock.
+    pub const PLANT_DOWN: u32 = 1 << 5;
 }
 
 /// Status bits of [`Command::status`] and [`Telemetry::status`].
@@ -41,13 +44,16 @@ pub mod command_status {
     pub const SATURATED: u32 = 1 << 0;
     /// The controller could not compute a command (singularity, non-finite): do not apply.
     pub const FAULT: u32 = 1 << 1;
+    /// Lockstep, a `silent` fault: "nothing this tick". The plant treats it as no sample
+    /// (held, then failsafe) but knows the tick has passed.
+    pub const WITHHELD: u32 = 1 << 2;
 }
 
 /// The plant state `x_k = (eta, nu)` at tick `k`, published by the plant, and the inputs it
 /// applied over the step `[t_k-1, t_k)` that led here.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::PlantState::v2")]
+#[type_name("auv::PlantState::v3")]
 pub struct PlantState {
     pub tick: u64,
     pub status: u32,
@@ -67,7 +73,7 @@ pub struct PlantState {
 /// `tau_k`, computed by the controller from `x_k`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Command::v2")]
+#[type_name("auv::Command::v3")]
 pub struct Command {
     pub tick: u64,
     pub status: u32,
@@ -82,7 +88,7 @@ pub struct Command {
 /// `d_k`, computed by the disturbance injector from `x_k`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Disturbance::v2")]
+#[type_name("auv::Disturbance::v3")]
 pub struct DisturbanceWrench {
     pub tick: u64,
     pub status: u32,
@@ -93,7 +99,7 @@ pub struct DisturbanceWrench {
 /// What the controller saw and computed at tick `k` (names of the paper).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Telemetry::v2")]
+#[type_name("auv::Telemetry::v3")]
 pub struct Telemetry {
     pub tick: u64,
     pub status: u32,
@@ -105,6 +111,9 @@ pub struct Telemetry {
     pub s_pid: [f64; 6],
     pub u_r: [f64; 6],
     pub tau: [f64; 6],
+    /// `I_k`, the integral of `s` used at this tick (eq. 26): with `u_r`, `s`, `s_pid` and
+    /// `saturated`, what a warm restart needs to go on exactly where this tick left off.
+    pub i: [f64; 6],
 }
 
 /// Which service a heartbeat is from.
@@ -181,7 +190,7 @@ pub mod heartbeat_status {
 /// Health from the loop itself, published from the tick (PX4's lesson).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Heartbeat::v2")]
+#[type_name("auv::Heartbeat::v3")]
 pub struct Heartbeat {
     /// [`ServiceKind`] as u32.
     pub service: u32,
@@ -222,7 +231,7 @@ pub mod clock_mode {
 /// From the supervisor: when tick 0 is (CLOCK_MONOTONIC, ns), how many ticks, which clock.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::RunControl::v2")]
+#[type_name("auv::RunControl::v3")]
 pub struct RunControl {
     pub epoch_ns: u64,
     pub ticks: u64,
@@ -233,7 +242,30 @@ pub struct RunControl {
 /// From the recorder, in lockstep: every tick up to `tick` is recorded (flow control).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Progress::v2")]
+#[type_name("auv::Progress::v3")]
 pub struct Progress {
     pub tick: u64,
+}
+
+/// From the supervisor to a restarted service: where the run was when it died (the last
+/// state of the plant and the last telemetry of the controller that the supervisor saw).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::Resume::v3")]
+pub struct Resume {
+    /// [`ServiceKind`] as u32: who this is for.
+    pub service: u32,
+    /// 1: `state` is valid; 2: `telemetry` is valid (bits).
+    pub valid: u32,
+    /// The pid of the process this is for (a resume for a dead one is ignored).
+    pub pid: u32,
+    pub _reserved: u32,
+    pub state: PlantState,
+    pub telemetry: Telemetry,
+}
+
+/// Bits of [`Resume::valid`].
+pub mod resume_valid {
+    pub const STATE: u32 = 1 << 0;
+    pub const TELEMETRY: u32 = 1 << 1;
 }

@@ -169,6 +169,38 @@ impl RunDir {
             })
     }
 
+    /// Open `name` to append to it, cut to its first `len` bytes (a restarted recorder
+    /// going on with the rows its predecessor wrote), never through a symlink.
+    pub fn append(&self, name: &str, len: u64) -> Result<File, RunDirError> {
+        let io_err = |what: String, source| RunDirError::Io {
+            dir: self.path.clone(),
+            what,
+            source,
+        };
+        let f = OpenOptions::new()
+            .write(true)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+            .open(self.path.join(name))
+            .map_err(|e| io_err(format!("cannot open {name}"), e))?;
+        f.set_len(len)
+            .map_err(|e| io_err(format!("cannot cut {name}"), e))?;
+        drop(f);
+        OpenOptions::new()
+            .append(true)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+            .open(self.path.join(name))
+            .map_err(|e| io_err(format!("cannot open {name}"), e))
+    }
+
+    /// Rename `from` to `to` inside the directory (`to` must not be a run file).
+    pub fn rename(&self, from: &str, to: &str) -> Result<(), RunDirError> {
+        std::fs::rename(self.path.join(from), self.path.join(to)).map_err(|e| RunDirError::Io {
+            dir: self.path.clone(),
+            what: format!("cannot rename {from}"),
+            source: e,
+        })
+    }
+
     /// Remove the run files (of a run that never started).
     pub fn discard(&self) {
         for file in RUN_FILES {

@@ -37,6 +37,14 @@ impl<W: Write> TrajectoryWriter<W> {
         })
     }
 
+    /// Go on writing rows into a file that has its header already.
+    pub fn continuing(out: W) -> Self {
+        Self {
+            out,
+            fmt: ryu::Buffer::new(),
+        }
+    }
+
     fn num(&mut self, v: f64) -> io::Result<()> {
         // ryu prints integers as "5.0" and non-finite values as NaN / inf, which Rust's
         // f64 parser reads back.

@@ -18,6 +18,17 @@ pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
     Ok(s)
 }
 
+/// Add `--fault` specs to the scenario's `[[fault]]` entries and check them all against
+/// the run's duration (after `--duration`): a bad one is a one-line error naming it.
+pub fn with_faults(mut s: Scenario, specs: &[String]) -> Result<Scenario> {
+    for spec in specs {
+        let f: auv_shared::faults::FaultSpec = spec.parse().map_err(anyhow::Error::msg)?;
+        s.faults.push(f);
+    }
+    auv_shared::faults::resolve_all(&s.faults, s.duration_s).map_err(anyhow::Error::msg)?;
+    Ok(s)
+}
+
 /// Apply `--vehicle`.
 pub fn with_vehicle(mut s: Scenario, vehicle: &Option<String>) -> Result<Scenario> {
     if let Some(v) = vehicle {

@@ -15,12 +15,15 @@ use std::process::ExitCode;
 
 use clap::Args;
 
-use super::common::{load_scenario, with_vehicle};
-use crate::cli::{ScenarioArgs, ServiceName, ZenohArgs};
+use auv_shared::runtime::rejoin::Join;
+
+use super::common::{load_scenario, with_faults, with_vehicle};
+use crate::cli::{FaultArgs, ScenarioArgs, ServiceName, ZenohArgs};
 
 /// The `auv service` command.
 pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
-    let mut scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    let mut scenario = with_faults(scenario, &args.faults.faults)?;
     if let Some(w) = args.wait_start {
         anyhow::ensure!(
             w.is_finite() && (0.0..=1e6).contains(&w),
@@ -37,6 +40,7 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         args.common.out.clone(),
         args.common.overwrite,
         &args.zenoh,
+        if args.rejoin { Join::Rejoin } else { Join::Start },
     ) {
         Ok(()) => Ok(ExitCode::SUCCESS),
         // Called off before the start (a supervisor whose run did not start): not an error.
@@ -63,6 +67,12 @@ pub struct ServiceArgs {
     /// scenario's `[recording] formats`.
     #[arg(long, value_enum, value_delimiter = ',')]
     pub record: Option<Vec<super::sim::RecordFormat>>,
+    #[command(flatten)]
+    pub faults: FaultArgs,
+    /// Join a run that is going on (what `auv run` passes to a service it restarts): the
+    /// run control and where the run was come from the supervisor.
+    #[arg(long)]
+    pub rejoin: bool,
 }
 
 /// The bridge's command-line options, for `auv_bridge::options::resolve` (which the
@@ -82,18 +92,26 @@ fn start(
     out: Option<PathBuf>,
     overwrite: bool,
     zenoh: &ZenohArgs,
+    join: Join,
 ) -> Result<()> {
     let stop = StopFlag::install()?;
     match name {
-        ServiceName::Plant => auv_plant::service::run(scenario, &stop),
-        ServiceName::Controller => {
-            auv_controller::service::run(scenario, AnyReference::from_scenario(scenario), &stop)
-        }
+        ServiceName::Plant => auv_plant::service::run(scenario, &stop, join),
+        ServiceName::Controller => auv_controller::service::run(
+            scenario,
+            AnyReference::from_scenario(scenario),
+            &stop,
+            join,
+        ),
         ServiceName::Disturbance => auv_disturbance::service::run(scenario, &stop),
         ServiceName::Recorder => {
             let out = out.unwrap_or_else(|| crate::output::default_run_dir(&scenario.name));
-            let dir = RunDir::claim(&out, overwrite)?;
-            auv_recorder::service::run(scenario, &dir, &stop)
+            let dir = match join {
+                Join::Start => RunDir::claim(&out, overwrite)?,
+                // The files are this run's: go on with them.
+                Join::Rejoin => RunDir::reopen(&out)?,
+            };
+            auv_recorder::service::run(scenario, &dir, &stop, join)
         }
         ServiceName::Bridge => {
             let opts = auv_bridge::options::resolve(scenario, &bridge_overrides(zenoh))?;

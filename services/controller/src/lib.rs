@@ -40,6 +40,8 @@ pub struct ControlOutput {
     pub s_pid: Vector6,
     /// The reaching term `u_r,k` used in this evaluation (eq. 26; 0 for the baselines).
     pub u_r: Vector6,
+    /// The integral `I_k` used in this evaluation (eq. 26; 0 for the baselines).
+    pub i: Vector6,
 }
 
 /// Why no command could be computed.
@@ -60,6 +62,12 @@ pub trait Controller {
     /// The last tick was not committed, or ticks were skipped (a controller process that
     /// fell behind takes the newest state): forget what spans ticks (the measured `s_dot`).
     fn skipped(&mut self) {}
+    /// The integrator states to zero (a `reset` fault; a cold restart starts there).
+    fn reset(&mut self) {}
+    /// A warm restart: the states as they were after the tick whose evaluation was `last`
+    /// was committed (what the controller published as telemetry), so the next tick is the
+    /// one the dead process would have computed.
+    fn resume(&mut self, _last: &ControlOutput) {}
     /// `evaluate` then `commit`: what a controller does once per tick.
     fn step(&mut self, x: &State, r: &RefSample) -> Result<ControlOutput, ControlError> {
         let out = self.evaluate(x, r)?;
@@ -117,6 +125,20 @@ impl Controller for AnyController {
             AnyController::PidFtsmc(c) => c.skipped(),
             AnyController::Ctc(c) => c.skipped(),
             AnyController::Smc(c) => c.skipped(),
+        }
+    }
+    fn reset(&mut self) {
+        match self {
+            AnyController::PidFtsmc(c) => c.reset(),
+            AnyController::Ctc(c) => c.reset(),
+            AnyController::Smc(c) => c.reset(),
+        }
+    }
+    fn resume(&mut self, last: &ControlOutput) {
+        match self {
+            AnyController::PidFtsmc(c) => c.resume(last),
+            AnyController::Ctc(c) => c.resume(last),
+            AnyController::Smc(c) => c.resume(last),
         }
     }
 }

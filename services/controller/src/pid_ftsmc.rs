@@ -75,6 +75,7 @@ impl Controller for PidFtsmc {
             s,
             s_pid,
             u_r: self.u_r,
+            i: self.i,
             ..Default::default()
         };
         finish(&self.limits, out, tau_raw)
@@ -97,5 +98,56 @@ impl Controller for PidFtsmc {
     /// divided by one dt would be wrong by the gap).
     fn skipped(&mut self) {
         self.s_prev = None;
+    }
+
+    /// `I = 0`, `u_r = 0`, and `s_dot` from scratch.
+    fn reset(&mut self) {
+        self.i = Vector6::zeros();
+        self.u_r = Vector6::zeros();
+        self.s_prev = None;
+    }
+
+    /// `I_k`, `u_r,k` as `last` used them, then `last` committed: the same floating-point
+    /// operations as the dead process did, so the states are bit for bit its own.
+    fn resume(&mut self, last: &ControlOutput) {
+        self.i = last.i;
+        self.u_r = last.u_r;
+        self.commit(last);
+    }
+}
+
+#[cfg(test)]
+mod resume_tests {
+    use super::*;
+    use auv_shared::reference::{AnyReference, Reference};
+    use auv_shared::scenario::load;
+
+    /// A controller resumed from the telemetry of tick k computes at k+1 exactly what the
+    /// one that ran all along computes.
+    #[test]
+    fn a_resumed_controller_goes_on_bit_for_bit() {
+        let s = load("paper").unwrap();
+        let model = Model::new(s.vehicle.clone()).unwrap();
+        let g = s.controller.pid_ftsmc.clone().unwrap();
+        let mut a = PidFtsmc::new(model.clone(), s.actuator.limits(), g.clone());
+        let r = AnyReference::from_scenario(&s);
+        let mut x = State::new(Vector6::from(s.initial.eta), Vector6::from(s.initial.nu));
+        let mut last = None;
+        for k in 0..200 {
+            let out = a.step(&x, &r.sample(k as f64 * DT)).unwrap();
+            x.nu += Vector6::repeat(1e-3) * (k as f64).sin();
+            x.eta += x.nu * DT;
+            last = Some(out);
+        }
+        let mut b = PidFtsmc::new(model.clone(), s.actuator.limits(), g.clone());
+        b.resume(&last.unwrap());
+        let ra = a.evaluate(&x, &r.sample(0.2)).unwrap();
+        let rb = b.evaluate(&x, &r.sample(0.2)).unwrap();
+        assert_eq!(ra, rb);
+        assert!(ra.i.iter().any(|v| *v != 0.0), "the integral is not trivial");
+        // Cold: not the same.
+        let mut c = PidFtsmc::new(model, s.actuator.limits(), g);
+        c.reset();
+        assert_ne!(c.evaluate(&x, &r.sample(0.2)).unwrap(), ra);
     }
 }

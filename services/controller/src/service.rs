@@ -2,23 +2,47 @@
 //! (and its telemetry) at once. A tick whose command cannot be computed publishes a
 //! command flagged `FAULT`, which the plant refuses.
 
+use std::time::Duration;
+
 use anyhow::Result;
-use auv_shared::messages::{command_status, Command, ServiceKind, Telemetry};
+use auv_shared::faults::{resolve_all, Injector};
+use auv_shared::messages::{command_status, resume_valid, Command, ServiceKind, Telemetry};
 use auv_shared::model::Model;
 use auv_shared::reference::Reference;
 use auv_shared::runtime::clock::now_ns;
 use auv_shared::runtime::core::ServiceCore;
-use auv_shared::runtime::follower::follow;
+use auv_shared::runtime::follower::{follow, FollowOptions};
+use auv_shared::runtime::rejoin::{await_resume, Join};
 use auv_shared::runtime::input::{ProgressInput, StateInput};
 use auv_shared::runtime::names;
 use auv_shared::runtime::output::Output;
 use auv_shared::runtime::stop::StopFlag;
-use auv_shared::scenario::Scenario;
+use auv_shared::scenario::{RestartMode, Scenario};
 use auv_shared::{State, Vector6, DT};
 
-use crate::{AnyController, Controller};
+use crate::{AnyController, ControlOutput, Controller};
 
-pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> Result<()> {
+/// The evaluation a telemetry sample reports (what a warm restart resumes from).
+pub fn output_of(t: &Telemetry) -> ControlOutput {
+    ControlOutput {
+        tau: Vector6::from(t.tau),
+        saturated: t.saturated != 0,
+        e: Vector6::from(t.e),
+        s: Vector6::from(t.s),
+        s_pid: Vector6::from(t.s_pid),
+        u_r: Vector6::from(t.u_r),
+        i: Vector6::from(t.i),
+    }
+}
+
+/// `join`: a controller restarted by `auv run` resumes from its last telemetry
+/// (`restart_mode = "warm"`) or from zero (`"cold"`), at the plant's current state.
+pub fn run(
+    scenario: &Scenario,
+    reference: impl Reference,
+    stop: &StopFlag,
+    join: Join,
+) -> Result<()> {
     let rt = &scenario.runtime;
     let mut core = ServiceCore::new(rt, ServiceKind::Controller)?;
     let bus = &core.bus;
@@ -29,8 +53,28 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
     let mut controller =
         AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
     let start = core.await_start(stop)?;
-    let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
     let mut last_tick: Option<u64> = None;
+    if join == Join::Rejoin {
+        let resume = await_resume(bus, ServiceKind::Controller, stop, Duration::from_secs(5))?;
+        if scenario.supervision.restart_mode == RestartMode::Warm
+            && resume.valid & resume_valid::TELEMETRY != 0
+            && resume.telemetry.status & command_status::FAULT == 0
+        {
+            controller.resume(&output_of(&resume.telemetry));
+            last_tick = Some(resume.telemetry.tick);
+        }
+        // The plant connects to us and hands us its state at once.
+        cmd_out.nudge();
+    }
+    let faults = resolve_all(&scenario.faults, scenario.duration_s).map_err(anyhow::Error::msg)?;
+    let options = FollowOptions {
+        state_timeout_ns: (rt.state_timeout_ms * 1e6) as u64,
+        faults: Injector::for_service(&faults, ServiceKind::Controller),
+        refresh: || {
+            cmd_out.refresh();
+            tel_out.refresh();
+        },
+    };
 
     follow(
         &input,
@@ -38,7 +82,7 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
         stop,
         &mut core.stats,
         &core.heart,
-        state_timeout_ns,
+        options,
         |x, ctx| {
             let t = x.tick as f64 * DT;
             let r = reference.sample(t);
@@ -47,6 +91,9 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
                 controller.skipped();
             }
             last_tick = Some(x.tick);
+            if ctx.fault.reset {
+                controller.reset();
+            }
             let stepped = controller.step(&state, &r);
             if stepped.is_err() {
                 controller.skipped();
@@ -75,6 +122,7 @@ pub fn run(scenario: &Scenario, reference: impl Reference, stop: &StopFlag) -> R
                             s_pid: out.s_pid.into(),
                             u_r: out.u_r.into(),
                             tau: out.tau.into(),
+                            i: out.i.into(),
                         },
                     )
                 }

@@ -4,7 +4,8 @@
 use anyhow::Result;
 use auv_shared::messages::{DisturbanceWrench, ServiceKind};
 use auv_shared::runtime::core::ServiceCore;
-use auv_shared::runtime::follower::follow;
+use auv_shared::faults::{resolve_all, Injector};
+use auv_shared::runtime::follower::{follow, FollowOptions};
 use auv_shared::runtime::input::{ProgressInput, StateInput};
 use auv_shared::runtime::names;
 use auv_shared::runtime::output::Output;
@@ -14,6 +15,7 @@ use auv_shared::{State, Vector6, DT};
 
 use crate::{AnyDisturbance, Disturbance};
 
+/// A restarted disturbance needs nothing to rejoin: `d` is a function of `t` and `x`.
 pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     let rt = &scenario.runtime;
     let mut core = ServiceCore::new(rt, ServiceKind::Disturbance)?;
@@ -23,7 +25,14 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     let progress = ProgressInput::open_progress(bus)?;
     let mut disturbance = AnyDisturbance::from_scenario(scenario);
     let start = core.await_start(stop)?;
-    let state_timeout_ns = (rt.state_timeout_ms * 1e6) as u64;
+    let faults = resolve_all(&scenario.faults, scenario.duration_s).map_err(anyhow::Error::msg)?;
+    let options = FollowOptions {
+        state_timeout_ns: (rt.state_timeout_ms * 1e6) as u64,
+        faults: Injector::for_service(&faults, ServiceKind::Disturbance),
+        refresh: || d_out.refresh(),
+    };
+    // Whoever publishes the state connects to us at once (a restarted disturbance).
+    d_out.nudge();
 
     follow(
         &input,
@@ -31,7 +40,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
         stop,
         &mut core.stats,
         &core.heart,
-        state_timeout_ns,
+        options,
         |x, ctx| {
             let state = State::new(Vector6::from(x.eta), Vector6::from(x.nu));
             let d = disturbance.wrench(x.tick as f64 * DT, &state);

@@ -29,6 +29,8 @@ pub enum Offer {
     Refused,
     /// Not newer than one already seen: ignored.
     Old,
+    /// "Nothing this tick" (lockstep `silent`): seen, not applied, not refused.
+    Withheld,
 }
 
 /// The inputs of one step and how they were obtained.
@@ -105,6 +107,8 @@ impl InputGate {
     }
 
     /// A command of `tick` (with its `command_status`) offered for the step k-1 -> k.
+    /// A command flagged `WITHHELD` (a `silent` fault in lockstep) is seen and not
+    /// admitted: the tick passes as if nothing had come.
     pub fn offer_command(&mut self, k: u64, tick: u64, tau: &Vector6, status: u32) -> Offer {
         if tick >= k {
             return Offer::Refused;
@@ -113,6 +117,9 @@ impl InputGate {
             return Offer::Old;
         }
         self.cmd.seen = Some(tick);
+        if status & command_status::WITHHELD != 0 {
+            return Offer::Withheld;
+        }
         match self.limits.admit(tau) {
             Ok(tau) if status & command_status::FAULT == 0 => {
                 self.cmd.value = tau;
@@ -124,7 +131,7 @@ impl InputGate {
     }
 
     /// A disturbance of `tick` offered for the step k-1 -> k.
-    pub fn offer_disturbance(&mut self, k: u64, tick: u64, wrench: &Vector6) -> Offer {
+    pub fn offer_disturbance(&mut self, k: u64, tick: u64, wrench: &Vector6, status: u32) -> Offer {
         if !self.dist.is_news(tick, k) {
             return if tick >= k {
                 Offer::Refused
@@ -133,6 +140,9 @@ impl InputGate {
             };
         }
         self.dist.seen = Some(tick);
+        if status & command_status::WITHHELD != 0 {
+            return Offer::Withheld;
+        }
         match admit_wrench(wrench) {
             Ok(w) => {
                 self.dist.value = w;
@@ -140,6 +150,22 @@ impl InputGate {
                 Offer::Admitted
             }
             Err(_) => Offer::Refused,
+        }
+    }
+
+    /// A restarted plant at `x_k`: the inputs its predecessor applied over the step
+    /// k-1 -> k (`command_tick`: the command's tick, `u64::MAX` for none), as if they had
+    /// just been admitted. The next inputs are then news as they would have been.
+    pub fn resume(&mut self, k: u64, command_tick: u64, tau: &Vector6, d: &Vector6, fresh_d: bool) {
+        if let (Some(tick), Ok(tau)) = ((command_tick != u64::MAX).then_some(command_tick), self.limits.admit(tau)) {
+            self.cmd.value = tau;
+            self.cmd.tick = Some(tick);
+            self.cmd.seen = Some(tick);
+        }
+        if let (true, Some(tick), Ok(d)) = (fresh_d, k.checked_sub(1), admit_wrench(d)) {
+            self.dist.value = d;
+            self.dist.tick = Some(tick);
+            self.dist.seen = Some(tick);
         }
     }
 
@@ -199,6 +225,36 @@ mod tests {
         Vector6::new(x, 0.0, 0.0, 0.0, 0.0, 0.0)
     }
 
+    /// A withheld command lets the tick pass (lockstep) and is held like a missing one.
+    #[test]
+    fn a_withheld_command_is_neither_applied_nor_refused() {
+        let mut g = InputGate::new(ActuatorLimits::UNLIMITED, 20);
+        assert_eq!(g.offer_command(1, 0, &v(1.0), 0), Offer::Admitted);
+        g.offer_disturbance(1, 0, &v(0.0), 0);
+        assert_eq!(g.offer_command(2, 1, &v(9.0), command_status::WITHHELD), Offer::Withheld);
+        g.offer_disturbance(2, 1, &v(0.0), 0);
+        assert!(g.has_inputs_for(2));
+        let a = g.apply(2);
+        assert_eq!(a.tau.get()[0], 1.0);
+        assert_eq!(a.status & input_status::STALE_COMMAND, input_status::STALE_COMMAND);
+    }
+
+    /// A resumed gate goes on as the one it replaces.
+    #[test]
+    fn a_resumed_gate_applies_what_the_old_one_would() {
+        let mut a = InputGate::new(ActuatorLimits::UNLIMITED, 20);
+        a.offer_command(5, 4, &v(2.0), 0);
+        a.offer_disturbance(5, 4, &v(3.0), 0);
+        let mut b = InputGate::new(ActuatorLimits::UNLIMITED, 20);
+        b.resume(5, 4, &v(2.0), &v(3.0), true);
+        for g in [&mut a, &mut b] {
+            g.offer_command(6, 5, &v(7.0), 0);
+            g.offer_disturbance(6, 5, &v(1.0), 0);
+        }
+        assert_eq!(a.apply(6), b.apply(6));
+        assert_eq!(a.apply(7), b.apply(7));
+    }
+
     #[test]
     fn fresh_held_then_failsafe() {
         assert_eq!(pick(&latest(Some(9), Some(9)), 10), (7.0, 0));
@@ -237,7 +293,7 @@ mod tests {
                 g.offer_command(t + 1, t, &v(2.0), command_status::FAULT),
                 Offer::Refused
             );
-            assert!(g.offer_disturbance(t + 1, t, &v(0.0)) == Offer::Admitted);
+            assert!(g.offer_disturbance(t + 1, t, &v(0.0), 0) == Offer::Admitted);
             assert!(g.has_inputs_for(t + 1), "a refused command ends the wait");
         }
         let a = g.apply(41);
@@ -259,7 +315,7 @@ mod tests {
 
         let mut g = InputGate::new(ActuatorLimits::UNLIMITED, 20);
         assert_eq!(g.offer_command(11, 11, &v(1.0), 0), Offer::Refused);
-        assert_eq!(g.offer_disturbance(11, 11, &v(1.0)), Offer::Refused);
+        assert_eq!(g.offer_disturbance(11, 11, &v(1.0), 0), Offer::Refused);
         assert!(!g.has_inputs_for(11), "a future input is not seen");
         assert_eq!(g.offer_command(11, 10, &v(1.0), 0), Offer::Admitted);
         assert_eq!(g.offer_command(11, 10, &v(5.0), 0), Offer::Old);
@@ -275,7 +331,7 @@ mod tests {
         let tau = Vector6::new(0.5, -3.0, 0.25, 0.0, 1.0, -1.0);
         let d = Vector6::new(10.0, -20.0, 0.0, 0.1, 0.2, 0.3);
         assert_eq!(g.offer_command(1, 0, &tau, 0), Offer::Admitted);
-        assert_eq!(g.offer_disturbance(1, 0, &d), Offer::Admitted);
+        assert_eq!(g.offer_disturbance(1, 0, &d, 0), Offer::Admitted);
         let a = g.apply(1);
         assert_eq!(a.status, 0);
         assert_eq!(*a.tau.get(), Vector6::new(0.5, -1.0, 0.25, 0.0, 1.0, -1.0));
@@ -284,7 +340,7 @@ mod tests {
 
         // A non-finite pair at tick 1: both refused, the ones of tick 0 are held.
         assert_eq!(g.offer_command(2, 1, &v(f64::NAN), 0), Offer::Refused);
-        assert_eq!(g.offer_disturbance(2, 1, &v(f64::INFINITY)), Offer::Refused);
+        assert_eq!(g.offer_disturbance(2, 1, &v(f64::INFINITY), 0), Offer::Refused);
         let held = g.apply(2);
         assert_eq!((held.tau, held.d), (a.tau, a.d));
         assert_eq!(
@@ -297,7 +353,7 @@ mod tests {
     fn a_silent_disturbance_times_out_to_zero() {
         let mut g = InputGate::new(ActuatorLimits::UNLIMITED, 3);
         g.offer_command(1, 0, &v(1.0), 0);
-        g.offer_disturbance(1, 0, &v(4.0));
+        g.offer_disturbance(1, 0, &v(4.0), 0);
         for k in 2..=4 {
             g.offer_command(k, k - 1, &v(1.0), 0);
             assert_eq!(g.apply(k).status, input_status::STALE_DISTURBANCE);

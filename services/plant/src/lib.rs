@@ -47,6 +47,12 @@ impl Plant {
         }
     }
 
+    /// A restarted plant: `x_k` as its predecessor last published it.
+    pub fn resume(&mut self, x: State, k: u64) {
+        self.x = x;
+        self.k = k;
+    }
+
     /// The state `x_k`.
     pub fn state(&self) -> &State {
         &self.x

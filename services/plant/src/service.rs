@@ -7,18 +7,26 @@
 //! - realtime: tick k at `epoch + k ms + phase`. What is fresh, held, failsafe or refused
 //!   is the [`InputGate`]'s rule; an input not there by the tick is a deadline miss.
 
+use std::time::Duration;
+
 use anyhow::Result;
+use auv_disturbance::{AnyDisturbance, Disturbance};
+use auv_shared::faults::{resolve_all, Injector};
+use auv_shared::limits::{admit_wrench, AdmittedTau, AdmittedWrench};
 use auv_shared::messages::{
-    input_status, phase, plant_status, Command, DisturbanceWrench, PlantState, ServiceKind,
+    input_status, phase, plant_status, resume_valid, Command, DisturbanceWrench, PlantState,
+    ServiceKind,
 };
 use auv_shared::model::Model;
-use auv_shared::runtime::clock::now_ns;
+use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
+use auv_shared::runtime::handshake::Start;
+use auv_shared::runtime::rejoin::{await_resume, Join};
 use auv_shared::runtime::core::ServiceCore;
 use auv_shared::runtime::input::{Input, ProgressInput};
 use auv_shared::runtime::names;
 use auv_shared::runtime::output::Output;
 use auv_shared::runtime::stats::TickStats;
-use auv_shared::runtime::stop::StopFlag;
+use auv_shared::runtime::stop::{self, StopFlag};
 use auv_shared::runtime::tick_loop::{Flow, Poll, TickContext, TickLoop, Ticker, Trigger};
 use auv_shared::runtime::wait::{wait_any, Woke};
 use auv_shared::scenario::Scenario;
@@ -60,13 +68,13 @@ impl PlantService {
                     stats.rejected += 1;
                     self.msg.input_status |= input_status::COMMAND_REJECTED;
                 }
-                Offer::Old => {}
+                Offer::Old | Offer::Withheld => {}
             }
         }
         while let Some(d) = self.dist.next() {
             if self
                 .gate
-                .offer_disturbance(k, d.tick, &Vector6::from(d.wrench))
+                .offer_disturbance(k, d.tick, &Vector6::from(d.wrench), d.status)
                 == Offer::Refused
             {
                 stats.rejected += 1;
@@ -114,6 +122,10 @@ impl Ticker for PlantService {
         )
     }
 
+    fn refresh(&self) {
+        self.state.refresh();
+    }
+
     /// The step k-1 -> k with the gate's inputs, then publish `x_k`.
     fn tick(&mut self, ctx: &mut TickContext, k: u64) -> Flow {
         let applied = self.gate.apply(k);
@@ -153,7 +165,11 @@ impl Ticker for PlantService {
     }
 }
 
-pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
+/// `join`: a plant restarted by `auv run` resumes from the last state its predecessor
+/// published (the supervisor's [`Resume`](auv_shared::messages::Resume)). In realtime it
+/// first integrates the ticks it was down with `tau = 0` (the thrusters' failsafe) and the
+/// scenario's disturbance, publishes them flagged `PLANT_DOWN`, then rejoins the clock.
+pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join) -> Result<()> {
     let rt = &scenario.runtime;
     let mut core = ServiceCore::new(rt, ServiceKind::Plant)?;
     let bus = &core.bus;
@@ -178,18 +194,39 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     };
     let start = core.await_start(stop)?;
     plant.ticks = start.ticks;
+    let faults = resolve_all(&scenario.faults, scenario.duration_s).map_err(anyhow::Error::msg)?;
+
+    let first_tick = match join {
+        Join::Start => {
+            plant.fill(0);
+            plant.msg.publish_ns = now_ns();
+            plant.state.publish(plant.msg, &mut core.stats);
+            1
+        }
+        Join::Rejoin => {
+            let resume = await_resume(bus, ServiceKind::Plant, stop, Duration::from_secs(5))?;
+            anyhow::ensure!(
+                resume.valid & resume_valid::STATE != 0,
+                "the supervisor has no state of the plant to resume from"
+            );
+            rejoin(&mut plant, &resume.state, scenario, &start, &mut core.stats)
+        }
+    };
     let stats = &mut core.stats;
-
-    plant.fill(0);
-    plant.msg.publish_ns = now_ns();
-    plant.state.publish(plant.msg, stats);
-
     let trigger = Trigger::Clock {
         phase_ns: rt.phase_us.plant as u64 * 1000,
-        first_tick: 1,
+        first_tick,
         last_tick: Some(start.ticks),
     };
-    TickLoop::new(trigger, start, stop, stats, &core.heart).run(&mut plant);
+    TickLoop::new(trigger, start, stop, stats, &core.heart)
+        .with_faults(Injector::for_service(&faults, ServiceKind::Plant))
+        .run(&mut plant);
+    if stop.by_sigterm() && stop::supervised() && plant.msg.status & plant_status::FINAL == 0 {
+        // A `term` fault under `auv run`: leave without ending the run; the supervisor
+        // restarts us and the vehicle goes on from the last state we published.
+        core.heart.send(stats, phase::FINAL);
+        return Ok(());
+    }
     if plant.msg.status & plant_status::FINAL == 0 {
         // Stopped early: the last state says so.
         plant.msg.status |= plant_status::FINAL;
@@ -198,4 +235,64 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
     core.heart.send(stats, phase::FINAL);
     plant.progress.linger(&core.heart, stats);
     Ok(())
+}
+
+/// Take over at `x_k` (the last state published before the restart); returns the first
+/// tick of the loop. Realtime: the ticks from k+1 to now are integrated here with
+/// `tau = 0` and the scenario's disturbance, and published flagged `PLANT_DOWN`.
+fn rejoin(
+    plant: &mut PlantService,
+    last: &PlantState,
+    scenario: &Scenario,
+    start: &Start,
+    stats: &mut TickStats,
+) -> u64 {
+    let k = last.tick;
+    plant
+        .plant
+        .resume(State::new(Vector6::from(last.eta), Vector6::from(last.nu)), k);
+    let fresh_d = last.input_status
+        & (input_status::STALE_DISTURBANCE | input_status::DISTURBANCE_TIMEOUT)
+        == 0;
+    plant.gate.resume(
+        k,
+        last.command_tick,
+        &Vector6::from(last.tau_applied),
+        &Vector6::from(last.d_applied),
+        fresh_d,
+    );
+    plant.msg = PlantState {
+        input_status: 0,
+        ..*last
+    };
+    // Whoever publishes commands and disturbances connects to us at once.
+    plant.state.nudge();
+    if start.mode == ClockMode::Lockstep {
+        return k + 1;
+    }
+    let mut disturbance = AnyDisturbance::from_scenario(scenario);
+    let mut j = k + 1;
+    while j < start.ticks && start.epoch_ns + j * TICK_NS + TICK_NS < now_ns() {
+        let x = *plant.plant.state();
+        let d = admit_wrench(&disturbance.wrench((j - 1) as f64 * auv_shared::DT, &x))
+            .unwrap_or(AdmittedWrench::ZERO);
+        let result = plant.plant.step(&AdmittedTau::ZERO, &d);
+        plant.fill(j);
+        let msg = &mut plant.msg;
+        msg.input_status = input_status::PLANT_DOWN | input_status::FAILSAFE;
+        msg.tau_applied = [0.0; 6];
+        msg.d_applied = (*d.get()).into();
+        msg.command_tick = u64::MAX;
+        if result.is_err() {
+            msg.status |= plant_status::DIVERGED | plant_status::FINAL;
+        }
+        msg.publish_ns = now_ns();
+        let sent = *msg;
+        plant.state.publish(sent, stats);
+        if result.is_err() {
+            break;
+        }
+        j += 1;
+    }
+    j
 }

@@ -47,6 +47,13 @@ impl Assembler {
         }
     }
 
+    /// A restarted recorder: rows `0..rows` are on disk; the first state taken is the one
+    /// of tick `rows`.
+    pub fn resume_at(&mut self, rows: u64) {
+        self.next = rows;
+        self.pending = None;
+    }
+
     /// Feed one state message; returns the completed row of the previous tick, if any.
     pub fn push(&mut self, x: &PlantState) -> Option<(TrajectoryRow, StatusRow)> {
         self.received += 1;

@@ -18,14 +18,36 @@ use auv_shared::scenario::Scenario;
 use auv_shared::summary::{RunSummary, ServiceStats, TopicStats};
 use auv_shared::{AXES, DT};
 
+use auv_shared::runtime::rejoin::Join;
+
+use crate::resume;
 use crate::ticker::Recorder;
 use crate::writer;
 
-pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()> {
+/// `join`: a recorder restarted by `auv run` goes on with the files on disk (see
+/// [`crate::resume`]).
+pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -> Result<()> {
     let rt = &scenario.runtime;
-    let (spool, mcap) = writer::start(out_dir, scenario.recording.wants("mcap"))?;
+    let on_disk = match join {
+        Join::Start => None,
+        Join::Rejoin => {
+            let d = resume::read(out_dir, scenario)?;
+            if out_dir.path().join("recording.mcap").exists() {
+                out_dir.rename("recording.mcap", resume::MCAP_BEFORE)?;
+            }
+            Some(d)
+        }
+    };
+    let (spool, mcap) = writer::start(
+        out_dir,
+        scenario.recording.wants("mcap"),
+        on_disk.as_ref().map(|d| (d.trajectory_len, d.status_len)),
+    )?;
     let core = ServiceCore::new(rt, ServiceKind::Recorder)?;
     let mut rec = Recorder::open(&core.bus, scenario, spool)?;
+    if let Some(d) = on_disk {
+        rec.go_on_from(d);
+    }
     let start = core.await_start(stop)?;
     let heart = &core.heart;
     let mut stats = core.stats;
@@ -34,7 +56,14 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag) -> Result<()>
         first_tick: 0,
         last_tick: None,
     };
-    TickLoop::new(trigger, start, stop, &mut stats, heart).run(&mut rec);
+    let faults = auv_shared::faults::resolve_all(&scenario.faults, scenario.duration_s)
+        .map_err(anyhow::Error::msg)?;
+    TickLoop::new(trigger, start, stop, &mut stats, heart)
+        .with_faults(auv_shared::faults::Injector::for_service(
+            &faults,
+            ServiceKind::Recorder,
+        ))
+        .run(&mut rec);
     let wall_s = now_ns().saturating_sub(start.epoch_ns) as f64 * 1e-9;
 
     // Collect the final heartbeats (the services wait for our "done" to exit). When the

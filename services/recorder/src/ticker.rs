@@ -145,6 +145,17 @@ impl Recorder {
             .all(|w| self.beats[*w as usize].is_some_and(|b| b.phase == phase::FINAL))
     }
 
+    /// Go on from the rows a predecessor wrote: the next state wanted is the one of row
+    /// `rows` (older ones from the publishers' history are duplicates).
+    pub fn go_on_from(&mut self, d: crate::resume::OnDisk) {
+        self.assembler.resume_at(d.rows);
+        self.assembler.diverged_at_s = d.diverged_at_s;
+        self.metrics = d.metrics;
+        self.inputs = d.inputs;
+        self.rows = d.rows;
+        self.last_progress = d.rows;
+    }
+
     /// Tell the plant and the services that everything is recorded.
     pub fn publish_done(&self, stats: &mut auv_shared::runtime::stats::TickStats) {
         self.progress.publish(Progress { tick: u64::MAX }, stats);
@@ -166,6 +177,10 @@ impl Ticker for Recorder {
 
     fn wait(&self, deadline_ns: u64) -> Woke {
         self.state.wait(deadline_ns)
+    }
+
+    fn refresh(&self) {
+        self.progress.refresh();
     }
 
     fn tick(&mut self, ctx: &mut TickContext, _tick: u64) -> Flow {

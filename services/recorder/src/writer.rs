@@ -44,13 +44,27 @@ impl Mcap {
 }
 
 /// Create the files in `out_dir` (`recording.mcap` only with `mcap`: the CSV files are
-/// always written, the supervisor's report reads them) and start the writer.
-pub fn start(out_dir: &RunDir, mcap: bool) -> Result<(Rows, Mcap)> {
-    let csv = out_dir.create("trajectory.csv")?;
-    let status_csv = out_dir.create("status.csv")?;
-    let mut traj = TrajectoryWriter::new(BufWriter::with_capacity(1 << 20, csv))?;
-    let mut status_out = BufWriter::with_capacity(1 << 18, status_csv);
-    writeln!(status_out, "{}", StatusRow::HEADER)?;
+/// always written, the supervisor's report reads them) and start the writer. `resume`:
+/// go on with the CSV files as they are up to these byte lengths (trajectory, status).
+pub fn start(out_dir: &RunDir, mcap: bool, resume: Option<(u64, u64)>) -> Result<(Rows, Mcap)> {
+    let (mut traj, mut status_out) = match resume {
+        None => {
+            let csv = out_dir.create("trajectory.csv")?;
+            let status_csv = out_dir.create("status.csv")?;
+            let traj = TrajectoryWriter::new(BufWriter::with_capacity(1 << 20, csv))?;
+            let mut status_out = BufWriter::with_capacity(1 << 18, status_csv);
+            writeln!(status_out, "{}", StatusRow::HEADER)?;
+            (traj, status_out)
+        }
+        Some((traj_len, status_len)) => {
+            let csv = out_dir.append("trajectory.csv", traj_len)?;
+            let status_csv = out_dir.append("status.csv", status_len)?;
+            (
+                TrajectoryWriter::continuing(BufWriter::with_capacity(1 << 20, csv)),
+                BufWriter::with_capacity(1 << 18, status_csv),
+            )
+        }
+    };
     let mcap = match mcap {
         true => Some(McapRecording::create_with_status(
             out_dir.create("recording.mcap")?,

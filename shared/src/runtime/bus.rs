@@ -28,12 +28,23 @@ pub struct TopicSpec {
 
 /// Data topics at 1 kHz: room for a recorder that never drops a sample (4 s of buffer),
 /// safe overflow so that a slow subscriber never blocks a publisher, and one publisher
-/// only: no second process can speak for the plant or the controller.
+/// only: no second process can speak for the plant or the controller. The last
+/// [`HISTORY`] samples (2 s) go to a subscriber that connects late: a restarted recorder
+/// receives what it missed, a restarted controller the state it must answer.
 pub const DATA: TopicSpec = TopicSpec {
-    history: 0,
+    history: HISTORY,
     max_buffer: 4096,
     max_publishers: 1,
     max_subscribers: 8,
+};
+/// Samples a data publisher keeps for subscribers that connect late (2 s at 1 kHz).
+pub const HISTORY: usize = 2048;
+/// The supervisor's [`crate::messages::Resume`] for restarted services.
+pub const RESUME: TopicSpec = TopicSpec {
+    history: 8,
+    max_buffer: 8,
+    max_publishers: 1,
+    max_subscribers: 16,
 };
 pub const HEARTBEAT: TopicSpec = TopicSpec {
     history: 0,
@@ -59,6 +70,7 @@ pub fn spec_of(topic: &str) -> TopicSpec {
         names::HEARTBEAT => HEARTBEAT,
         names::CONTROL => CONTROL,
         names::PROGRESS => PROGRESS,
+        names::RESUME => RESUME,
         _ => DATA,
     }
 }

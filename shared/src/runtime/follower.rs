@@ -2,6 +2,7 @@
 //! `x_k`, on the event trigger of [`TickLoop`] (deadline: the plant's next tick;
 //! `STATE_MISSING` after `state_timeout`), until the plant's final state.
 
+use crate::faults::Injector;
 use crate::messages::{phase, plant_status, PlantState};
 use crate::runtime::handshake::Start;
 use crate::runtime::heart::Heart;
@@ -11,13 +12,14 @@ use crate::runtime::stop::StopFlag;
 use crate::runtime::tick_loop::{Flow, Poll, TickContext, TickLoop, Ticker, Trigger};
 use crate::runtime::wait::Woke;
 
-struct Follower<'a, F> {
+struct Follower<'a, F, R> {
     input: &'a StateInput,
     x: PlantState,
     on_state: F,
+    refresh: R,
 }
 
-impl<F: FnMut(&PlantState, &mut TickContext)> Ticker for Follower<'_, F> {
+impl<F: FnMut(&PlantState, &mut TickContext), R: Fn()> Ticker for Follower<'_, F, R> {
     fn poll(&mut self, ctx: &mut TickContext) -> Poll {
         if ctx.stop.is_set() {
             return Poll::End;
@@ -44,28 +46,44 @@ impl<F: FnMut(&PlantState, &mut TickContext)> Ticker for Follower<'_, F> {
     fn pending(&self) -> bool {
         self.input.has_samples()
     }
+
+    fn refresh(&self) {
+        (self.refresh)()
+    }
+}
+
+/// What a follower needs besides its state input and its tick.
+pub struct FollowOptions<R> {
+    pub state_timeout_ns: u64,
+    /// The in-service faults of this service.
+    pub faults: Injector,
+    /// Refresh the outputs' connections (after each wait; see `Output::refresh`).
+    pub refresh: R,
 }
 
 /// Run `on_state(x_k, ctx)` once per state until the plant's final state, a stop, or
 /// (realtime) the plant going away (well past the last tick with no final state), then
 /// send the final heartbeat. `on_state` publishes through `ctx` and must not allocate.
-pub fn follow(
+pub fn follow<R: Fn()>(
     input: &StateInput,
     start: &Start,
     stop: &StopFlag,
     stats: &mut TickStats,
     heart: &Heart,
-    state_timeout_ns: u64,
+    options: FollowOptions<R>,
     on_state: impl FnMut(&PlantState, &mut TickContext),
 ) {
     let mut follower = Follower {
         input,
         x: PlantState::default(),
         on_state,
+        refresh: options.refresh,
     };
     let trigger = Trigger::Event {
-        input_timeout_ns: state_timeout_ns,
+        input_timeout_ns: options.state_timeout_ns,
     };
-    TickLoop::new(trigger, *start, stop, stats, heart).run(&mut follower);
+    TickLoop::new(trigger, *start, stop, stats, heart)
+        .with_faults(options.faults)
+        .run(&mut follower);
     heart.send(stats, phase::FINAL);
 }

@@ -37,10 +37,11 @@ impl Heart {
         }
     }
 
-    /// Call once per tick: publishes every [`EVERY`] ticks.
+    /// Call once per tick: publishes after the first tick (the supervisor sees a
+    /// restarted process tick at once) and every [`EVERY`] ticks.
     #[inline]
     pub fn tick(&self, stats: &TickStats) {
-        if stats.ticks % EVERY == 0 {
+        if stats.ticks % EVERY == 0 || stats.ticks == 1 {
             self.send(stats, phase::RUNNING);
         }
     }

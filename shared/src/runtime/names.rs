@@ -50,3 +50,5 @@ pub const TELEMETRY: &str = "telemetry";
 pub const HEARTBEAT: &str = "heartbeat";
 pub const CONTROL: &str = "control";
 pub const PROGRESS: &str = "progress";
+/// From the supervisor to a restarted service: where the run was (see `messages::Resume`).
+pub const RESUME: &str = "resume";

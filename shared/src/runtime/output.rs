@@ -2,7 +2,10 @@
 //! its event. A failed publish is counted in [`TickStats::publish_failures`] (and so in the
 //! heartbeat), never ignored and never panicked on.
 
+use std::cell::Cell;
+
 use anyhow::Result;
+use iceoryx2::port::update_connections::UpdateConnections;
 
 use crate::runtime::bus::{publish, Bus, Notify, Pub, ZeroCopySend};
 use crate::runtime::stats::TickStats;
@@ -10,6 +13,8 @@ use crate::runtime::stats::TickStats;
 pub struct Output<T: std::fmt::Debug + ZeroCopySend + 'static> {
     publisher: Pub<T>,
     notifier: Option<Notify>,
+    /// The last value published (a `stuck` fault publishes it again).
+    last: Cell<Option<T>>,
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Output<T> {
@@ -18,6 +23,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Output<T> {
         Ok(Self {
             publisher: bus.publisher::<T>(topic)?,
             notifier: Some(bus.notifier(topic)?),
+            last: Cell::new(None),
         })
     }
 
@@ -26,6 +32,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Output<T> {
         Ok(Self {
             publisher: bus.publisher::<T>(topic)?,
             notifier: None,
+            last: Cell::new(None),
         })
     }
 
@@ -34,9 +41,35 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Output<T> {
     /// and waits again).
     #[inline]
     pub fn publish(&self, value: T, stats: &mut TickStats) {
+        self.last.set(Some(value));
+        self.send(value, stats);
+    }
+
+    /// Publish `value` without making it the last value (what a fault publishes).
+    #[inline]
+    pub fn send(&self, value: T, stats: &mut TickStats) {
         if !publish(&self.publisher, value) {
             stats.publish_failures += 1;
         }
+        if let Some(n) = &self.notifier {
+            let _ = n.notify();
+        }
+    }
+
+    /// The last value given to [`publish`](Self::publish).
+    pub fn last(&self) -> Option<T> {
+        self.last.get()
+    }
+
+    /// Connect subscribers that came meanwhile and hand them the history (iceoryx2 does
+    /// this on a send; a publisher that waits, as in lockstep, must do it itself).
+    pub fn refresh(&self) {
+        let _ = self.publisher.update_connections();
+    }
+
+    /// Wake the subscribers (with no sample): a restarted service does this so that the
+    /// others look at their connections at once.
+    pub fn nudge(&self) {
         if let Some(n) = &self.notifier {
             let _ = n.notify();
         }

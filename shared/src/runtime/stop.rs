@@ -1,30 +1,56 @@
 //! The stop flag: SIGTERM and SIGINT set it; the tick loop reads it (an atomic load).
+//!
+//! Which signal it was matters to a supervised plant: `auv run` ends a run with SIGINT
+//! (the plant's last state, flagged FINAL, ends it for everyone), while a SIGTERM under
+//! `auv run` is a `term` fault: the plant leaves without ending the run, and is restarted.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 #[derive(Clone)]
-pub struct StopFlag(Arc<AtomicBool>);
+pub struct StopFlag {
+    any: Arc<AtomicBool>,
+    term: Arc<AtomicBool>,
+}
+
+/// Set by `auv run` in the environment of the services it starts.
+pub const SUPERVISED_ENV: &str = "AUV_SUPERVISED";
+
+/// Whether this process was started by `auv run` (which restarts it, and ends the run
+/// with SIGINT).
+pub fn supervised() -> bool {
+    std::env::var_os(SUPERVISED_ENV).is_some_and(|v| v == "1")
+}
 
 impl StopFlag {
     /// Install handlers for SIGTERM and SIGINT that only set the flag.
     pub fn install() -> std::io::Result<Self> {
-        let flag = Arc::new(AtomicBool::new(false));
-        signal_hook::flag::register(signal_hook::consts::SIGTERM, flag.clone())?;
-        signal_hook::flag::register(signal_hook::consts::SIGINT, flag.clone())?;
-        Ok(Self(flag))
+        let any = Arc::new(AtomicBool::new(false));
+        let term = Arc::new(AtomicBool::new(false));
+        signal_hook::flag::register(signal_hook::consts::SIGTERM, any.clone())?;
+        signal_hook::flag::register(signal_hook::consts::SIGTERM, term.clone())?;
+        signal_hook::flag::register(signal_hook::consts::SIGINT, any.clone())?;
+        Ok(Self { any, term })
     }
 
     pub fn new_unregistered() -> Self {
-        Self(Arc::new(AtomicBool::new(false)))
+        Self {
+            any: Arc::new(AtomicBool::new(false)),
+            term: Arc::new(AtomicBool::new(false)),
+        }
     }
 
     #[inline]
     pub fn is_set(&self) -> bool {
-        self.0.load(Ordering::Relaxed)
+        self.any.load(Ordering::Relaxed)
+    }
+
+    /// The stop came from SIGTERM.
+    pub fn by_sigterm(&self) -> bool {
+        self.term.load(Ordering::Relaxed)
     }
 
     pub fn set(&self) {
-        self.0.store(true, Ordering::Relaxed)
+        self.any.store(true, Ordering::Relaxed)
     }
 }

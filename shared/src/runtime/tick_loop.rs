@@ -18,11 +18,13 @@
 //! on (the counting allocator of [`crate::alloc_count`]) and reported in the heartbeat.
 //!
 //! **The fault hook.** Every tick of every service goes through [`TickLoop::before_tick`]
-//! and every publish of a tick through [`TickContext::publish`]: the in-service faults of
-//! issue 8 (hang, late, silent, stuck, nan, reset) are to be applied there, at an exact
-//! tick, so that a lockstep run with a fault stays deterministic. Nothing is applied yet.
+//! and every publish of a tick through [`TickContext::publish`]: the in-service faults
+//! (`hang`, `late`, `silent`, `stuck`, `nan`, `reset`; see [`crate::faults::inject`]) are
+//! applied there, at the exact tick of the schedule, so a lockstep run with a fault stays
+//! deterministic. `reset` is the ticker's to do (`ctx.fault.reset`).
 
 use crate::alloc_count;
+use crate::faults::{Active, Faultable, Injector};
 use crate::messages::heartbeat_status;
 use crate::runtime::bus::ZeroCopySend;
 use crate::runtime::clock::{now_ns, ClockMode, TICK_NS};
@@ -88,18 +90,33 @@ pub struct TickContext<'a> {
     pub overran: bool,
     /// What the last wait returned; `None` if there was no wait since the last tick.
     pub woke: Option<Woke>,
+    /// The faults acting on this tick.
+    pub fault: Active,
 }
 
 impl TickContext<'_> {
     /// Publish one sample of this tick (and notify its event). The one place a tick's data
     /// leaves the service: failures are counted in the heartbeat.
     #[inline]
-    pub fn publish<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+    pub fn publish<T: std::fmt::Debug + ZeroCopySend + Faultable + 'static>(
         &mut self,
         out: &Output<T>,
         v: T,
     ) {
-        out.publish(v, self.stats);
+        let f = self.fault;
+        if !(f.silent || f.nan || f.stuck) {
+            out.publish(v, self.stats);
+        } else if f.silent {
+            // Realtime: nothing. Lockstep: "nothing this tick", so the lockstep goes on.
+            if self.lockstep() {
+                out.send(v.withheld(), self.stats);
+            }
+        } else if f.nan {
+            out.send(v.poisoned(), self.stats);
+        } else {
+            let tick = v.tick_of();
+            out.send(out.last().unwrap_or(v).with_tick(tick), self.stats);
+        }
     }
 
     pub fn lockstep(&self) -> bool {
@@ -122,12 +139,16 @@ pub trait Ticker {
     fn pending(&self) -> bool {
         false
     }
+    /// After each wait: let the outputs connect subscribers that came meanwhile (and hand
+    /// them their history; see [`Output::refresh`]).
+    fn refresh(&self) {}
 }
 
 pub struct TickLoop<'a> {
     trigger: Trigger,
     heart: &'a Heart,
     ctx: TickContext<'a>,
+    faults: Injector,
 }
 
 impl<'a> TickLoop<'a> {
@@ -148,8 +169,16 @@ impl<'a> TickLoop<'a> {
                 tick: 0,
                 overran: false,
                 woke: None,
+                fault: Active::default(),
             },
+            faults: Injector::default(),
         }
+    }
+
+    /// The in-service faults this loop applies.
+    pub fn with_faults(mut self, faults: Injector) -> Self {
+        self.faults = faults;
+        self
     }
 
     /// Tick until the ticker stops, the stop flag, or the end of the run. Allocation
@@ -275,6 +304,7 @@ impl<'a> TickLoop<'a> {
                 None => now_ns() + POLL_NS,
             };
             let woke = ticker.wait(deadline);
+            ticker.refresh();
             self.ctx.woke = Some(woke);
             if let (Woke::Timeout, Some(timeout_ns)) = (woke, timeout) {
                 let now = now_ns();
@@ -309,10 +339,36 @@ impl<'a> TickLoop<'a> {
         flow
     }
 
-    /// The hook where in-service faults will act (issue 8: `hang` stops here, `late`
-    /// sleeps here, `silent`/`stuck`/`nan`/`reset` set what [`TickContext::publish`] and
-    /// the ticker do with this tick). Called before every tick of every service, with the
-    /// tick number, so a fault scheduled for tick k hits exactly tick k. Today: nothing.
+    /// Where in-service faults act: `hang` stops here, `late` sleeps here, and
+    /// `silent`/`stuck`/`nan`/`reset` set what [`TickContext::publish`] and the ticker do
+    /// with this tick. Called before every tick of every service with the tick number, so
+    /// a fault scheduled for tick k hits exactly tick k.
     #[inline]
-    fn before_tick(&mut self, _tick: u64) {}
+    fn before_tick(&mut self, tick: u64) {
+        if self.faults.is_empty() {
+            return;
+        }
+        let f = self.faults.at(tick);
+        self.ctx.fault = f;
+        if let Some(until) = f.hang_until {
+            let s = &self.ctx.start;
+            let end_ns = if s.mode == ClockMode::Realtime {
+                if until == u64::MAX {
+                    u64::MAX
+                } else {
+                    s.epoch_ns.saturating_add(until.saturating_mul(TICK_NS))
+                }
+            } else {
+                now_ns().saturating_add(f.hang_ns)
+            };
+            // No tick, no heartbeat: only the stop flag ends it early.
+            while now_ns() < end_ns && !self.ctx.stop.is_set() {
+                let left = end_ns.saturating_sub(now_ns()).min(10_000_000);
+                std::thread::sleep(std::time::Duration::from_nanos(left));
+            }
+        }
+        if f.late_ns > 0 {
+            std::thread::sleep(std::time::Duration::from_nanos(f.late_ns));
+        }
+    }
 }

@@ -43,6 +43,9 @@ pub struct Scenario {
     /// `[study]`: bounds for `auv tune`, ranges for `auv sweep`.
     #[serde(default)]
     pub study: super::study::StudySection,
+    /// `[[fault]]`: faults injected on purpose (`--fault` adds to them).
+    #[serde(default, rename = "fault")]
+    pub faults: Vec<crate::faults::FaultSpec>,
 }
 
 /// `[recording]`: what a run writes besides `summary.json` (`--record` overrides it).
@@ -72,21 +75,140 @@ impl Default for RecordingSection {
     }
 }
 
-/// `[supervision]`: what `auv run` holds a run to.
+/// `[supervision]`: what `auv run` holds a run to, and how it restarts a service that
+/// dies. `restart`, `max_restarts`, `window_s` and `backoff_ms` are the policy of every
+/// service; `[supervision.<service>]` overrides them for one.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupervisionSection {
     /// A run with more than this fraction of its ticks without an admitted command
     /// (failsafe or refused) exits with status 4 (`--max-no-command` overrides it).
     pub max_no_command: f64,
+    /// The common policy (see [`RestartPolicy`]).
+    pub restart: Restart,
+    pub max_restarts: u32,
+    pub window_s: f64,
+    pub backoff_ms: f64,
+    /// A restarted controller: `warm` resumes `I`, `u_r` and `s` from its last telemetry
+    /// (bumpless); `cold` starts them at zero.
+    pub restart_mode: RestartMode,
+    pub plant: Option<PolicyOverride>,
+    pub controller: Option<PolicyOverride>,
+    pub disturbance: Option<PolicyOverride>,
+    pub recorder: Option<PolicyOverride>,
+    pub bridge: Option<PolicyOverride>,
 }
 
 impl Default for SupervisionSection {
     fn default() -> Self {
         Self {
             max_no_command: 0.01,
+            restart: RestartPolicy::default().restart,
+            max_restarts: RestartPolicy::default().max_restarts,
+            window_s: RestartPolicy::default().window_s,
+            backoff_ms: RestartPolicy::default().backoff_ms,
+            restart_mode: RestartMode::Warm,
+            plant: None,
+            controller: None,
+            disturbance: None,
+            recorder: None,
+            bridge: None,
         }
     }
+}
+
+impl SupervisionSection {
+    /// The policy of one service (`plant`, ..., `bridge`).
+    pub fn policy_of(&self, service: &str) -> RestartPolicy {
+        let o = match service {
+            "plant" => &self.plant,
+            "controller" => &self.controller,
+            "disturbance" => &self.disturbance,
+            "recorder" => &self.recorder,
+            "bridge" => &self.bridge,
+            _ => &None,
+        };
+        let p = RestartPolicy {
+            restart: self.restart,
+            max_restarts: self.max_restarts,
+            window_s: self.window_s,
+            backoff_ms: self.backoff_ms,
+        };
+        match o {
+            None => p,
+            Some(o) => RestartPolicy {
+                restart: o.restart.unwrap_or(p.restart),
+                max_restarts: o.max_restarts.unwrap_or(p.max_restarts),
+                window_s: o.window_s.unwrap_or(p.window_s),
+                backoff_ms: o.backoff_ms.unwrap_or(p.backoff_ms),
+            },
+        }
+    }
+}
+
+/// When `auv run` restarts a service.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    /// A death ends the run (exit 3): the behaviour before restarts.
+    Never,
+    /// A service that ends before the run does (a signal, a non-zero status, or an exit
+    /// mid-run) is restarted.
+    OnFailure,
+    /// As `on-failure`, and a service that hangs (no heartbeat for 2 s) is killed and
+    /// restarted too... which `on-failure` also does: the two differ only for the bridge,
+    /// which `always` restarts even when it exits with status 0.
+    Always,
+}
+
+impl Restart {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Restart::Never => "never",
+            Restart::OnFailure => "on-failure",
+            Restart::Always => "always",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RestartPolicy {
+    pub restart: Restart,
+    /// At most this many restarts of one service within `window_s`; one more is an
+    /// exhausted budget (exit 3).
+    pub max_restarts: u32,
+    pub window_s: f64,
+    /// Wait this long after a death before the restart.
+    pub backoff_ms: f64,
+}
+
+impl Default for RestartPolicy {
+    fn default() -> Self {
+        Self {
+            restart: Restart::OnFailure,
+            max_restarts: 5,
+            window_s: 10.0,
+            backoff_ms: 20.0,
+        }
+    }
+}
+
+/// `[supervision.<service>]`: what differs from the common policy.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyOverride {
+    pub restart: Option<Restart>,
+    pub max_restarts: Option<u32>,
+    pub window_s: Option<f64>,
+    pub backoff_ms: Option<f64>,
+}
+
+/// How a restarted controller starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RestartMode {
+    Warm,
+    Cold,
 }
 
 /// `[bridge]`: the Zenoh bridge that `auv run` starts with the services.

@@ -27,6 +27,9 @@
 //! | `runtime.phase_us.*` | < 1000 us (within the tick) |
 //! | `runtime.start_timeout_s` | 0 <= s <= 1e6 (0: wait forever) |
 //! | `bridge.rates.*` | 0 to 1000 Hz |
+//! | `supervision.max_restarts` (and per service) | 0 to 1000 |
+//! | `supervision.window_s` / `backoff_ms` | 0.001 to 1e6 s / 0 to 60000 ms |
+//! | `[[fault]]` | a service and an action that applies to it, at a time before the end, a duration where one fits (see `auv run --help`) |
 //! | `recording.formats` | at least one of `"csv"`, `"mcap"`, nothing else |
 //!
 //! Every comparison is NaN-safe (TOML accepts `nan` and `inf`), so every number above is
@@ -92,6 +95,7 @@ pub(super) fn validate(s: &Scenario) -> Check {
     motion::metrics(&s.metrics)?;
     runtime::runtime(&s.runtime)?;
     runtime::supervision(&s.supervision)?;
+    runtime::faults(s)?;
     runtime::recording(&s.recording)?;
     runtime::bridge(&s.bridge)
 }

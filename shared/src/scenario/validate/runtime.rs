@@ -1,6 +1,7 @@
 //! `[runtime]`, `[bridge]`, `[supervision]` and `[recording]`: what the service processes
 //! are told to do.
 
+use crate::scenario::Scenario;
 use super::check::{fail, within, Check};
 use crate::runtime::cpus;
 use crate::scenario::schema::{
@@ -97,7 +98,33 @@ pub(super) fn supervision(s: &SupervisionSection) -> Check {
         0.0,
         1.0,
         "a fraction 0 <= f <= 1",
-    )
+    )?;
+    for name in ["", "plant", "controller", "disturbance", "recorder", "bridge"] {
+        let p = s.policy_of(name);
+        let key = |k: &str| {
+            if name.is_empty() {
+                format!("supervision.{k}")
+            } else {
+                format!("supervision.{name}.{k}")
+            }
+        };
+        if p.max_restarts > 1000 {
+            return fail(&key("max_restarts"), format!("{}: expected 0 to 1000", p.max_restarts));
+        }
+        within(&key("window_s"), &[p.window_s], 0.001, 1e6, "0.001 to 1e6 s")?;
+        within(&key("backoff_ms"), &[p.backoff_ms], 0.0, 60_000.0, "0 to 60000 ms")?;
+    }
+    Ok(())
+}
+
+/// `[[fault]]`: every entry fits the run (service, action, duration, argument, time).
+pub(super) fn faults(s: &Scenario) -> Check {
+    for f in &s.faults {
+        if let Err(e) = f.resolve(s.duration_s) {
+            return fail("fault", format!("{f}: {e}"));
+        }
+    }
+    Ok(())
 }
 
 pub(super) fn recording(r: &RecordingSection) -> Check {

@@ -1,0 +1,237 @@
+//! The in-service faults of one service, as its tick loop applies them: at tick k,
+//! [`Injector::at`] says what is active (no allocation: a scan of a few entries), and
+//! [`Faultable`] says what `silent`, `nan` and `stuck` do to a message.
+//!
+//! - `hang`: the loop stops (no tick, no heartbeat) until the fault's last tick is due
+//!   (realtime) or for its duration of wall time (lockstep); without a duration, until
+//!   the process is stopped.
+//! - `late`: each tick sleeps ARG before it runs (deadline overruns; no change of numbers).
+//! - `silent`: nothing published. In lockstep a sample flagged `WITHHELD` goes out instead,
+//!   which the plant's gate treats as no sample at all but which lets the lockstep go on
+//!   (a lockstep plant would otherwise wait for it for ever).
+//! - `nan`: the payload is replaced by NaN (the plant refuses it).
+//! - `stuck`: the last value published before the fault, again, with each new tick.
+//! - `reset`: the controller's integrator states go to zero at that tick.
+
+use crate::messages::{
+    command_status, Command, DisturbanceWrench, PlantState, Progress, ServiceKind, Telemetry,
+};
+
+use super::spec::{Fault, FaultAction};
+
+/// What is active at one tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Active {
+    /// `hang`: the tick at which the loop goes on (`u64::MAX`: never).
+    pub hang_until: Option<u64>,
+    /// `hang`: its duration as wall time (ns), for lockstep.
+    pub hang_ns: u64,
+    pub silent: bool,
+    pub late_ns: u64,
+    pub nan: bool,
+    pub stuck: bool,
+    /// `reset` at this tick.
+    pub reset: bool,
+}
+
+impl Active {
+    pub fn any(&self) -> bool {
+        *self != Active::default()
+    }
+}
+
+/// The in-service faults of one service.
+#[derive(Clone, Debug, Default)]
+pub struct Injector {
+    faults: Vec<Fault>,
+    /// Hangs already served (a hang acts once).
+    hung: u64,
+}
+
+impl Injector {
+    /// The faults of `all` that `kind`'s own loop carries out.
+    pub fn for_service(all: &[Fault], kind: ServiceKind) -> Self {
+        Self {
+            faults: all
+                .iter()
+                .filter(|f| f.service == kind && !f.action.by_supervisor())
+                .copied()
+                .take(64)
+                .collect(),
+            hung: 0,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.faults.is_empty()
+    }
+
+    /// What acts on tick `k`. A hang is reported once, on the first tick it covers.
+    #[inline]
+    pub fn at(&mut self, k: u64) -> Active {
+        let mut a = Active::default();
+        for (i, f) in self.faults.iter().enumerate() {
+            if k < f.at_tick || k >= f.until_tick {
+                continue;
+            }
+            match f.action {
+                FaultAction::Hang => {
+                    if self.hung & (1 << i) == 0 {
+                        self.hung |= 1 << i;
+                        a.hang_until = Some(f.until_tick);
+                        a.hang_ns = f.duration_s.map_or(u64::MAX, |d| (d * 1e9) as u64);
+                    }
+                }
+                FaultAction::Silent => a.silent = true,
+                FaultAction::Late => a.late_ns = a.late_ns.max(f.late_ns),
+                FaultAction::Nan => a.nan = true,
+                FaultAction::Stuck => a.stuck = true,
+                FaultAction::Reset => a.reset = k == f.at_tick,
+                FaultAction::Kill | FaultAction::Term | FaultAction::Stop => {}
+            }
+        }
+        a
+    }
+}
+
+/// What the data faults do to a message.
+pub trait Faultable: Copy {
+    /// The same payload for another tick (`stuck`).
+    fn with_tick(self, tick: u64) -> Self;
+    /// The payload replaced by NaN (`nan`).
+    fn poisoned(self) -> Self;
+    /// A sample that says "nothing this tick" (`silent` in lockstep).
+    fn withheld(self) -> Self;
+    /// The tick it belongs to.
+    fn tick_of(&self) -> u64;
+}
+
+impl Faultable for Command {
+    fn with_tick(self, tick: u64) -> Self {
+        Self { tick, ..self }
+    }
+    fn poisoned(self) -> Self {
+        Self {
+            tau: [f64::NAN; 6],
+            ..self
+        }
+    }
+    fn withheld(self) -> Self {
+        Self {
+            status: self.status | command_status::WITHHELD,
+            tau: [0.0; 6],
+            ..self
+        }
+    }
+    fn tick_of(&self) -> u64 {
+        self.tick
+    }
+}
+
+impl Faultable for DisturbanceWrench {
+    fn with_tick(self, tick: u64) -> Self {
+        Self { tick, ..self }
+    }
+    fn poisoned(self) -> Self {
+        Self {
+            wrench: [f64::NAN; 6],
+            ..self
+        }
+    }
+    fn withheld(self) -> Self {
+        Self {
+            status: self.status | command_status::WITHHELD,
+            wrench: [0.0; 6],
+            ..self
+        }
+    }
+    fn tick_of(&self) -> u64 {
+        self.tick
+    }
+}
+
+impl Faultable for Telemetry {
+    fn with_tick(self, tick: u64) -> Self {
+        Self { tick, ..self }
+    }
+    fn poisoned(self) -> Self {
+        Self {
+            tau: [f64::NAN; 6],
+            ..self
+        }
+    }
+    fn withheld(self) -> Self {
+        Self {
+            status: self.status | command_status::WITHHELD,
+            ..self
+        }
+    }
+    fn tick_of(&self) -> u64 {
+        self.tick
+    }
+}
+
+/// The plant's state and the recorder's progress take no data faults (only `hang` and
+/// `late`): these leave them as they are.
+impl Faultable for PlantState {
+    fn with_tick(self, _tick: u64) -> Self {
+        self
+    }
+    fn poisoned(self) -> Self {
+        self
+    }
+    fn withheld(self) -> Self {
+        self
+    }
+    fn tick_of(&self) -> u64 {
+        self.tick
+    }
+}
+
+impl Faultable for Progress {
+    fn with_tick(self, _tick: u64) -> Self {
+        self
+    }
+    fn poisoned(self) -> Self {
+        self
+    }
+    fn withheld(self) -> Self {
+        self
+    }
+    fn tick_of(&self) -> u64 {
+        self.tick
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::faults::FaultSpec;
+
+    fn inj(specs: &[&str], kind: ServiceKind) -> Injector {
+        let f: Vec<Fault> = specs
+            .iter()
+            .map(|s| s.parse::<FaultSpec>().unwrap().resolve(10.0).unwrap())
+            .collect();
+        Injector::for_service(&f, kind)
+    }
+
+    #[test]
+    fn faults_act_on_exactly_their_ticks() {
+        let mut i = inj(
+            &["controller:nan@1s+2ms", "controller:reset@3s", "plant:late@1s:1ms", "controller:kill@1s"],
+            ServiceKind::Controller,
+        );
+        assert!(!i.at(999).any());
+        assert!(i.at(1000).nan && i.at(1001).nan && !i.at(1002).nan);
+        assert!(!i.at(2999).reset && i.at(3000).reset && !i.at(3001).reset);
+        assert_eq!(i.at(1000).late_ns, 0, "another service's fault");
+    }
+
+    #[test]
+    fn a_hang_acts_once() {
+        let mut i = inj(&["plant:hang@1s+500ms"], ServiceKind::Plant);
+        assert_eq!(i.at(1000).hang_until, Some(1500));
+        assert_eq!(i.at(1001).hang_until, None);
+    }
+}

@@ -1,0 +1,1 @@
+//! `auv faults`: the standard campaign. (Stub: filled in by the campaign work.)
