@@ -195,5 +195,6 @@ pub fn summary(sim: &Simulation, outcome: &Outcome) -> RunSummary {
         inputs: None,
         complete: true,
         incomplete_reason: None,
+        faults: None,
     }
 }

@@ -90,6 +90,9 @@ pub struct RunSummary {
     /// Why the summary is incomplete.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub incomplete_reason: Option<String>,
+    /// The fault report of a run with faults (the entries of `faults.json`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faults: Option<serde_json::Value>,
 }
 
 fn yes() -> bool {

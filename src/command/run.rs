@@ -39,10 +39,34 @@ pub struct RunArgs {
     /// `[recording] formats` (both).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub record: Option<Vec<super::sim::RecordFormat>>,
+    #[command(flatten)]
+    pub faults: crate::cli::FaultArgs,
+    /// Restart policy for every service, over the scenario's `[supervision]`: `never`
+    /// (a death ends the run, exit 3), `on-failure` (the default), `always`.
+    #[arg(long, value_enum)]
+    pub restart: Option<RestartArg>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum RestartArg {
+    Never,
+    OnFailure,
+    Always,
+}
+
+impl From<RestartArg> for auv_shared::scenario::Restart {
+    fn from(r: RestartArg) -> Self {
+        match r {
+            RestartArg::Never => Self::Never,
+            RestartArg::OnFailure => Self::OnFailure,
+            RestartArg::Always => Self::Always,
+        }
+    }
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
-    let mut scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
+    let mut scenario = super::common::with_faults(scenario, &args.faults.faults)?;
     super::sim::apply_record(&mut scenario, &args.record);
     if !scenario.recording.wants("csv") {
         eprintln!("auv: note: auv run writes trajectory.csv and status.csv whatever the formats");
@@ -68,6 +92,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         bridge: (scenario.bridge.enabled && !args.no_bridge).then_some(args.zenoh.clone()),
         overwrite: args.common.overwrite,
         max_no_command,
+        restart: args.restart.map(Into::into),
+        cli_faults: args.faults.faults.clone(),
         scenario,
     };
     supervisor::run(plan)

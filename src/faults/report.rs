@@ -29,3 +29,15 @@ pub fn analyse(_scenario: &Scenario, _dir: &Path, observed: &[Observed]) -> Resu
         })
         .collect())
 }
+
+/// One line per fault, for the end of `auv run`.
+pub fn table(r: &super::FaultReport) -> String {
+    let mut out = String::from("faults:\n");
+    for f in &r.faults {
+        out += &format!(
+            "  {}:{} at {:.3} s planned={} detected_by={:?} after {:?} ms, restarted after {:?} ms\n",
+            f.service, f.action, f.at_s, f.planned, f.detected_by, f.detected_after_ms, f.restarted_after_ms
+        );
+    }
+    out
+}

@@ -41,7 +41,13 @@ pub fn signal_name(s: i32) -> &'static str {
 
 pub struct Child {
     pub name: &'static str,
+    /// What it was started with (a restart adds `--rejoin`).
+    pub args: Vec<String>,
     pub pid: i32,
+    /// CPU time of the processes it replaced (restarts).
+    pub prior_cpu_s: f64,
+    /// The supervisor killed it because it stopped ticking (its death is accounted).
+    pub killed_as_hung: bool,
     pub exit: Option<Exit>,
     /// When the exit was seen.
     pub exited_at: Option<Instant>,
@@ -51,23 +57,31 @@ pub struct Child {
 
 impl Child {
     /// Spawn `exe args...` in its own process group (Ctrl-C reaches only the supervisor,
-    /// which stops the services in order), with SIGTERM sent to it if the supervisor dies.
+    /// which stops the services in order), with SIGINT sent to it if the supervisor dies
+    /// (the plant then ends the run for everyone), and `AUV_SUPERVISED=1` in its
+    /// environment.
     pub fn spawn(name: &'static str, exe: &std::path::Path, args: &[String]) -> Result<Self> {
         let mut cmd = Command::new(exe);
         cmd.args(args)
+            .env(auv_shared::runtime::stop::SUPERVISED_ENV, "1")
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .process_group(0);
         // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+        let parent = std::process::id() as libc::pid_t;
         unsafe {
-            cmd.pre_exec(|| {
+            cmd.pre_exec(move || {
                 libc::prctl(
                     libc::PR_SET_PDEATHSIG,
-                    libc::SIGTERM as libc::c_ulong,
+                    libc::SIGINT as libc::c_ulong,
                     0,
                     0,
                     0,
                 );
+                // The supervisor died before the prctl: nobody would tell us.
+                if libc::getppid() != parent {
+                    libc::raise(libc::SIGINT);
+                }
                 Ok(())
             });
         }
@@ -76,11 +90,19 @@ impl Child {
             .with_context(|| format!("cannot start the {name} service"))?;
         Ok(Self {
             name,
+            args: args.to_vec(),
             pid: child.id() as i32,
+            prior_cpu_s: 0.0,
+            killed_as_hung: false,
             exit: None,
             exited_at: None,
             cpu_s: 0.0,
         })
+    }
+
+    /// Total CPU time of this service over the run (its restarts included).
+    pub fn total_cpu_s(&self) -> f64 {
+        self.cpu_s + self.prior_cpu_s
     }
 
     /// Reap without blocking; true if it has exited (now or before).
@@ -114,12 +136,13 @@ impl Child {
         }
     }
 
-    /// SIGTERM, wait up to `grace`, then SIGKILL and reap.
+    /// SIGINT (the supervisor's "the run is over"), wait up to `grace`, then SIGKILL and
+    /// reap.
     pub fn stop(&mut self, grace: Duration) {
         if self.poll() {
             return;
         }
-        self.signal(libc::SIGTERM);
+        self.signal(libc::SIGINT);
         let until = Instant::now() + grace;
         while Instant::now() < until {
             if self.poll() {

@@ -5,7 +5,11 @@
 //! recording holds everything) and the run exits non-zero.
 
 mod children;
+mod excuse;
+mod inject;
 mod monitor;
+mod restart;
+mod running;
 mod salvage;
 
 use std::io::IsTerminal;
@@ -16,7 +20,8 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use auv_shared::input_faults;
 use auv_shared::messages::{
-    clock_mode, phase, Heartbeat, Progress, RunControl, ServiceKind, Telemetry,
+    clock_mode, phase, Heartbeat, PlantState, Progress, Resume, RunControl, ServiceKind,
+    Telemetry,
 };
 use auv_shared::rundir::RunDir;
 use auv_shared::runtime::bus::{self, publish, Bus};
@@ -24,7 +29,7 @@ use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
 use auv_shared::runtime::instance::InstanceLock;
 use auv_shared::runtime::names;
 use auv_shared::runtime::stop::StopFlag;
-use auv_shared::scenario::{Evaluation, Scenario};
+use auv_shared::scenario::{Evaluation, Restart, Scenario};
 use auv_shared::summary::RunSummary;
 
 pub use children::{Child, Exit};
@@ -45,6 +50,10 @@ pub struct RunPlan {
     /// A run with more ticks than this fraction without an admitted command (failsafe or
     /// refused) exits with [`EXIT_DEGRADED`].
     pub max_no_command: f64,
+    /// `--restart`: one policy for every service, over `[supervision]`.
+    pub restart: Option<Restart>,
+    /// `--fault` specs, passed on to every service (each takes its own).
+    pub cli_faults: Vec<String>,
 }
 
 /// Exit status when a service died during the run.
@@ -124,6 +133,9 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
 
     let ending;
     let mut kids;
+    let mut restarts = restart::Restarts::new(&s.supervision, plan.restart);
+    let faults = auv_shared::faults::resolve_all(&s.faults, s.duration_s).map_err(anyhow::Error::msg)?;
+    let mut driver = inject::FaultDriver::new(faults);
     let beats;
     let wall_s;
     let started;
@@ -134,13 +146,20 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
         let control = bus.publisher::<RunControl>(names::CONTROL)?;
         let heartbeats = bus.subscriber::<Heartbeat>(names::HEARTBEAT, 256)?;
         let telemetry = bus.subscriber::<Telemetry>(names::TELEMETRY, 64)?;
+        let states = bus.subscriber::<PlantState>(names::STATE, 64)?;
+        let resume = bus.publisher::<Resume>(names::RESUME)?;
         let recorded = RecorderGone {
             progress: bus.publisher::<Progress>(names::PROGRESS)?,
             event: bus.notifier(names::PROGRESS)?,
         };
         let stop = StopFlag::install()?;
         kids = spawn_all(&plan)?;
-        let mut mon = Monitor::new(heartbeats, telemetry, std::io::stderr().is_terminal());
+        let mut mon = Monitor::new(
+            heartbeats,
+            telemetry,
+            states,
+            std::io::stderr().is_terminal(),
+        );
         for k in &kids {
             if let Some(kind) = ServiceKind::from_name(k.name) {
                 mon.expect(kind, k.pid as u32);
@@ -189,7 +208,19 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
                         _reserved: 0,
                     },
                 );
-                supervise(&mut kids, &mut mon, &stop, epoch_ns, ticks, plan.clock)
+                running::Running {
+                    kids: &mut kids,
+                    mon: &mut mon,
+                    stop: &stop,
+                    epoch_ns,
+                    ticks,
+                    clock: plan.clock,
+                    restarts: &mut restarts,
+                    driver: &mut driver,
+                    resume: &resume,
+                    exe: std::env::current_exe().context("cannot find the auv executable")?,
+                }
+                .supervise()
             }
         };
         // The run's wall time ends here: the shutdown is not part of it.
@@ -213,6 +244,8 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
         claimed,
         beats,
         wall_s,
+        driver,
+        restarts: restarts.counts,
     };
     report(&plan, &kids, &ending, ticks, &run)
 }
@@ -227,6 +260,10 @@ struct RunEnd {
     beats: Vec<Heartbeat>,
     /// From the epoch to the end of supervision (the shutdown excluded).
     wall_s: f64,
+    /// What was seen of the faults.
+    driver: inject::FaultDriver,
+    /// Restarts per service.
+    restarts: std::collections::BTreeMap<String, u32>,
 }
 
 /// Tick 0: 20 ms from now in realtime (every service is asleep on it by then), now in
@@ -302,8 +339,9 @@ pub fn start(s: &Scenario, clock: ClockMode, timeout: Duration) -> Result<ExitCo
     let control = bus.publisher::<RunControl>(names::CONTROL)?;
     let heartbeats = bus.subscriber::<Heartbeat>(names::HEARTBEAT, 256)?;
     let telemetry = bus.subscriber::<Telemetry>(names::TELEMETRY, 8)?;
+    let states = bus.subscriber::<PlantState>(names::STATE, 8)?;
     let stop = StopFlag::install()?;
-    let mut mon = Monitor::new(heartbeats, telemetry, false);
+    let mut mon = Monitor::new(heartbeats, telemetry, states, false);
     match wait_ready(&mut mon, &stop, timeout, false, |_| None) {
         Ok(()) => {}
         Err(Ending::Interrupted) => return Ok(ExitCode::from(EXIT_INTERRUPTED)),
@@ -345,6 +383,9 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
         ];
         if let Some(d) = plan.duration_override {
             args.extend(["--duration".to_string(), d.to_string()]);
+        }
+        for f in &plan.cli_faults {
+            args.extend(["--fault".to_string(), f.clone()]);
         }
         if name == "recorder" {
             args.extend(["--out".to_string(), plan.out.display().to_string()]);
@@ -453,54 +494,6 @@ fn check_children(kids: &mut [Child], mon: &Monitor, epoch_ns: Option<u64>) -> O
     None
 }
 
-fn supervise(
-    kids: &mut [Child],
-    mon: &mut Monitor,
-    stop: &StopFlag,
-    epoch_ns: u64,
-    ticks: u64,
-    clock: ClockMode,
-) -> Ending {
-    let hard_end = epoch_ns + ticks * TICK_NS + 60_000_000_000;
-    loop {
-        mon.drain();
-        mon.progress(epoch_ns);
-        if let Some(e) = check_children(kids, mon, Some(epoch_ns)) {
-            return e;
-        }
-        if kids
-            .iter()
-            .filter(|k| k.name != "bridge")
-            .all(|k| k.exit.is_some())
-        {
-            return Ending::Completed;
-        }
-        // The recorder has written the run: the others are on their way out.
-        if kids
-            .iter()
-            .any(|k| k.name == "recorder" && k.exit == Some(Exit::Code(0)))
-        {
-            return Ending::Completed;
-        }
-        if stop.is_set() {
-            return Ending::Interrupted;
-        }
-        if clock == ClockMode::Realtime {
-            if let Some((name, pid)) = mon.silent_service(kids, Duration::from_secs(2)) {
-                return Ending::Hung {
-                    name,
-                    pid,
-                    t_s: now_ns().saturating_sub(epoch_ns) as f64 * 1e-9,
-                };
-            }
-        }
-        if now_ns() > hard_end {
-            return Ending::Timeout;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
 /// The services keep their publishers until the recorder says it has everything (or 2 s);
 /// a recorder that died cannot say it, so the supervisor does, and they leave at once.
 struct RecorderGone {
@@ -553,8 +546,9 @@ fn shutdown(
             k.signal(libc::SIGKILL);
         }
     }
+    // SIGINT: the run is over (a SIGTERM is a `term` fault to a supervised plant).
     for k in kids.iter().filter(|k| vehicle_side.contains(&k.name)) {
-        k.signal(libc::SIGTERM);
+        k.signal(libc::SIGINT);
     }
     // Until each has exited or sent its final heartbeat (at most 200 ms).
     let until = Instant::now() + Duration::from_millis(200);
@@ -574,7 +568,7 @@ fn shutdown(
         std::thread::sleep(Duration::from_millis(2));
     }
     if let Some(r) = kids.iter().find(|k| k.name == "recorder") {
-        r.signal(libc::SIGTERM);
+        r.signal(libc::SIGINT);
     }
     let until = Instant::now() + grace;
     let mut released = false;
@@ -645,16 +639,29 @@ fn report(
     if let Some(services) = sum.services.as_mut() {
         for k in kids {
             if let Some(st) = services.get_mut(k.name) {
-                st.cpu_s = k.cpu_s;
+                st.cpu_s = k.total_cpu_s();
             }
         }
     }
+    let faults = fault_report(plan, run);
+    if let Some(r) = &faults {
+        sum.faults = serde_json::to_value(&r.faults).ok();
+    }
     match RunDir::reopen(out) {
-        Ok(dir) => dir.write_atomic("summary.json", sum.to_json().as_bytes())?,
+        Ok(dir) => {
+            dir.write_atomic("summary.json", sum.to_json().as_bytes())?;
+            if let Some(r) = &faults {
+                let json = serde_json::to_string_pretty(r).expect("a report serialises");
+                dir.write_atomic("faults.json", json.as_bytes())?;
+            }
+        }
         Err(e) => eprintln!("auv: summary.json not updated: {e}"),
     }
     print!("{}", sum.table());
-    let cpu: f64 = kids.iter().map(|k| k.cpu_s).sum();
+    if let Some(r) = &faults {
+        print!("{}", crate::faults::report::table(r));
+    }
+    let cpu: f64 = kids.iter().map(|k| k.total_cpu_s()).sum();
     if sum.wall_s > 0.0 {
         println!(
             "stack CPU: {:.3} s over {:.3} s wall = {:.1}% of one core",
@@ -702,7 +709,26 @@ fn report(
                 );
                 return Ok(ExitCode::from(EXIT_SERVICE_DIED));
             }
-            let fraction = no_command as f64 / sum.ticks.max(1) as f64;
+            let unplanned = run.driver.unplanned();
+            if !unplanned.is_empty() {
+                for o in &unplanned {
+                    eprintln!(
+                        "auv: the {} service (pid {}) {} at t = {:.3} s, which no fault injected",
+                        o.service,
+                        o.pid.unwrap_or(0),
+                        o.exit.as_deref().unwrap_or("died"),
+                        o.at_s
+                    );
+                }
+                return Ok(ExitCode::from(EXIT_SERVICE_DIED));
+            }
+            let spans = run.driver.planned_spans();
+            let excused = if spans.is_empty() {
+                0
+            } else {
+                excuse::excused(&excuse::status_column(out), &spans)
+            };
+            let fraction = no_command.saturating_sub(excused) as f64 / sum.ticks.max(1) as f64;
             if fraction > plan.max_no_command {
                 eprintln!(
                     "auv: the plant had no admitted command on {:.2}% of the ticks (limit {:.2}%, --max-no-command): the run does not count as a success",
@@ -715,6 +741,38 @@ fn report(
         }
         other => ending_status(other, true),
     }
+}
+
+/// `faults.json` of a run with faults (scheduled, or deaths nobody injected).
+fn fault_report(plan: &RunPlan, run: &RunEnd) -> Option<crate::faults::FaultReport> {
+    let observed = run.driver.observed();
+    if observed.is_empty() && plan.scenario.faults.is_empty() {
+        return None;
+    }
+    if run.driver.unfired() > 0 {
+        eprintln!(
+            "auv: note: {} fault(s) of the schedule never fired (the run ended first)",
+            run.driver.unfired()
+        );
+    }
+    let mut clean = plan.scenario.clone();
+    clean.faults.clear();
+    let faults = match crate::faults::report::analyse(&clean, &plan.out, &observed) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("auv: the fault report could not read the recording: {e:#}");
+            Vec::new()
+        }
+    };
+    Some(crate::faults::FaultReport {
+        scenario: plan.scenario.name.clone(),
+        clock: match plan.clock {
+            ClockMode::Realtime => "realtime".into(),
+            ClockMode::Lockstep => "lockstep".into(),
+        },
+        faults,
+        restarts: run.restarts.clone(),
+    })
 }
 
 /// The exit status of a run that did not complete (`started`: after the epoch).

@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::time::{Duration, Instant};
 
-use auv_shared::messages::{phase, Heartbeat, ServiceKind, Telemetry};
+use auv_shared::messages::{phase, plant_status, Heartbeat, PlantState, ServiceKind, Telemetry};
 use auv_shared::runtime::bus::Sub;
 use auv_shared::runtime::clock::now_ns;
 
@@ -13,23 +13,34 @@ use super::Child;
 pub struct Monitor {
     heartbeats: Sub<Heartbeat>,
     telemetry: Sub<Telemetry>,
+    state: Sub<PlantState>,
+    /// The newest state of the plant (what a restarted plant resumes from).
+    pub last_state: Option<PlantState>,
     last: [Option<(Heartbeat, Instant)>; 5],
     /// The pid of our own child of each kind: heartbeats from any other process are not
     /// ours (none can exist while the instance locks hold, but a heartbeat is not proof).
     pids: [Option<u32>; 5],
     /// Heartbeats ignored because they came from another process.
     pub foreign: u64,
-    tel: Option<Telemetry>,
+    /// The newest telemetry of the controller (what a warm restart resumes from).
+    pub tel: Option<Telemetry>,
     tty: bool,
     last_print: Instant,
     printed: bool,
 }
 
 impl Monitor {
-    pub fn new(heartbeats: Sub<Heartbeat>, telemetry: Sub<Telemetry>, tty: bool) -> Self {
+    pub fn new(
+        heartbeats: Sub<Heartbeat>,
+        telemetry: Sub<Telemetry>,
+        state: Sub<PlantState>,
+        tty: bool,
+    ) -> Self {
         Self {
             heartbeats,
             telemetry,
+            state,
+            last_state: None,
             last: [None; 5],
             pids: [None; 5],
             foreign: 0,
@@ -43,6 +54,32 @@ impl Monitor {
     /// Take heartbeats of `kind` only from `pid`.
     pub fn expect(&mut self, kind: ServiceKind, pid: u32) {
         self.pids[kind as usize] = Some(pid);
+    }
+
+    /// `kind` was restarted as `pid`: forget its predecessor's heartbeats.
+    pub fn restarted(&mut self, kind: ServiceKind, pid: u32) {
+        self.pids[kind as usize] = Some(pid);
+        self.last[kind as usize] = None;
+    }
+
+    /// A heartbeat of `pid` from its tick loop has come.
+    pub fn has_ticked(&self, pid: u32) -> bool {
+        self.last
+            .iter()
+            .flatten()
+            .any(|(h, _)| h.pid == pid && h.phase >= phase::RUNNING && h.ticks > 0)
+    }
+
+    /// The plant's newest tick (lockstep run time).
+    pub fn plant_tick(&self) -> u64 {
+        self.last_state.map_or(0, |x| x.tick)
+    }
+
+    /// The plant has published its last state: the run is over (services that exit now
+    /// have finished, not died).
+    pub fn run_over(&self) -> bool {
+        self.last_state
+            .is_some_and(|x| x.status & plant_status::FINAL != 0)
     }
 
     pub fn drain(&mut self) {
@@ -69,6 +106,9 @@ impl Monitor {
         }
         while let Ok(Some(s)) = self.telemetry.receive() {
             self.tel = Some(*s.payload());
+        }
+        while let Ok(Some(s)) = self.state.receive() {
+            self.last_state = Some(*s.payload());
         }
     }
 

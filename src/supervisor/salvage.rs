@@ -76,6 +76,7 @@ pub fn summary_from_disk(
         inputs: Some(inputs.finish()),
         complete: false,
         incomplete_reason: Some(why),
+        faults: None,
     }
 }
 

@@ -135,6 +135,7 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
         inputs: Some(rec.inputs.finish()),
         complete: true,
         incomplete_reason: None,
+        faults: None,
     };
     out_dir.write_atomic("summary.json", summary.to_json().as_bytes())?;
     if a.gaps > 0 {

@@ -207,6 +207,13 @@ pub fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(p: &Pub<T>, value: T) -
     }
 }
 
+/// Connect the subscribers that came since the last send and hand them the history
+/// (iceoryx2 does this on a send; a publisher that does not send must call this).
+pub fn refresh<T: std::fmt::Debug + ZeroCopySend>(p: &Pub<T>) {
+    use iceoryx2::port::update_connections::UpdateConnections;
+    let _ = p.update_connections();
+}
+
 /// Remove what dead processes of any vehicle left behind. Returns how many were cleaned.
 pub fn cleanup_dead_nodes() -> usize {
     set_log_level(LogLevel::Error);

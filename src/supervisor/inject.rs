@@ -1,0 +1,211 @@
+//! The supervisor's side of a fault schedule: the signals it sends when their time comes
+//! (`kill`, `term`, `stop`/`cont`), and what it saw of every fault (the [`Observed`] of the
+//! report): injected ones, and deaths nobody injected.
+//!
+//! Time is run time: in realtime the wall time since the epoch, in lockstep the plant's
+//! tick (no wall time passes for the vehicle while a service is down).
+
+use std::time::Instant;
+
+use auv_shared::faults::{Fault, FaultAction};
+use auv_shared::DT;
+
+use crate::faults::Observed;
+
+use super::Child;
+
+/// An observation and what the supervisor needs to match later events to it.
+struct Entry {
+    obs: Observed,
+    action: Option<FaultAction>,
+    injected: Instant,
+    /// The tick it acts until (`stop`: SIGCONT then; in-service: its end).
+    until_tick: u64,
+    continued: bool,
+    /// The process has died of it (or was killed because of it): waiting for the restart.
+    died: bool,
+}
+
+pub struct FaultDriver {
+    /// Not yet fired, in schedule order.
+    pending: Vec<Fault>,
+    entries: Vec<Entry>,
+}
+
+impl FaultDriver {
+    pub fn new(mut faults: Vec<Fault>) -> Self {
+        faults.sort_by_key(|f| f.at_tick);
+        Self {
+            pending: faults,
+            entries: Vec::new(),
+        }
+    }
+
+    /// Fire what is due at run tick `tick`; `SIGCONT` the stopped processes whose stop has
+    /// ended. In-service faults are only noted (the service acts on them itself).
+    pub fn step(&mut self, tick: u64, kids: &[Child]) {
+        while self.pending.first().is_some_and(|f| f.at_tick <= tick) {
+            let f = self.pending.remove(0);
+            let name = f.service.name();
+            let kid = kids.iter().find(|k| k.name == name && k.exit.is_none());
+            let sig = match f.action {
+                FaultAction::Kill => Some(libc::SIGKILL),
+                FaultAction::Term => Some(libc::SIGTERM),
+                FaultAction::Stop => Some(libc::SIGSTOP),
+                _ => None,
+            };
+            if let (Some(sig), Some(k)) = (sig, kid) {
+                k.signal(sig);
+            }
+            self.entries.push(Entry {
+                obs: Observed {
+                    service: name.to_string(),
+                    action: f.action.name().to_string(),
+                    at_s: tick as f64 * DT,
+                    duration_s: f.duration_s,
+                    planned: true,
+                    pid: kid.map(|k| k.pid as u32),
+                    ..Default::default()
+                },
+                action: Some(f.action),
+                injected: Instant::now(),
+                until_tick: f.until_tick,
+                continued: false,
+                died: false,
+            });
+        }
+        for e in self.entries.iter_mut() {
+            if e.action == Some(FaultAction::Stop) && !e.continued && !e.died && tick >= e.until_tick
+            {
+                e.continued = true;
+                if let Some(k) = kids
+                    .iter()
+                    .find(|k| Some(k.pid as u32) == e.obs.pid && k.exit.is_none())
+                {
+                    k.signal(libc::SIGCONT);
+                }
+            }
+        }
+    }
+
+    /// Whether a fault that kills, stops or hangs `name` is in progress (a heartbeat
+    /// timeout of it is expected).
+    pub fn expects_silence(&self, name: &str, pid: i32) -> bool {
+        self.entries.iter().any(|e| {
+            e.obs.service == name
+                && e.obs.pid == Some(pid as u32)
+                && matches!(e.action, Some(FaultAction::Stop | FaultAction::Hang))
+                && !e.died
+        })
+    }
+
+    /// `name` (pid) is gone at run tick `tick`: `how` it ended, `by` whom it was seen
+    /// (`supervisor`: its exit; `heartbeat timeout`). Returns whether a fault of the
+    /// schedule explains it (else it is noted as an unplanned death).
+    pub fn death(&mut self, name: &str, pid: i32, how: String, by: &str, tick: u64) -> bool {
+        let cause = self.entries.iter_mut().rev().find(|e| {
+            e.obs.service == name
+                && e.obs.pid == Some(pid as u32)
+                && !e.died
+                && matches!(
+                    e.action,
+                    Some(FaultAction::Kill | FaultAction::Term | FaultAction::Stop | FaultAction::Hang)
+                )
+        });
+        match cause {
+            Some(e) => {
+                e.died = true;
+                e.obs.detected_after_ms = Some(e.injected.elapsed().as_secs_f64() * 1e3);
+                e.obs.detected_by = Some(by.to_string());
+                e.obs.exit = Some(how);
+                true
+            }
+            None => {
+                self.entries.push(Entry {
+                    obs: Observed {
+                        service: name.to_string(),
+                        action: "died".into(),
+                        at_s: tick as f64 * DT,
+                        planned: false,
+                        pid: Some(pid as u32),
+                        detected_after_ms: Some(0.0),
+                        detected_by: Some(by.to_string()),
+                        exit: Some(how),
+                        ..Default::default()
+                    },
+                    action: None,
+                    injected: Instant::now(),
+                    until_tick: 0,
+                    continued: true,
+                    died: true,
+                });
+                false
+            }
+        }
+    }
+
+    /// The process that replaces `old_pid` is `new_pid`.
+    pub fn restarted(&mut self, name: &str, old_pid: i32, new_pid: i32) {
+        if let Some(e) = self
+            .entries
+            .iter_mut()
+            .rev()
+            .find(|e| e.obs.service == name && e.obs.pid == Some(old_pid as u32) && e.died)
+        {
+            e.obs.new_pid = Some(new_pid as u32);
+        }
+    }
+
+    /// The first tick of `new_pid` was seen now.
+    pub fn first_tick(&mut self, new_pid: u32) {
+        for e in self.entries.iter_mut() {
+            if e.obs.new_pid == Some(new_pid) && e.obs.restarted_after_ms.is_none() {
+                e.obs.restarted_after_ms = Some(e.injected.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+    }
+
+    /// Processes restarted whose first tick has not been seen yet.
+    pub fn awaiting_first_tick(&self) -> impl Iterator<Item = u32> + '_ {
+        self.entries
+            .iter()
+            .filter(|e| e.obs.restarted_after_ms.is_none())
+            .filter_map(|e| e.obs.new_pid)
+    }
+
+    /// A death nobody injected happened.
+    pub fn unplanned(&self) -> Vec<&Observed> {
+        self.entries
+            .iter()
+            .filter(|e| !e.obs.planned)
+            .map(|e| &e.obs)
+            .collect()
+    }
+
+    /// The planned faults: `(at tick, tick their effect ends)` — for the exit rules, which
+    /// do not hold the failsafe an injected fault caused against the run.
+    pub fn planned_spans(&self) -> Vec<(u64, u64)> {
+        self.entries
+            .iter()
+            .filter(|e| e.obs.planned)
+            .map(|e| {
+                let at = (e.obs.at_s / DT).round() as u64;
+                let lasted = e
+                    .obs
+                    .duration_s
+                    .unwrap_or(0.0)
+                    .max(e.obs.restarted_after_ms.unwrap_or(0.0) * 1e-3);
+                (at, at + (lasted / DT).round() as u64)
+            })
+            .collect()
+    }
+
+    pub fn observed(&self) -> Vec<Observed> {
+        self.entries.iter().map(|e| e.obs.clone()).collect()
+    }
+
+    /// Faults never fired (the run ended first).
+    pub fn unfired(&self) -> usize {
+        self.pending.len()
+    }
+}
