@@ -218,6 +218,7 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
                     restarts: &mut restarts,
                     driver: &mut driver,
                     resume: &resume,
+                    control: &control,
                     exe: std::env::current_exe().context("cannot find the auv executable")?,
                 }
                 .supervise()

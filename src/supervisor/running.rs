@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use auv_shared::messages::{resume_valid, Resume, ServiceKind};
+use auv_shared::messages::{resume_valid, Resume, RunControl, ServiceKind};
 use auv_shared::runtime::bus::{self, publish};
 use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
 use auv_shared::runtime::stop::StopFlag;
@@ -29,6 +29,8 @@ pub struct Running<'a> {
     pub restarts: &'a mut Restarts,
     pub driver: &'a mut FaultDriver,
     pub resume: &'a bus::Pub<Resume>,
+    /// The run control (its history is how a restarted service learns the epoch).
+    pub control: &'a bus::Pub<RunControl>,
     pub exe: PathBuf,
 }
 
@@ -53,6 +55,7 @@ impl Running<'_> {
             self.mon.drain();
             self.mon.progress(self.epoch_ns);
             bus::refresh(self.resume);
+            bus::refresh(self.control);
             let tick = self.tick();
             self.driver.step(tick, self.kids);
             let ticked: Vec<u32> = self

@@ -265,6 +265,9 @@ fn rejoin(
         input_status: 0,
         ..*last
     };
+    // The recorder was at most RECORDER_WINDOW behind the plant we replace; its next
+    // progress comes as it records (its buffer holds 4096, twice the window).
+    plant.recorded = Some(k);
     // Whoever publishes commands and disturbances connects to us at once.
     plant.state.nudge();
     if start.mode == ClockMode::Lockstep {
