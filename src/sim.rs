@@ -8,7 +8,9 @@ use auv_controller::{AnyController, ControlError, Controller};
 use auv_disturbance::{AnyDisturbance, Disturbance};
 use auv_plant::gate::timeout_ticks;
 use auv_plant::{InputGate, Plant, PlantError};
+use auv_shared::faults::{resolve_all, Active, Injector};
 use auv_shared::limits::{admit_wrench, ActuatorLimits, AdmittedWrench};
+use auv_shared::messages::ServiceKind;
 use auv_shared::metrics::{AxisMetrics, MetricsAccumulator};
 use auv_shared::model::{Model, SingularMass, VehicleParams};
 use auv_shared::reference::{AnyReference, Reference};
@@ -30,6 +32,34 @@ pub struct Simulation {
     /// The plant's input gate, as in the process (here every input is fresh).
     gate: InputGate,
     metrics: MetricsAccumulator,
+    /// The in-service faults of the scenario (`[[fault]]`, `--fault`), applied as the
+    /// services' tick loops apply them.
+    faults: SimFaults,
+}
+
+/// The data faults of the controller and the disturbance, in process: what each would
+/// publish at tick k (see `auv_shared::faults::inject`).
+#[derive(Clone, Debug, Default)]
+struct SimFaults {
+    controller: Injector,
+    disturbance: Injector,
+    /// The last value each published without a fault (`stuck` publishes it again).
+    last_tau: Option<Vector6>,
+    last_d: Option<Vector6>,
+}
+
+/// What one service publishes at a tick under its faults: `None` for nothing (`silent`).
+fn published(f: &Active, v: Vector6, last: &mut Option<Vector6>) -> Option<Vector6> {
+    if f.silent {
+        None
+    } else if f.nan {
+        Some(Vector6::repeat(f64::NAN))
+    } else if f.stuck {
+        Some(last.unwrap_or(v))
+    } else {
+        *last = Some(v);
+        Some(v)
+    }
 }
 
 /// How a run ended.
@@ -79,6 +109,15 @@ impl Simulation {
             limits,
             gate: InputGate::new(limits, timeout_ticks(scenario.runtime.command_timeout_ms)),
             metrics: MetricsAccumulator::new(m.window_s, m.settle_band, DT),
+            faults: {
+                // Validated with the scenario (and `--fault` by the command line).
+                let f = resolve_all(&scenario.faults, scenario.duration_s).unwrap_or_default();
+                SimFaults {
+                    controller: Injector::for_service(&f, ServiceKind::Controller),
+                    disturbance: Injector::for_service(&f, ServiceKind::Disturbance),
+                    ..Default::default()
+                }
+            },
             scenario,
         })
     }
@@ -108,14 +147,24 @@ impl Simulation {
         let t = k as f64 * DT;
         let x = *self.plant.state();
         let r = self.reference.sample(t);
+        let cf = self.faults.controller.at(k);
+        let df = self.faults.disturbance.at(k);
+        if cf.reset {
+            self.controller.reset();
+        }
         let out = self
             .controller
             .evaluate(&x, &r)
             .map_err(|e: ControlError| (t, format!("controller failed at t = {t:.3} s: {e}")))?;
         let d = self.disturbance.wrench(t, &x);
-        // The inputs of tick k for the step k -> k+1, through the plant's gate.
-        self.gate.offer_command(k + 1, k, &out.tau, 0);
-        self.gate.offer_disturbance(k + 1, k, &d, 0);
+        // The inputs of tick k for the step k -> k+1, through the plant's gate, as the
+        // services publish them under their faults.
+        if let Some(tau) = published(&cf, out.tau, &mut self.faults.last_tau) {
+            self.gate.offer_command(k + 1, k, &tau, 0);
+        }
+        if let Some(d) = published(&df, d, &mut self.faults.last_d) {
+            self.gate.offer_disturbance(k + 1, k, &d, 0);
+        }
         let applied = self.gate.apply(k + 1);
         let (tau, d_k) = (applied.tau, applied.d);
         let row = TrajectoryRow {

@@ -22,7 +22,25 @@ pub struct RecoverArgs {
 }
 
 pub fn run(args: RecoverArgs) -> Result<ExitCode> {
-    let input = &args.file;
+    let out = args.out.clone().unwrap_or_else(|| args.file.clone());
+    let (messages, lost) = recover(&args.file, &out)?;
+    match lost {
+        Some(why) => println!(
+            "recovered {messages} messages into {} (the rest is unreadable: {why})",
+            out.display()
+        ),
+        None => println!(
+            "{}: complete already; rewrote {messages} messages into {}",
+            args.file.display(),
+            out.display()
+        ),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Rewrite `input` into `out` (which may be `input`): the messages written, and why the
+/// rest could not be read (None: the file was whole).
+pub fn recover(input: &std::path::Path, out: &std::path::Path) -> Result<(u64, Option<String>)> {
     let bytes = std::fs::read(input).with_context(|| format!("{}", input.display()))?;
     if !bytes.starts_with(mcap::MAGIC) {
         bail!(
@@ -30,7 +48,6 @@ pub fn run(args: RecoverArgs) -> Result<ExitCode> {
             input.display()
         );
     }
-    let out = args.out.clone().unwrap_or_else(|| input.clone());
     // Written beside the target and renamed over it: a failure leaves the input as it was.
     let tmp = out.with_extension("mcap.recovering");
     let (messages, lost) = {
@@ -64,17 +81,6 @@ pub fn run(args: RecoverArgs) -> Result<ExitCode> {
         w.finish()?;
         (n, lost)
     };
-    std::fs::rename(&tmp, &out).with_context(|| format!("{}", out.display()))?;
-    match lost {
-        Some(why) => println!(
-            "recovered {messages} messages into {} (the rest is unreadable: {why})",
-            out.display()
-        ),
-        None => println!(
-            "{}: complete already; rewrote {messages} messages into {}",
-            input.display(),
-            out.display()
-        ),
-    }
-    Ok(ExitCode::SUCCESS)
+    std::fs::rename(&tmp, out).with_context(|| format!("{}", out.display()))?;
+    Ok((messages, lost))
 }

@@ -30,6 +30,11 @@ pub struct SimArgs {
     /// Default: the scenario's `[recording] formats` (both).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub record: Option<Vec<RecordFormat>>,
+    /// In process, the in-service faults act as in the services (nan, silent, stuck,
+    /// reset; hang and late change no number); kill, term and stop leave no trace, as in
+    /// a lockstep run with warm restarts.
+    #[command(flatten)]
+    pub faults: crate::cli::FaultArgs,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,7 +69,11 @@ pub enum EvaluationArg {
 }
 
 pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
-    let mut scenario = load_scenario(&args.common)?;
+    let mut scenario =
+        super::common::with_faults(load_scenario(&args.common)?, &args.faults.faults)?;
+    if scenario.faults.iter().any(|f| f.action.by_supervisor()) {
+        eprintln!("auv: note: in process, kill, term and stop leave no trace (a lockstep run with warm restarts gives the same numbers)");
+    }
     if let Some(e) = args.evaluation {
         scenario.evaluation = match e {
             EvaluationArg::Tick => Evaluation::Tick,

@@ -644,6 +644,17 @@ fn report(
             }
         }
     }
+    // A recorder restart left the first part of the MCAP cut short: make it readable.
+    let before = out.join(auv_recorder::resume::MCAP_BEFORE);
+    if before.exists() {
+        match crate::command::recover::recover(&before, &before) {
+            Ok((n, _)) => println!(
+                "the recorder restarted: {} holds the {n} messages before, recording.mcap those after",
+                before.display()
+            ),
+            Err(e) => eprintln!("auv: {}: {e:#}", before.display()),
+        }
+    }
     let faults = fault_report(plan, run);
     if let Some(r) = &faults {
         sum.faults = serde_json::to_value(&r.faults).ok();
