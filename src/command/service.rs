@@ -34,14 +34,17 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     super::sim::apply_record(&mut scenario, &args.record);
     // One instance per service per vehicle: taken before anything else is opened.
     let _instance = InstanceLock::service(&scenario.runtime.vehicle_id, args.name.as_str())?;
-    match start(
+    let result = start(
         args.name,
         &scenario,
         args.common.out.clone(),
         args.common.overwrite,
         &args.zenoh,
         if args.rejoin { Join::Rejoin } else { Join::Start },
-    ) {
+    );
+    // What a dead supervisor (SIGKILL) left in shared memory goes with the last of us.
+    auv_shared::runtime::bus::cleanup_dead_nodes();
+    match result {
         Ok(()) => Ok(ExitCode::SUCCESS),
         // Called off before the start (a supervisor whose run did not start): not an error.
         Err(e) if e.downcast_ref::<StoppedBeforeStart>().is_some() => Ok(ExitCode::SUCCESS),

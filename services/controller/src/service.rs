@@ -149,6 +149,8 @@ pub fn run(
             ctx.publish(&tel_out, telemetry);
         },
     );
-    progress.linger(&core.heart, &core.stats);
+    if !stop.is_term_fault() {
+        progress.linger(&core.heart, &core.stats);
+    }
     Ok(())
 }

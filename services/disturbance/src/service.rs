@@ -55,6 +55,8 @@ pub fn run(scenario: &Scenario, stop: &StopFlag) -> Result<()> {
             );
         },
     );
-    progress.linger(&core.heart, &core.stats);
+    if !stop.is_term_fault() {
+        progress.linger(&core.heart, &core.stats);
+    }
     Ok(())
 }

@@ -26,7 +26,7 @@ use auv_shared::runtime::input::{Input, ProgressInput};
 use auv_shared::runtime::names;
 use auv_shared::runtime::output::Output;
 use auv_shared::runtime::stats::TickStats;
-use auv_shared::runtime::stop::{self, StopFlag};
+use auv_shared::runtime::stop::StopFlag;
 use auv_shared::runtime::tick_loop::{Flow, Poll, TickContext, TickLoop, Ticker, Trigger};
 use auv_shared::runtime::wait::{wait_any, Woke};
 use auv_shared::scenario::Scenario;
@@ -221,7 +221,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join) -> Result<()> {
     TickLoop::new(trigger, start, stop, stats, &core.heart)
         .with_faults(Injector::for_service(&faults, ServiceKind::Plant))
         .run(&mut plant);
-    if stop.by_sigterm() && stop::supervised() && plant.msg.status & plant_status::FINAL == 0 {
+    if stop.is_term_fault() && plant.msg.status & plant_status::FINAL == 0 {
         // A `term` fault under `auv run`: leave without ending the run; the supervisor
         // restarts us and the vehicle goes on from the last state we published.
         core.heart.send(stats, phase::FINAL);

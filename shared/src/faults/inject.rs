@@ -46,6 +46,9 @@ pub struct Injector {
     faults: Vec<Fault>,
     /// Hangs already served (a hang acts once).
     hung: u64,
+    /// The first tick this process ran: a hang scheduled before it happened to the
+    /// process this one replaces (a restart does not hang again).
+    first: Option<u64>,
 }
 
 impl Injector {
@@ -59,6 +62,7 @@ impl Injector {
                 .take(64)
                 .collect(),
             hung: 0,
+            first: None,
         }
     }
 
@@ -70,13 +74,14 @@ impl Injector {
     #[inline]
     pub fn at(&mut self, k: u64) -> Active {
         let mut a = Active::default();
+        let first = *self.first.get_or_insert(k);
         for (i, f) in self.faults.iter().enumerate() {
             if k < f.at_tick || k >= f.until_tick {
                 continue;
             }
             match f.action {
                 FaultAction::Hang => {
-                    if self.hung & (1 << i) == 0 {
+                    if self.hung & (1 << i) == 0 && (f.at_tick >= first || first <= 1) {
                         self.hung |= 1 << i;
                         a.hang_until = Some(f.until_tick);
                         a.hang_ns = f.duration_s.map_or(u64::MAX, |d| (d * 1e9) as u64);
@@ -231,7 +236,14 @@ mod tests {
     #[test]
     fn a_hang_acts_once() {
         let mut i = inj(&["plant:hang@1s+500ms"], ServiceKind::Plant);
+        assert_eq!(i.at(1), Active::default());
         assert_eq!(i.at(1000).hang_until, Some(1500));
         assert_eq!(i.at(1001).hang_until, None);
+        // A process restarted after the hang began does not hang again.
+        let mut restarted = inj(&["plant:hang@1s"], ServiceKind::Plant);
+        assert_eq!(restarted.at(2500).hang_until, None);
+        // Other faults go on in a restarted process: they belong to the run.
+        let mut nan = inj(&["controller:nan@1s+2s"], ServiceKind::Controller);
+        assert!(nan.at(2500).nan);
     }
 }

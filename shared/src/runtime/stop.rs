@@ -50,6 +50,12 @@ impl StopFlag {
         self.term.load(Ordering::Relaxed)
     }
 
+    /// A `term` fault under `auv run` (SIGTERM to a supervised process): leave at once,
+    /// without ending the run or waiting for the recorder; a successor takes over.
+    pub fn is_term_fault(&self) -> bool {
+        self.by_sigterm() && supervised()
+    }
+
     pub fn set(&self) {
         self.any.store(true, Ordering::Relaxed)
     }

@@ -1,0 +1,315 @@
+//! Faults injected on purpose (issue 8), through real processes: the stack survives them,
+//! restarts what died, loses no row, and reports what happened. Lockstep runs with faults
+//! are byte-identical to the in-process simulator with the same faults.
+
+mod common;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use common::*;
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+fn run_args(v: &str, clock: &str, seconds: &str, faults: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "run",
+        "--no-bridge",
+        "--clock",
+        clock,
+        "--duration",
+        seconds,
+        "--vehicle",
+        v,
+    ]
+    .map(String::from)
+    .to_vec();
+    for f in faults {
+        a.extend(["--fault".to_string(), f.to_string()]);
+    }
+    a
+}
+
+fn sim(dir: &Path, seconds: &str, faults: &[&str]) {
+    let mut a = vec!["sim", "--duration", seconds, "--record", "csv"];
+    for f in faults {
+        a.extend(["--fault", f]);
+    }
+    assert_ok(&output_in(dir, &a));
+}
+
+fn faults_json(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("faults.json"))
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The ticks of trajectory.csv, in file order.
+fn ticks(dir: &Path) -> Vec<u64> {
+    csv_lines(&dir.join("trajectory.csv"))
+        .iter()
+        .map(|l| (l.split(',').next().unwrap().parse::<f64>().unwrap() * 1e3).round() as u64)
+        .collect()
+}
+
+/// (tick, input_status, command_tick) of status.csv.
+fn status(dir: &Path) -> Vec<(u64, u32, i64)> {
+    csv_lines(&dir.join("status.csv"))
+        .iter()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[2].parse().unwrap(), f[5].parse().unwrap())
+        })
+        .collect()
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    std::fs::read(a).unwrap() == std::fs::read(b).unwrap()
+}
+
+/// In lockstep no wall time passes for the vehicle while a service is down: a SIGKILL of
+/// any service, with a warm restart, leaves no trace in the trajectory.
+#[test]
+fn in_lockstep_a_killed_service_leaves_no_trace() {
+    let base = tmp("lockstep-kill-base");
+    sim(&base, "3", &[]);
+    for service in ["plant", "controller", "disturbance", "recorder"] {
+        let v = vehicle(&format!("lk-{service}"));
+        let dir = tmp(&format!("lockstep-kill-{service}"));
+        let spec = format!("{service}:kill@1.5s");
+        let out = output_in(&dir, &strs(&run_args(&v, "lockstep", "3", &[&spec])));
+        assert_ok(&out);
+        assert!(
+            same_file(&base.join("trajectory.csv"), &dir.join("trajectory.csv")),
+            "{spec}: trajectory.csv differs from the fault-free auv sim"
+        );
+        let r = faults_json(&dir);
+        let f = &r["faults"][0];
+        assert_eq!((f["service"].as_str(), f["action"].as_str()), (Some(service), Some("kill")));
+        assert_eq!(f["planned"], true);
+        assert_eq!(f["detected_by"], "supervisor");
+        assert!(f["new_pid"].as_u64().is_some() && f["new_pid"] != f["pid"], "{f}");
+        assert!(f["restarted_after_ms"].as_f64().is_some(), "{f}");
+        assert_eq!(r["restarts"][service], 1, "{r}");
+        assert_no_leftovers(&v);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// The in-service faults act at their exact tick, in process as in the services: a
+/// lockstep run with the fault is byte-identical to `auv sim` with it, and differs from
+/// the fault-free run (so the fault did act).
+#[test]
+fn in_lockstep_in_service_faults_match_the_simulator() {
+    let base = tmp("lockstep-fault-base");
+    sim(&base, "9", &[]);
+    for (i, spec) in [
+        "controller:nan@3s+100ms",
+        "controller:reset@8s",
+        "controller:stuck@2s+300ms",
+        "controller:silent@2s+300ms",
+        "disturbance:nan@2s+200ms",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let s = tmp(&format!("lockstep-fault-sim-{i}"));
+        sim(&s, "9", &[spec]);
+        let v = vehicle(&format!("lf{i}"));
+        let dir = tmp(&format!("lockstep-fault-{i}"));
+        let out = output_in(&dir, &strs(&run_args(&v, "lockstep", "9", &[spec])));
+        assert_ok(&out);
+        assert!(
+            same_file(&s.join("trajectory.csv"), &dir.join("trajectory.csv")),
+            "{spec}: lockstep differs from auv sim with the same fault"
+        );
+        assert!(
+            !same_file(&base.join("trajectory.csv"), &s.join("trajectory.csv")),
+            "{spec}: the fault changed nothing"
+        );
+        let r = faults_json(&dir);
+        assert_eq!(r["faults"][0]["planned"], true, "{r}");
+        let _ = std::fs::remove_dir_all(&dir);
+        let _ = std::fs::remove_dir_all(&s);
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// Realtime, SIGKILL of each service mid-run: the run exits 0, a new process took over,
+/// the recording has every tick exactly once in order, and the report agrees with
+/// status.csv.
+#[test]
+fn in_realtime_each_service_survives_a_sigkill() {
+    let _serial = serial();
+    for service in ["plant", "controller", "disturbance", "recorder"] {
+        let v = vehicle(&format!("rk-{service}"));
+        let dir = tmp(&format!("realtime-kill-{service}"));
+        let spec = format!("{service}:kill@1.5s");
+        let out = output_in(&dir, &strs(&run_args(&v, "realtime", "3", &[&spec])));
+        assert_completed(&out);
+        let err = stderr_of(&out);
+        assert!(err.contains(&format!("the {service} service restarted")), "{err}");
+        assert_eq!(ticks(&dir), (0..3000).collect::<Vec<u64>>(), "{spec}: every tick once, in order");
+        let st = status(&dir);
+        assert_eq!(st.iter().map(|s| s.0).collect::<Vec<_>>(), (0..3000).collect::<Vec<u64>>());
+        let r = faults_json(&dir);
+        let f = &r["faults"][0];
+        assert_eq!(f["rows_lost"], 0, "{f}");
+        let (pid, new_pid) = (f["pid"].as_u64().unwrap(), f["new_pid"].as_u64().unwrap());
+        assert_ne!(pid, new_pid);
+        let at = (f["at_s"].as_f64().unwrap() * 1e3).round() as u64;
+        let restarted = f["restarted_after_ms"].as_f64().unwrap();
+        assert!(restarted > 0.0 && restarted < 3000.0, "{f}");
+        match service {
+            "plant" => {
+                // The ticks it was down are marked, and they are the ticks after the kill.
+                let down: Vec<u64> = st
+                    .iter()
+                    .filter(|s| s.1 & 32 != 0)
+                    .map(|s| s.0)
+                    .collect();
+                assert!(!down.is_empty(), "no PLANT_DOWN tick");
+                assert!(down[0] >= at && *down.last().unwrap() <= at + restarted as u64 + 5, "{down:?} {f}");
+            }
+            "controller" => {
+                // Failsafe at most command_timeout + 2 ticks after the last fresh command.
+                let last_fresh = st
+                    .iter()
+                    .filter(|s| s.0 <= at + 5 && s.2 >= 0 && s.2 as u64 + 1 == s.0)
+                    .map(|s| s.0)
+                    .max()
+                    .unwrap();
+                let failsafe = st
+                    .iter()
+                    .find(|s| s.0 > last_fresh && s.1 & 2 != 0)
+                    .expect("a failsafe after the kill")
+                    .0;
+                assert!(failsafe - last_fresh <= 20 + 2, "last fresh {last_fresh}, failsafe {failsafe}");
+            }
+            _ => {}
+        }
+        assert_no_leftovers(&v);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// A death nobody injected is still reported as such: the service is restarted and the
+/// recording stays complete, but the run exits 3.
+#[test]
+fn an_unplanned_death_is_restarted_and_fails_the_run() {
+    let _serial = serial();
+    let v = vehicle("unplanned");
+    let dir = tmp("unplanned");
+    let run = spawn_in(&dir, &strs(&run_args(&v, "realtime", "3", &[])));
+    let pid = wait_for_pid(&v, "controller", Duration::from_secs(10));
+    wait_for_lines(&dir.join("trajectory.csv"), 1000, Duration::from_secs(20));
+    signal(pid, libc::SIGKILL);
+    let out = run.wait_with_output().unwrap();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("which no fault injected"), "{err}");
+    assert!(err.contains("the controller service restarted"), "{err}");
+    assert_eq!(ticks(&dir).len(), 3000);
+    let r = faults_json(&dir);
+    assert_eq!(r["faults"][0]["action"], "died");
+    assert_eq!(r["faults"][0]["planned"], false);
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--restart never` is the behaviour before restarts: the first death ends the run.
+#[test]
+fn restart_never_ends_the_run_at_the_first_death() {
+    let v = vehicle("never");
+    let dir = tmp("never");
+    let mut args = run_args(&v, "lockstep", "3", &["controller:kill@1s"]);
+    args.extend(["--restart".into(), "never".into()]);
+    let out = output_in(&dir, &strs(&args));
+    assert_eq!(out.status.code(), Some(3), "{}", stderr_of(&out));
+    assert!(!stderr_of(&out).contains("restarted"), "{}", stderr_of(&out));
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A stop longer than the heartbeat timeout is detected, the process killed and
+/// restarted; a short one is ridden out.
+#[test]
+fn a_long_stop_is_detected_by_the_heartbeat_and_restarted() {
+    let _serial = serial();
+    let v = vehicle("stop");
+    let dir = tmp("stop");
+    let out = output_in(
+        &dir,
+        &strs(&run_args(&v, "realtime", "5", &["disturbance:stop@1s+3s", "controller:stop@1s+100ms"])),
+    );
+    assert_completed(&out);
+    let r = faults_json(&dir);
+    let faults = r["faults"].as_array().unwrap();
+    let long = faults.iter().find(|f| f["service"] == "disturbance").unwrap();
+    assert_eq!(long["detected_by"], "heartbeat timeout", "{long}");
+    let detected = long["detected_after_ms"].as_f64().unwrap();
+    assert!((1500.0..3000.0).contains(&detected), "{long}");
+    assert!(long["new_pid"].as_u64().is_some(), "{long}");
+    let short = faults.iter().find(|f| f["service"] == "controller").unwrap();
+    assert!(short["new_pid"].is_null(), "a 100 ms stop is ridden out: {short}");
+    assert_eq!(ticks(&dir).len(), 5000);
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// SIGKILL of `auv run` itself: the services notice (their parent-death signal), stop and
+/// leave nothing behind; the next run on the vehicle works.
+#[test]
+fn a_killed_supervisor_leaves_nothing_behind() {
+    let _serial = serial();
+    let v = vehicle("supkill");
+    let dir = tmp("supkill");
+    let mut run = spawn_in(&dir, &strs(&run_args(&v, "realtime", "20", &[])));
+    let pids: Vec<i32> = ["plant", "controller", "disturbance", "recorder"]
+        .iter()
+        .map(|s| wait_for_pid(&v, s, Duration::from_secs(10)))
+        .collect();
+    wait_for_lines(&dir.join("trajectory.csv"), 500, Duration::from_secs(20));
+    signal(run.id() as i32, libc::SIGKILL);
+    let killed = Instant::now();
+    let _ = run.wait();
+    // Measured: about 30 ms (README); the bound is loose because CI is noisy.
+    while ["plant", "controller", "disturbance", "recorder"]
+        .iter()
+        .any(|s| service_pid(&v, s).is_some())
+    {
+        assert!(killed.elapsed() < Duration::from_secs(5), "services left: {pids:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_no_leftovers(&v);
+    let again = tmp("supkill-again");
+    assert_ok(&output_in(&again, &strs(&run_args(&v, "lockstep", "1", &[]))));
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&again);
+}
+
+/// A bad spec is a one-line error naming it, before anything starts.
+#[test]
+fn a_bad_fault_spec_is_refused_before_anything_starts() {
+    let v = vehicle("badfault");
+    for (spec, says) in [
+        ("pump:kill@1s", "unknown service"),
+        ("controller:explode@1s", "unknown action"),
+        ("controller:kill@5s", "past the end"),
+        ("controller:kill@1s+1s", "takes no duration"),
+        ("plant:stop@1s", "needs a duration"),
+    ] {
+        for cmd in ["run", "sim"] {
+            let dir = tmp("badfault");
+            let out = output_in(&dir, &["run", "--vehicle", &v, "--duration", "2", "--fault", spec][..].iter().map(|a| if *a == "run" { cmd } else { a }).collect::<Vec<_>>());
+            let err = stderr_of(&out);
+            assert_ne!(out.status.code(), Some(0), "{cmd} {spec}");
+            assert!(err.contains(spec) && err.contains(says), "{cmd} {spec}: {err}");
+            assert_eq!(err.trim().lines().count(), 1, "{err}");
+            assert!(!dir.exists(), "{cmd} {spec}: nothing was started or written");
+        }
+    }
+}
