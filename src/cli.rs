@@ -53,6 +53,9 @@ pub enum Command {
     Paper(crate::command::paper::PaperArgs),
     /// Rewrite a recording.mcap cut short (its writer killed) into a complete file.
     Recover(crate::command::recover::RecoverArgs),
+    /// The standard fault campaign: each service killed and stopped, the controller's
+    /// in-service faults, one short run each; a pass/fail table in faults.md and faults.json.
+    Faults(crate::command::faults::FaultsArgs),
 }
 
 /// How the bridge reaches Zenoh.

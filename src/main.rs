@@ -49,6 +49,7 @@ fn main() -> ExitCode {
         Command::Plot(args) => command::plot::run(args),
         Command::Paper(args) => command::paper::run(args),
         Command::Recover(args) => command::recover::run(args),
+        Command::Faults(args) => command::faults::run(args),
     };
     match result {
         Ok(code) => code,
