@@ -27,11 +27,14 @@ pub struct FaultsArgs {
     #[arg(long, value_enum, default_value = "realtime")]
     pub clock: ClockArg,
     /// Length of each run (s); at least the fault time + 4 s (the 3 s stop and 1 s to show
-    /// recovery).
-    #[arg(long, default_value = "6")]
+    /// recovery). The default leaves a 2 s outage (a 3 s stop, killed at the heartbeat
+    /// timeout and restarted) about 5 s to converge back and 1 s to show it.
+    #[arg(long, default_value = "18")]
     pub duration: f64,
-    /// When each fault is injected (s from the start).
-    #[arg(long, default_value = "2")]
+    /// When each fault is injected (s from the start). The default is after `paper`'s
+    /// thrust-limited transient (settled at about 8 s): before it, a realtime run departs
+    /// from the fault-free one even without a fault, and recovery means nothing.
+    #[arg(long, default_value = "10")]
     pub at: f64,
     /// Output directory (default: runs/faults-<scenario>-<timestamp>): `faults.md`,
     /// `faults.json`, and per case its run directory and `<case>.log`.

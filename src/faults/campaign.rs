@@ -3,8 +3,8 @@
 //! vehicle id `fcNN`), whose `faults.json` and exit status are judged against the
 //! expectations below; `DIR/faults.md` and `DIR/faults.json` hold the table.
 //!
-//! The cases, each fault at `--at` (default 2 s) into a run of `--duration` (default 6 s,
-//! so that the stop of 3 s ends with 1 s left to show recovery): each of plant, controller,
+//! The cases, each fault at `--at` (default 10 s) into a run of `--duration` (default
+//! 18 s): each of plant, controller,
 //! disturbance, recorder and bridge under `kill`, `stop` 300 ms and `stop` 3 s; the
 //! controller under `nan` 100 ms, `late` 1 s at 1500 us, `silent` 300 ms, `stuck` 300 ms
 //! and `reset`. The bridge cases listen on a free loopback port; the others run with
@@ -33,10 +33,16 @@
 //! 2 s), of `stuck` (fresh ticks with the last value: indistinguishable at the plant) and
 //! of `reset` (the integrators restart; nothing is stale).
 //!
-//! Recovery is against the fault-free run, not the reference: in a transient where the
-//! thrust is at its limits (the `paper` scenario until about 8 s) a vehicle set back by a
-//! fault may stay behind the fault-free one until both converge; `--at` and `--duration`
-//! move the faults later or give the runs longer.
+//! Why 10 s and 18 s: recovery is measured against the fault-free run, and `paper` is in
+//! a thrust-limited transient until about 8 s. There, even a fault-free realtime run
+//! departs from the in-process one (its few held commands, 0.4% of the ticks, change the
+//! transient: measured up to 0.035 m and 0.22 rad, back within the 0.01 band only at
+//! 7.4 s), and a vehicle set back by a fault stays behind the fault-free one until both
+//! converge (in process, a controller silent for 300 ms at 2 s is not back within the band
+//! by 6 s; at 10 s it is back after 0.92 s, after 0.27 s for 60 ms, after 4.9 s for a 2 s
+//! outage). After 8 s a fault-free realtime run stays within 7e-6 of the in-process one.
+//! A campaign at `--at 2 --duration 6` runs in a third of the time but its vehicle-side
+//! cases cannot show recovery, and its recorder and bridge cases may not either.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -29,6 +29,10 @@
 //!   recovered (None). `recovered_after_s = (r - at) * DT`: 0 if it never left.
 //! - **Peak error, refused.** Over `[at, max(r, end of the attribution window))`, to the end
 //!   of the run if never recovered.
+//!   The fault-free run is the in-process one; a realtime run matches it closely only
+//!   once the vehicle has settled (see `campaign` for the numbers): a fault during a
+//!   thrust-limited transient is measured against a reference the realtime run itself
+//!   does not follow.
 //! - **Rows lost.** Ticks of `[at, round(duration_s / DT))` with no row in
 //!   `trajectory.csv`.
 
