@@ -15,7 +15,9 @@
 //! - **Which plant bits belong to which service.** Controller: `STALE_COMMAND`, `FAILSAFE`,
 //!   `COMMAND_REJECTED`; disturbance: `STALE_DISTURBANCE`, `DISTURBANCE_TIMEOUT`; plant:
 //!   any bit (`PLANT_DOWN` among them); recorder and bridge: none (they do not act on the
-//!   vehicle). `failsafe_after_ms` is the first such tick; `zeroed_after_ms` the first with
+//!   vehicle); none for `stuck` and `reset`, which go on publishing fresh commands (a
+//!   realtime run holds a few commands anyway, 0.4% of the ticks of `paper`: those are
+//!   not theirs). `failsafe_after_ms` is the first such tick; `zeroed_after_ms` the first with
 //!   the input zeroed (`FAILSAFE`; `DISTURBANCE_TIMEOUT` for the disturbance; `FAILSAFE` or
 //!   `PLANT_DOWN` for the plant).
 //! - **Detection.** The supervisor's when it saw the fault; otherwise the plant's first
@@ -161,7 +163,11 @@ pub fn entry(o: &Observed, run: &Recording, fault_free: &[[f64; 6]], rules: &Rul
     let at = ((o.at_s / DT).round().max(0.0) as u64).min(n);
     let active_end = active_end(o, at, n);
     let window_end = active_end.saturating_add(rules.timeout_ticks + 2).min(n);
-    let (any, zeroed) = plant_bits(&o.service);
+    let (any, zeroed) = match FaultAction::from_name(&o.action) {
+        // Fresh commands go on: a held one meanwhile (realtime has a few) is not theirs.
+        Some(FaultAction::Stuck | FaultAction::Reset) => (0, 0),
+        _ => plant_bits(&o.service),
+    };
     let status = |k: u64| run.status.get(k as usize).copied().flatten().unwrap_or(0);
     let first = |mask: u32| (at..window_end).find(|&k| mask != 0 && status(k) & mask != 0);
     let ms = |k: u64| (k - at) as f64 * DT * 1e3;
@@ -617,6 +623,11 @@ mod tests {
         assert_eq!((e.detected_by.as_ref(), e.failsafe_after_ms), (None, None));
         d.service = "recorder".into();
         let e = &analyse(&s, &dir, std::slice::from_ref(&d)).unwrap()[0];
+        assert_eq!((e.detected_by.as_ref(), e.failsafe_after_ms), (None, None));
+        // Nor are they a stuck controller's, which goes on publishing fresh commands.
+        let mut stuck = stop.clone();
+        stuck.action = "stuck".into();
+        let e = &analyse(&s, &dir, std::slice::from_ref(&stuck)).unwrap()[0];
         assert_eq!((e.detected_by.as_ref(), e.failsafe_after_ms), (None, None));
         // A stale tick only long after a fault is not put down to it.
         let mut late = stop.clone();
