@@ -797,6 +797,96 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// A stand-in for `auv` that prints its arguments, writes `report` (if any) as the
+    /// run's faults.json, and exits with `code` after saying why on stderr.
+    fn fake_auv(dir: &Path, name: &str, report: Option<&FaultReport>, code: i32) -> PathBuf {
+        use std::os::unix::fs::PermissionsExt;
+        let json = report.map_or(String::new(), |r| serde_json::to_string(r).unwrap());
+        let script = format!(
+            "#!/bin/sh\necho \"$@\"\nout=\nprev=\nfor a in \"$@\"; do [ \"$prev\" = --out ] && out=$a; prev=$a; done\n\
+             mkdir -p \"$out\"\n{}\necho 'auv: vehicle fc01: the plant died' >&2\necho 'wrote it'\nexit {code}\n",
+            if json.is_empty() {
+                String::new()
+            } else {
+                format!("cat > \"$out/faults.json\" <<'EOF'\n{json}\nEOF")
+            }
+        );
+        let path = dir.join(name);
+        std::fs::write(&path, script).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+        path
+    }
+
+    #[test]
+    fn a_case_runs_auv_run_with_its_fault_and_is_judged_on_what_it_wrote() {
+        let dir = std::env::temp_dir().join(format!("auv-faults-run-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let cases = standard(10.0, true);
+        let (i, recorder) = cases
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.name == "recorder-kill")
+            .unwrap();
+        let mut plan = Plan {
+            exe: fake_auv(&dir, "good", Some(&report(good(recorder))), 0),
+            scenario_arg: "paper".into(),
+            clock: RT,
+            duration_s: 18.0,
+            command_timeout_ms: T,
+            out: dir.join("out"),
+        };
+        std::fs::create_dir_all(&plan.out).unwrap();
+        let log_of = |c: &Case| plan_log(&dir.join("out"), c);
+        let r = plan.run_case(i, recorder, log_of(recorder));
+        assert!(r.pass, "{r:?}");
+        assert_eq!(
+            (r.exit.code, r.entry.as_ref().map(|e| e.service.as_str())),
+            (Some(0), Some("recorder"))
+        );
+        let log = std::fs::read_to_string(dir.join("out/recorder-kill.log")).unwrap();
+        let want = format!(
+            "run --scenario paper --clock realtime --duration 18 --fault recorder:kill@10s --out {} --overwrite --vehicle fc{:02} --no-bridge",
+            dir.join("out/recorder-kill").display(),
+            i + 1
+        );
+        assert!(log.starts_with(&want), "{log}");
+        assert!(
+            log.contains("auv: vehicle fc01: the plant died"),
+            "stderr too: {log}"
+        );
+        // A bridge case listens on a loopback port instead of --no-bridge.
+        let bridge = cases.iter().find(|c| c.name == "bridge-stop-3s").unwrap();
+        let r = plan.run_case(12, bridge, log_of(bridge));
+        let log = std::fs::read_to_string(dir.join("out/bridge-stop-3s.log")).unwrap();
+        assert!(
+            log.contains(" --zenoh-listen tcp/127.0.0.1:") && !log.contains("--no-bridge"),
+            "{log}"
+        );
+        // Its report (the good script's) is the recorder's: the planned fault is missing.
+        assert!(
+            r.reasons
+                .contains(&"the planned fault is not in faults.json".to_string()),
+            "{r:?}"
+        );
+        // A run that fails says why, from its stderr, and an earlier report does not count.
+        plan.exe = fake_auv(&dir, "bad", None, 3);
+        let r = plan.run_case(i, recorder, log_of(recorder));
+        assert_eq!(
+            r.reasons,
+            [
+                "exit 3: auv: vehicle fc01: the plant died",
+                "no faults.json: the run wrote none"
+            ]
+        );
+        assert!(!r.pass);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    fn plan_log(out: &Path, c: &Case) -> std::fs::File {
+        std::fs::File::create(out.join(format!("{}.log", c.name))).unwrap()
+    }
+
     #[test]
     fn the_markdown_table_has_a_row_per_case_and_says_why_one_failed() {
         let a = case("controller-kill");
