@@ -60,7 +60,11 @@ fn status(dir: &Path) -> Vec<(u64, u32, i64)> {
         .iter()
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            (f[0].parse().unwrap(), f[2].parse().unwrap(), f[5].parse().unwrap())
+            (
+                f[0].parse().unwrap(),
+                f[2].parse().unwrap(),
+                f[5].parse().unwrap(),
+            )
         })
         .collect()
 }
@@ -87,10 +91,16 @@ fn in_lockstep_a_killed_service_leaves_no_trace() {
         );
         let r = faults_json(&dir);
         let f = &r["faults"][0];
-        assert_eq!((f["service"].as_str(), f["action"].as_str()), (Some(service), Some("kill")));
+        assert_eq!(
+            (f["service"].as_str(), f["action"].as_str()),
+            (Some(service), Some("kill"))
+        );
         assert_eq!(f["planned"], true);
         assert_eq!(f["detected_by"], "supervisor");
-        assert!(f["new_pid"].as_u64().is_some() && f["new_pid"] != f["pid"], "{f}");
+        assert!(
+            f["new_pid"].as_u64().is_some() && f["new_pid"] != f["pid"],
+            "{f}"
+        );
         assert!(f["restarted_after_ms"].as_f64().is_some(), "{f}");
         assert_eq!(r["restarts"][service], 1, "{r}");
         assert_no_leftovers(&v);
@@ -151,10 +161,20 @@ fn in_realtime_each_service_survives_a_sigkill() {
         let out = output_in(&dir, &strs(&run_args(&v, "realtime", "3", &[&spec])));
         assert_completed(&out);
         let err = stderr_of(&out);
-        assert!(err.contains(&format!("the {service} service restarted")), "{err}");
-        assert_eq!(ticks(&dir), (0..3000).collect::<Vec<u64>>(), "{spec}: every tick once, in order");
+        assert!(
+            err.contains(&format!("the {service} service restarted")),
+            "{err}"
+        );
+        assert_eq!(
+            ticks(&dir),
+            (0..3000).collect::<Vec<u64>>(),
+            "{spec}: every tick once, in order"
+        );
         let st = status(&dir);
-        assert_eq!(st.iter().map(|s| s.0).collect::<Vec<_>>(), (0..3000).collect::<Vec<u64>>());
+        assert_eq!(
+            st.iter().map(|s| s.0).collect::<Vec<_>>(),
+            (0..3000).collect::<Vec<u64>>()
+        );
         let r = faults_json(&dir);
         let f = &r["faults"][0];
         assert_eq!(f["rows_lost"], 0, "{f}");
@@ -166,13 +186,12 @@ fn in_realtime_each_service_survives_a_sigkill() {
         match service {
             "plant" => {
                 // The ticks it was down are marked, and they are the ticks after the kill.
-                let down: Vec<u64> = st
-                    .iter()
-                    .filter(|s| s.1 & 32 != 0)
-                    .map(|s| s.0)
-                    .collect();
+                let down: Vec<u64> = st.iter().filter(|s| s.1 & 32 != 0).map(|s| s.0).collect();
                 assert!(!down.is_empty(), "no PLANT_DOWN tick");
-                assert!(down[0] >= at && *down.last().unwrap() <= at + restarted as u64 + 5, "{down:?} {f}");
+                assert!(
+                    down[0] >= at && *down.last().unwrap() <= at + restarted as u64 + 5,
+                    "{down:?} {f}"
+                );
             }
             "controller" => {
                 // Failsafe at most command_timeout + 2 ticks after the last fresh command.
@@ -187,7 +206,10 @@ fn in_realtime_each_service_survives_a_sigkill() {
                     .find(|s| s.0 > last_fresh && s.1 & 2 != 0)
                     .expect("a failsafe after the kill")
                     .0;
-                assert!(failsafe - last_fresh <= 20 + 2, "last fresh {last_fresh}, failsafe {failsafe}");
+                assert!(
+                    failsafe - last_fresh <= 20 + 2,
+                    "last fresh {last_fresh}, failsafe {failsafe}"
+                );
             }
             _ => {}
         }
@@ -229,7 +251,11 @@ fn restart_never_ends_the_run_at_the_first_death() {
     args.extend(["--restart".into(), "never".into()]);
     let out = output_in(&dir, &strs(&args));
     assert_eq!(out.status.code(), Some(3), "{}", stderr_of(&out));
-    assert!(!stderr_of(&out).contains("restarted"), "{}", stderr_of(&out));
+    assert!(
+        !stderr_of(&out).contains("restarted"),
+        "{}",
+        stderr_of(&out)
+    );
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -243,18 +269,32 @@ fn a_long_stop_is_detected_by_the_heartbeat_and_restarted() {
     let dir = tmp("stop");
     let out = output_in(
         &dir,
-        &strs(&run_args(&v, "realtime", "5", &["disturbance:stop@1s+3s", "controller:stop@1s+100ms"])),
+        &strs(&run_args(
+            &v,
+            "realtime",
+            "5",
+            &["disturbance:stop@1s+3s", "controller:stop@1s+100ms"],
+        )),
     );
     assert_completed(&out);
     let r = faults_json(&dir);
     let faults = r["faults"].as_array().unwrap();
-    let long = faults.iter().find(|f| f["service"] == "disturbance").unwrap();
+    let long = faults
+        .iter()
+        .find(|f| f["service"] == "disturbance")
+        .unwrap();
     assert_eq!(long["detected_by"], "heartbeat timeout", "{long}");
     let detected = long["detected_after_ms"].as_f64().unwrap();
     assert!((1500.0..3000.0).contains(&detected), "{long}");
     assert!(long["new_pid"].as_u64().is_some(), "{long}");
-    let short = faults.iter().find(|f| f["service"] == "controller").unwrap();
-    assert!(short["new_pid"].is_null(), "a 100 ms stop is ridden out: {short}");
+    let short = faults
+        .iter()
+        .find(|f| f["service"] == "controller")
+        .unwrap();
+    assert!(
+        short["new_pid"].is_null(),
+        "a 100 ms stop is ridden out: {short}"
+    );
     assert_eq!(ticks(&dir).len(), 5000);
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);
@@ -281,12 +321,18 @@ fn a_killed_supervisor_leaves_nothing_behind() {
         .iter()
         .any(|s| service_pid(&v, s).is_some())
     {
-        assert!(killed.elapsed() < Duration::from_secs(5), "services left: {pids:?}");
+        assert!(
+            killed.elapsed() < Duration::from_secs(5),
+            "services left: {pids:?}"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
     assert_no_leftovers(&v);
     let again = tmp("supkill-again");
-    assert_ok(&output_in(&again, &strs(&run_args(&v, "lockstep", "1", &[]))));
+    assert_ok(&output_in(
+        &again,
+        &strs(&run_args(&v, "lockstep", "1", &[])),
+    ));
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&again);
 }
@@ -302,14 +348,24 @@ fn a_bad_fault_spec_is_refused_before_anything_starts() {
         ("controller:kill@1s+1s", "takes no duration"),
         ("plant:stop@1s", "needs a duration"),
     ] {
-        for cmd in ["run", "sim"] {
+        for args in [
+            vec!["run", "--vehicle", &v, "--duration", "2", "--fault", spec],
+            vec!["sim", "--duration", "2", "--fault", spec],
+        ] {
+            let cmd = args[0];
             let dir = tmp("badfault");
-            let out = output_in(&dir, &["run", "--vehicle", &v, "--duration", "2", "--fault", spec][..].iter().map(|a| if *a == "run" { cmd } else { a }).collect::<Vec<_>>());
+            let out = output_in(&dir, &args);
             let err = stderr_of(&out);
             assert_ne!(out.status.code(), Some(0), "{cmd} {spec}");
-            assert!(err.contains(spec) && err.contains(says), "{cmd} {spec}: {err}");
+            assert!(
+                err.contains(spec) && err.contains(says),
+                "{cmd} {spec}: {err}"
+            );
             assert_eq!(err.trim().lines().count(), 1, "{err}");
-            assert!(!dir.exists(), "{cmd} {spec}: nothing was started or written");
+            assert!(
+                !dir.exists(),
+                "{cmd} {spec}: nothing was started or written"
+            );
         }
     }
 }

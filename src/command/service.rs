@@ -40,7 +40,11 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         args.common.out.clone(),
         args.common.overwrite,
         &args.zenoh,
-        if args.rejoin { Join::Rejoin } else { Join::Start },
+        if args.rejoin {
+            Join::Rejoin
+        } else {
+            Join::Start
+        },
     );
     // What a dead supervisor (SIGKILL) left in shared memory goes with the last of us.
     auv_shared::runtime::bus::cleanup_dead_nodes();

@@ -75,7 +75,10 @@ impl FaultDriver {
             });
         }
         for e in self.entries.iter_mut() {
-            if e.action == Some(FaultAction::Stop) && !e.continued && !e.died && tick >= e.until_tick
+            if e.action == Some(FaultAction::Stop)
+                && !e.continued
+                && !e.died
+                && tick >= e.until_tick
             {
                 e.continued = true;
                 if let Some(k) = kids
@@ -109,7 +112,12 @@ impl FaultDriver {
                 && !e.died
                 && matches!(
                     e.action,
-                    Some(FaultAction::Kill | FaultAction::Term | FaultAction::Stop | FaultAction::Hang)
+                    Some(
+                        FaultAction::Kill
+                            | FaultAction::Term
+                            | FaultAction::Stop
+                            | FaultAction::Hang
+                    )
                 )
         });
         match cause {

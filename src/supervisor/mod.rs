@@ -20,8 +20,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use auv_shared::input_faults;
 use auv_shared::messages::{
-    clock_mode, phase, Heartbeat, PlantState, Progress, Resume, RunControl, ServiceKind,
-    Telemetry,
+    clock_mode, phase, Heartbeat, PlantState, Progress, Resume, RunControl, ServiceKind, Telemetry,
 };
 use auv_shared::rundir::RunDir;
 use auv_shared::runtime::bus::{self, publish, Bus};
@@ -134,7 +133,8 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
     let ending;
     let mut kids;
     let mut restarts = restart::Restarts::new(&s.supervision, plan.restart);
-    let faults = auv_shared::faults::resolve_all(&s.faults, s.duration_s).map_err(anyhow::Error::msg)?;
+    let faults =
+        auv_shared::faults::resolve_all(&s.faults, s.duration_s).map_err(anyhow::Error::msg)?;
     let mut driver = inject::FaultDriver::new(faults);
     let beats;
     let wall_s;

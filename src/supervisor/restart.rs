@@ -57,7 +57,12 @@ impl Restarts {
 
     /// `name` died (or, `clean`, exited with status 0 before the run's end): the backoff
     /// before its restart, or why there is none. A granted restart is counted.
-    pub fn grant(&mut self, name: &'static str, clean: bool, now: Instant) -> Result<Duration, Refusal> {
+    pub fn grant(
+        &mut self,
+        name: &'static str,
+        clean: bool,
+        now: Instant,
+    ) -> Result<Duration, Refusal> {
         let p = self.policy(name);
         match p.restart {
             Restart::Never => return Err(Refusal::Never),
@@ -67,7 +72,10 @@ impl Restarts {
         }
         let window = Duration::from_secs_f64(p.window_s);
         let recent = self.recent.entry(name).or_default();
-        while recent.front().is_some_and(|t| now.duration_since(*t) > window) {
+        while recent
+            .front()
+            .is_some_and(|t| now.duration_since(*t) > window)
+        {
             recent.pop_front();
         }
         if recent.len() as u32 >= p.max_restarts {
@@ -101,7 +109,9 @@ mod tests {
         ));
         assert!(r.grant("plant", false, t0).is_ok(), "per service");
         // After the window, the budget is back.
-        assert!(r.grant("controller", false, t0 + Duration::from_secs(2)).is_ok());
+        assert!(r
+            .grant("controller", false, t0 + Duration::from_secs(2))
+            .is_ok());
         assert_eq!(r.counts["controller"], 3);
     }
 

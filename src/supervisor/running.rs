@@ -94,7 +94,10 @@ impl Running<'_> {
                         self.t_s()
                     );
                 }
-                match self.restarts.grant(name, exit == Exit::Code(0), Instant::now()) {
+                match self
+                    .restarts
+                    .grant(name, exit == Exit::Code(0), Instant::now())
+                {
                     Ok(backoff) => due.push((Instant::now() + backoff, i)),
                     Err(why) if name == "bridge" => {
                         if why != Refusal::Never {
@@ -154,8 +157,7 @@ impl Running<'_> {
                 if let Some((name, pid)) = self.mon.silent_service(self.kids, HUNG_AFTER) {
                     let t_s = self.t_s();
                     let planned = self.driver.expects_silence(name, pid);
-                    if self.restarts.policy(name).restart == auv_shared::scenario::Restart::Never
-                    {
+                    if self.restarts.policy(name).restart == auv_shared::scenario::Restart::Never {
                         return Ending::Hung { name, pid, t_s };
                     }
                     self.driver.death(

@@ -144,7 +144,10 @@ mod resume_tests {
         let ra = a.evaluate(&x, &r.sample(0.2)).unwrap();
         let rb = b.evaluate(&x, &r.sample(0.2)).unwrap();
         assert_eq!(ra, rb);
-        assert!(ra.i.iter().any(|v| *v != 0.0), "the integral is not trivial");
+        assert!(
+            ra.i.iter().any(|v| *v != 0.0),
+            "the integral is not trivial"
+        );
         // Cold: not the same.
         let mut c = PidFtsmc::new(model, s.actuator.limits(), g);
         c.reset();

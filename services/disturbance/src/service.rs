@@ -2,9 +2,9 @@
 //! `d_k` at once.
 
 use anyhow::Result;
+use auv_shared::faults::{resolve_all, Injector};
 use auv_shared::messages::{DisturbanceWrench, ServiceKind};
 use auv_shared::runtime::core::ServiceCore;
-use auv_shared::faults::{resolve_all, Injector};
 use auv_shared::runtime::follower::{follow, FollowOptions};
 use auv_shared::runtime::input::{ProgressInput, StateInput};
 use auv_shared::runtime::names;

@@ -157,7 +157,10 @@ impl InputGate {
     /// k-1 -> k (`command_tick`: the command's tick, `u64::MAX` for none), as if they had
     /// just been admitted. The next inputs are then news as they would have been.
     pub fn resume(&mut self, k: u64, command_tick: u64, tau: &Vector6, d: &Vector6, fresh_d: bool) {
-        if let (Some(tick), Ok(tau)) = ((command_tick != u64::MAX).then_some(command_tick), self.limits.admit(tau)) {
+        if let (Some(tick), Ok(tau)) = (
+            (command_tick != u64::MAX).then_some(command_tick),
+            self.limits.admit(tau),
+        ) {
             self.cmd.value = tau;
             self.cmd.tick = Some(tick);
             self.cmd.seen = Some(tick);
@@ -231,12 +234,18 @@ mod tests {
         let mut g = InputGate::new(ActuatorLimits::UNLIMITED, 20);
         assert_eq!(g.offer_command(1, 0, &v(1.0), 0), Offer::Admitted);
         g.offer_disturbance(1, 0, &v(0.0), 0);
-        assert_eq!(g.offer_command(2, 1, &v(9.0), command_status::WITHHELD), Offer::Withheld);
+        assert_eq!(
+            g.offer_command(2, 1, &v(9.0), command_status::WITHHELD),
+            Offer::Withheld
+        );
         g.offer_disturbance(2, 1, &v(0.0), 0);
         assert!(g.has_inputs_for(2));
         let a = g.apply(2);
         assert_eq!(a.tau.get()[0], 1.0);
-        assert_eq!(a.status & input_status::STALE_COMMAND, input_status::STALE_COMMAND);
+        assert_eq!(
+            a.status & input_status::STALE_COMMAND,
+            input_status::STALE_COMMAND
+        );
     }
 
     /// A resumed gate goes on as the one it replaces.
@@ -340,7 +349,10 @@ mod tests {
 
         // A non-finite pair at tick 1: both refused, the ones of tick 0 are held.
         assert_eq!(g.offer_command(2, 1, &v(f64::NAN), 0), Offer::Refused);
-        assert_eq!(g.offer_disturbance(2, 1, &v(f64::INFINITY), 0), Offer::Refused);
+        assert_eq!(
+            g.offer_disturbance(2, 1, &v(f64::INFINITY), 0),
+            Offer::Refused
+        );
         let held = g.apply(2);
         assert_eq!((held.tau, held.d), (a.tau, a.d));
         assert_eq!(

@@ -19,12 +19,12 @@ use auv_shared::messages::{
 };
 use auv_shared::model::Model;
 use auv_shared::runtime::clock::{now_ns, ClockMode, TICK_NS};
-use auv_shared::runtime::handshake::Start;
-use auv_shared::runtime::rejoin::{await_resume, Join};
 use auv_shared::runtime::core::ServiceCore;
+use auv_shared::runtime::handshake::Start;
 use auv_shared::runtime::input::{Input, ProgressInput};
 use auv_shared::runtime::names;
 use auv_shared::runtime::output::Output;
+use auv_shared::runtime::rejoin::{await_resume, Join};
 use auv_shared::runtime::stats::TickStats;
 use auv_shared::runtime::stop::StopFlag;
 use auv_shared::runtime::tick_loop::{Flow, Poll, TickContext, TickLoop, Ticker, Trigger};
@@ -248,9 +248,10 @@ fn rejoin(
     stats: &mut TickStats,
 ) -> u64 {
     let k = last.tick;
-    plant
-        .plant
-        .resume(State::new(Vector6::from(last.eta), Vector6::from(last.nu)), k);
+    plant.plant.resume(
+        State::new(Vector6::from(last.eta), Vector6::from(last.nu)),
+        k,
+    );
     let fresh_d = last.input_status
         & (input_status::STALE_DISTURBANCE | input_status::DISTURBANCE_TIMEOUT)
         == 0;

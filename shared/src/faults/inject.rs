@@ -224,7 +224,12 @@ mod tests {
     #[test]
     fn faults_act_on_exactly_their_ticks() {
         let mut i = inj(
-            &["controller:nan@1s+2ms", "controller:reset@3s", "plant:late@1s:1ms", "controller:kill@1s"],
+            &[
+                "controller:nan@1s+2ms",
+                "controller:reset@3s",
+                "plant:late@1s:1ms",
+                "controller:kill@1s",
+            ],
             ServiceKind::Controller,
         );
         assert!(!i.at(999).any());

@@ -155,7 +155,9 @@ impl std::str::FromStr for FaultSpec {
     /// `SERVICE:ACTION@TIME[+DURATION][:ARG]`; [`FaultSpec::check`] says whether it fits a
     /// run.
     fn from_str(spec: &str) -> Result<Self, String> {
-        let err = |why: String| format!("--fault {spec}: {why} (SERVICE:ACTION@TIME[+DURATION][:ARG], e.g. controller:kill@3s)");
+        let err = |why: String| {
+            format!("--fault {spec}: {why} (SERVICE:ACTION@TIME[+DURATION][:ARG], e.g. controller:kill@3s)")
+        };
         let (service, rest) = spec
             .split_once(':')
             .ok_or_else(|| err("no `:` after the service".into()))?;
@@ -217,16 +219,21 @@ impl FaultSpec {
                 "`{}` does not apply to the {} (only to: {})",
                 a.name(),
                 self.service,
-                a.services().iter().map(|s| s.name()).collect::<Vec<_>>().join(", ")
+                a.services()
+                    .iter()
+                    .map(|s| s.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ));
         }
         if !self.at_s.is_finite() || self.at_s < 0.0 {
-            return Err(format!("the time {} s is not a time from the start", self.at_s));
+            return Err(format!(
+                "the time {} s is not a time from the start",
+                self.at_s
+            ));
         }
         match (a.duration_rule(), self.duration_s) {
-            (None, Some(_)) => {
-                return Err(format!("`{}` takes no duration (+DURATION)", a.name()))
-            }
+            (None, Some(_)) => return Err(format!("`{}` takes no duration (+DURATION)", a.name())),
             (Some(true), None) => {
                 return Err(format!("`{}` needs a duration (+DURATION)", a.name()))
             }
@@ -240,7 +247,9 @@ impl FaultSpec {
                 return Err("`late` needs the extra time per tick (:ARG, e.g. :1500us)".into())
             }
             (FaultAction::Late, Some(l)) if !(l.is_finite() && l > 0.0 && l <= 1.0) => {
-                return Err(format!("the extra time {l} s per tick: expected 0 < ARG <= 1 s"))
+                return Err(format!(
+                    "the extra time {l} s per tick: expected 0 < ARG <= 1 s"
+                ))
             }
             (FaultAction::Late, _) => {}
             (_, Some(_)) => return Err(format!("`{}` takes no argument (:ARG)", a.name())),
@@ -296,14 +305,23 @@ mod tests {
     #[test]
     fn the_examples_of_the_issue_parse() {
         let k = p("controller:kill@3s").unwrap();
-        assert_eq!((k.action, k.at_s, k.duration_s), (FaultAction::Kill, 3.0, None));
+        assert_eq!(
+            (k.action, k.at_s, k.duration_s),
+            (FaultAction::Kill, 3.0, None)
+        );
         let s = p("plant:stop@2s+300ms").unwrap();
         assert_eq!(s.duration_s, Some(0.3));
         let n = p("controller:nan@5s+100ms").unwrap();
         let f = n.resolve(10.0).unwrap();
         assert_eq!((f.at_tick, f.until_tick), (5000, 5100));
-        let l = p("controller:late@4s+1s:1500us").unwrap().resolve(10.0).unwrap();
-        assert_eq!((l.at_tick, l.until_tick, l.late_ns), (4000, 5000, 1_500_000));
+        let l = p("controller:late@4s+1s:1500us")
+            .unwrap()
+            .resolve(10.0)
+            .unwrap();
+        assert_eq!(
+            (l.at_tick, l.until_tick, l.late_ns),
+            (4000, 5000, 1_500_000)
+        );
         let r = p("controller:reset@3s").unwrap().resolve(10.0).unwrap();
         assert_eq!((r.at_tick, r.until_tick), (3000, 3001));
         let h = p("recorder:hang@1s").unwrap().resolve(10.0).unwrap();
@@ -336,7 +354,11 @@ mod tests {
 
     #[test]
     fn a_spec_prints_as_it_parses() {
-        for s in ["controller:late@4s+1s:1500us", "plant:stop@2.5s+300ms", "controller:kill@3s"] {
+        for s in [
+            "controller:late@4s+1s:1500us",
+            "plant:stop@2.5s+300ms",
+            "controller:kill@3s",
+        ] {
             let f = p(s).unwrap();
             assert_eq!(p(&f.to_string()).unwrap(), f, "{s} -> {f}");
         }

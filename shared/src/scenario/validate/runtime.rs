@@ -1,12 +1,12 @@
 //! `[runtime]`, `[bridge]`, `[supervision]` and `[recording]`: what the service processes
 //! are told to do.
 
-use crate::scenario::Scenario;
 use super::check::{fail, within, Check};
 use crate::runtime::cpus;
 use crate::scenario::schema::{
     BridgeSection, RecordingSection, RuntimeSection, SupervisionSection,
 };
+use crate::scenario::Scenario;
 use crate::DT;
 
 pub(super) fn runtime(r: &RuntimeSection) -> Check {
@@ -99,7 +99,14 @@ pub(super) fn supervision(s: &SupervisionSection) -> Check {
         1.0,
         "a fraction 0 <= f <= 1",
     )?;
-    for name in ["", "plant", "controller", "disturbance", "recorder", "bridge"] {
+    for name in [
+        "",
+        "plant",
+        "controller",
+        "disturbance",
+        "recorder",
+        "bridge",
+    ] {
         let p = s.policy_of(name);
         let key = |k: &str| {
             if name.is_empty() {
@@ -109,10 +116,25 @@ pub(super) fn supervision(s: &SupervisionSection) -> Check {
             }
         };
         if p.max_restarts > 1000 {
-            return fail(&key("max_restarts"), format!("{}: expected 0 to 1000", p.max_restarts));
+            return fail(
+                &key("max_restarts"),
+                format!("{}: expected 0 to 1000", p.max_restarts),
+            );
         }
-        within(&key("window_s"), &[p.window_s], 0.001, 1e6, "0.001 to 1e6 s")?;
-        within(&key("backoff_ms"), &[p.backoff_ms], 0.0, 60_000.0, "0 to 60000 ms")?;
+        within(
+            &key("window_s"),
+            &[p.window_s],
+            0.001,
+            1e6,
+            "0.001 to 1e6 s",
+        )?;
+        within(
+            &key("backoff_ms"),
+            &[p.backoff_ms],
+            0.0,
+            60_000.0,
+            "0 to 60000 ms",
+        )?;
     }
     Ok(())
 }
