@@ -280,7 +280,10 @@ fn death_time(stderr: &str, name: &str) -> f64 {
 /// moment that has nothing to do with when the recorder last wrote. Also returns the
 /// time from the kill to the end of `auv run`.
 fn run_and_kill(v: &str, dir: &std::path::Path, name: &str) -> (std::process::Output, Duration) {
-    let run = spawn_in(dir, &strs(&realtime(v, "6")));
+    // Without restarts (tests/faults.rs has them): what a death does to the run.
+    let mut args = realtime(v, "6");
+    args.extend(["--restart".to_string(), "never".to_string()]);
+    let run = spawn_in(dir, &strs(&args));
     let pid = wait_for_pid(v, name, Duration::from_secs(10));
     wait_for_lines(&dir.join("trajectory.csv"), 500, Duration::from_secs(20));
     std::thread::sleep(Duration::from_millis(1730));
@@ -347,7 +350,9 @@ fn a_stopped_recorder_is_detected() {
     let _serial = serial();
     let v = vehicle("recstop");
     let dir = tmp("recstop");
-    let run = spawn_in(&dir, &strs(&realtime(&v, "10")));
+    let mut args = realtime(&v, "10");
+    args.extend(["--restart".to_string(), "never".to_string()]);
+    let run = spawn_in(&dir, &strs(&args));
     let pid = wait_for_pid(&v, "recorder", Duration::from_secs(10));
     wait_for_lines(&dir.join("trajectory.csv"), 500, Duration::from_secs(20));
     signal(pid, libc::SIGSTOP);

@@ -200,7 +200,17 @@ fn a_recorder_killed_mid_run_leaves_a_recording_that_recover_completes() {
     let dir = tmp("mcap-kill");
     let run = common::spawn_in(
         &dir,
-        &["run", "--no-bridge", "--duration", "6", "--vehicle", &v],
+        // Without restarts: the recording cut short is what `auv recover` is for.
+        &[
+            "run",
+            "--no-bridge",
+            "--duration",
+            "6",
+            "--vehicle",
+            &v,
+            "--restart",
+            "never",
+        ],
     );
     let pid = common::wait_for_pid(&v, "recorder", std::time::Duration::from_secs(10));
     common::wait_for_lines(

@@ -71,6 +71,9 @@ fn a_killed_controller_puts_the_plant_in_failsafe_and_is_reported() {
             "20",
             "--vehicle",
             &v,
+            // The behaviour without restarts (tests/faults.rs has the restarts).
+            "--restart",
+            "never",
             "--out",
         ])
         .arg(&dir)

@@ -75,11 +75,14 @@ impl FaultDriver {
             });
         }
         for e in self.entries.iter_mut() {
-            if e.action == Some(FaultAction::Stop)
-                && !e.continued
-                && !e.died
-                && tick >= e.until_tick
-            {
+            // Also by the wall clock: in lockstep the run's tick stands still while the
+            // stopped process holds the others up.
+            let over = tick >= e.until_tick
+                || e
+                    .obs
+                    .duration_s
+                    .is_some_and(|d| e.injected.elapsed().as_secs_f64() >= d);
+            if e.action == Some(FaultAction::Stop) && !e.continued && !e.died && over {
                 e.continued = true;
                 if let Some(k) = kids
                     .iter()
@@ -181,11 +184,12 @@ impl FaultDriver {
             .filter_map(|e| e.obs.new_pid)
     }
 
-    /// A death nobody injected happened.
+    /// Deaths nobody injected, of the services that act on the vehicle (a bridge that
+    /// dies is restarted and reported, but the 1 kHz services never depended on it).
     pub fn unplanned(&self) -> Vec<&Observed> {
         self.entries
             .iter()
-            .filter(|e| !e.obs.planned)
+            .filter(|e| !e.obs.planned && e.obs.service != "bridge")
             .map(|e| &e.obs)
             .collect()
     }
