@@ -154,11 +154,19 @@ fn in_lockstep_in_service_faults_match_the_simulator() {
 #[test]
 fn in_realtime_each_service_survives_a_sigkill() {
     let _serial = serial();
-    for service in ["plant", "controller", "disturbance", "recorder"] {
+    // The controller at 9 s of 12 s: after the paper's transient, so that its
+    // re-convergence to the fault-free run can be shown (see src/faults/campaign.rs).
+    for (service, at, seconds) in [
+        ("plant", "1.5s", "3"),
+        ("controller", "9s", "12"),
+        ("disturbance", "1.5s", "3"),
+        ("recorder", "1.5s", "3"),
+    ] {
         let v = vehicle(&format!("rk-{service}"));
         let dir = tmp(&format!("realtime-kill-{service}"));
-        let spec = format!("{service}:kill@1.5s");
-        let out = output_in(&dir, &strs(&run_args(&v, "realtime", "3", &[&spec])));
+        let spec = format!("{service}:kill@{at}");
+        let n: u64 = seconds.parse::<u64>().unwrap() * 1000;
+        let out = output_in(&dir, &strs(&run_args(&v, "realtime", seconds, &[&spec])));
         assert_completed(&out);
         let err = stderr_of(&out);
         assert!(
@@ -167,13 +175,13 @@ fn in_realtime_each_service_survives_a_sigkill() {
         );
         assert_eq!(
             ticks(&dir),
-            (0..3000).collect::<Vec<u64>>(),
+            (0..n).collect::<Vec<u64>>(),
             "{spec}: every tick once, in order"
         );
         let st = status(&dir);
         assert_eq!(
             st.iter().map(|s| s.0).collect::<Vec<_>>(),
-            (0..3000).collect::<Vec<u64>>()
+            (0..n).collect::<Vec<u64>>()
         );
         let r = faults_json(&dir);
         let f = &r["faults"][0];
@@ -189,15 +197,17 @@ fn in_realtime_each_service_survives_a_sigkill() {
                 let down: Vec<u64> = st.iter().filter(|s| s.1 & 32 != 0).map(|s| s.0).collect();
                 assert!(!down.is_empty(), "no PLANT_DOWN tick");
                 assert!(
-                    down[0] >= at && *down.last().unwrap() <= at + restarted as u64 + 5,
+                    // The kill lands during a step: its tick is already down.
+                    down[0] + 2 >= at && *down.last().unwrap() <= at + restarted as u64 + 5,
                     "{down:?} {f}"
                 );
             }
             "controller" => {
-                // Failsafe at most command_timeout + 2 ticks after the last fresh command.
+                // Failsafe at most command_timeout + 2 ticks after the last fresh command
+                // (row k's command is fresh when it is tau_k).
                 let last_fresh = st
                     .iter()
-                    .filter(|s| s.0 <= at + 5 && s.2 >= 0 && s.2 as u64 + 1 == s.0)
+                    .filter(|s| s.0 <= at + 5 && s.2 == s.0 as i64)
                     .map(|s| s.0)
                     .max()
                     .unwrap();
@@ -210,6 +220,12 @@ fn in_realtime_each_service_survives_a_sigkill() {
                     failsafe - last_fresh <= 20 + 2,
                     "last fresh {last_fresh}, failsafe {failsafe}"
                 );
+                // The report says the same, from the same file.
+                let zeroed = f["zeroed_after_ms"].as_f64().expect("zeroed_after_ms");
+                assert_eq!(zeroed.round() as u64, failsafe - at, "{f}");
+                // Then the warm restart, and the vehicle back on the fault-free run.
+                let back = f["recovered_after_s"].as_f64().expect("recovered_after_s");
+                assert!(back < 2.0, "{f}");
             }
             _ => {}
         }

@@ -78,8 +78,7 @@ impl FaultDriver {
             // Also by the wall clock: in lockstep the run's tick stands still while the
             // stopped process holds the others up.
             let over = tick >= e.until_tick
-                || e
-                    .obs
+                || e.obs
                     .duration_s
                     .is_some_and(|d| e.injected.elapsed().as_secs_f64() >= d);
             if e.action == Some(FaultAction::Stop) && !e.continued && !e.died && over {

@@ -129,7 +129,7 @@ mod resume_tests {
         let s = load("paper").unwrap();
         let model = Model::new(s.vehicle.clone()).unwrap();
         let g = s.controller.pid_ftsmc.clone().unwrap();
-        let mut a = PidFtsmc::new(model.clone(), s.actuator.limits(), g.clone());
+        let mut a = PidFtsmc::new(model.clone(), ActuatorLimits::UNLIMITED, g.clone());
         let r = AnyReference::from_scenario(&s);
         let mut x = State::new(Vector6::from(s.initial.eta), Vector6::from(s.initial.nu));
         let mut last = None;
@@ -139,7 +139,7 @@ mod resume_tests {
             x.eta += x.nu * DT;
             last = Some(out);
         }
-        let mut b = PidFtsmc::new(model.clone(), s.actuator.limits(), g.clone());
+        let mut b = PidFtsmc::new(model.clone(), ActuatorLimits::UNLIMITED, g.clone());
         b.resume(&last.unwrap());
         let ra = a.evaluate(&x, &r.sample(0.2)).unwrap();
         let rb = b.evaluate(&x, &r.sample(0.2)).unwrap();
@@ -149,7 +149,7 @@ mod resume_tests {
             "the integral is not trivial"
         );
         // Cold: not the same.
-        let mut c = PidFtsmc::new(model, s.actuator.limits(), g);
+        let mut c = PidFtsmc::new(model, ActuatorLimits::UNLIMITED, g);
         c.reset();
         assert_ne!(c.evaluate(&x, &r.sample(0.2)).unwrap(), ra);
     }
