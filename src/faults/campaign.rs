@@ -18,7 +18,8 @@
 //! | all | both | `auv run` exits 0 | every death was injected, and restarted |
 //! | all | both | the planned fault is in `faults.json` | the report covers what was injected |
 //! | all | both | `rows_lost == 0` | the recording loses nothing (publishers' history) |
-//! | every `kill`, every `stop` 3 s | both | detected, `restarted_after_ms` set | the supervisor sees the exit, or the 2 s heartbeat timeout (then kills and restarts) |
+//! | every `kill` | both | detected, `restarted_after_ms` set | the supervisor sees the exit |
+//! | every `stop` 3 s | realtime | detected, `restarted_after_ms` set | the 2 s heartbeat timeout (then the supervisor kills and restarts); in lockstep no heartbeat times out: the stop is waited out |
 //! | controller, disturbance `stop` 300 ms | realtime | detected | the plant sees the commands (the disturbance) go stale |
 //! | controller `kill`, `stop` | realtime | `failsafe_after_ms <= T + 2` ticks; `zeroed_after_ms`, if any, `<= T + 2` ticks | the plant holds, then zeroes, tau within its timeout |
 //! | controller `silent` | both | detected, `failsafe_after_ms <= T + 2` ticks, `zeroed_after_ms`, if any, `<= T + 2` ticks | nothing fresh arrives: held, then failsafe |
@@ -220,8 +221,9 @@ pub fn expect(case: &Case, clock: ClockMode) -> Expect {
     );
     let controller = case.service == "controller";
     let mut e = Expect {
-        detected: action == Some(Kill) || long_stop,
-        restarted: action == Some(Kill) || long_stop,
+        // In lockstep no heartbeat times out: a long stop is waited out (and leaves no trace).
+        detected: action == Some(Kill) || (long_stop && realtime),
+        restarted: action == Some(Kill) || (long_stop && realtime),
         recovered: vehicle,
         untouched: !vehicle,
         no_trace: !realtime && matches!(action, Some(Kill | Stop)),
@@ -672,8 +674,14 @@ mod tests {
             e.restarted_after_ms = None;
         });
         assert_eq!(why, ["not detected", "not restarted"]);
-        let why = reasons("recorder-stop-3s", LS, |e| e.restarted_after_ms = None);
+        let why = reasons("recorder-stop-3s", RT, |e| e.restarted_after_ms = None);
         assert_eq!(why, ["not restarted"]);
+        // In lockstep no heartbeat times out: a long stop is waited out.
+        let why = reasons("recorder-stop-3s", LS, |e| {
+            e.detected_by = None;
+            e.restarted_after_ms = None;
+        });
+        assert!(why.is_empty(), "{why:?}");
         // A short stop is not restarted, nor need the recorder's be detected.
         let why = reasons("recorder-stop-300ms", RT, |e| {
             e.detected_by = None;

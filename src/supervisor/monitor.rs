@@ -62,12 +62,14 @@ impl Monitor {
         self.last[kind as usize] = None;
     }
 
-    /// A heartbeat of `pid` from its tick loop has come.
+    /// A heartbeat of `pid` from its tick loop has come (the bridge, which has no tick of
+    /// the run: any heartbeat).
     pub fn has_ticked(&self, pid: u32) -> bool {
-        self.last
-            .iter()
-            .flatten()
-            .any(|(h, _)| h.pid == pid && h.phase >= phase::RUNNING && h.ticks > 0)
+        self.last.iter().flatten().any(|(h, _)| {
+            h.pid == pid
+                && ((h.phase >= phase::RUNNING && h.ticks > 0)
+                    || (h.service == ServiceKind::Bridge as u32 && h.phase >= phase::READY))
+        })
     }
 
     /// The plant's newest tick (lockstep run time).
