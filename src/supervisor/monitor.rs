@@ -94,16 +94,9 @@ impl Monitor {
                 }
             }
             if let Some(slot) = self.last.get_mut(hb.service as usize) {
-                // A newer tick or phase means the loop is alive.
-                let advanced = slot.is_none_or(|(old, _)| {
-                    old.tick != hb.tick || old.phase != hb.phase || old.ticks != hb.ticks
-                });
-                let seen = if advanced {
-                    Instant::now()
-                } else {
-                    slot.map(|(_, t)| t).unwrap_or_else(Instant::now)
-                };
-                *slot = Some((hb, seen));
+                // Heartbeats come from the loops themselves (a follower waiting for its
+                // input says so, with STATE_MISSING): any heartbeat means the loop is alive.
+                *slot = Some((hb, Instant::now()));
             }
         }
         while let Ok(Some(s)) = self.telemetry.receive() {
@@ -123,13 +116,16 @@ impl Monitor {
         self.last[kind as usize].map(|(h, _)| h.phase).unwrap_or(0)
     }
 
-    /// A running service whose heartbeat has not advanced for `quiet`.
+    /// A running service with no heartbeat for `quiet` (the bridge, which beats once a
+    /// second: for `quiet` + 0.5 s).
     pub fn silent_service(&self, kids: &[Child], quiet: Duration) -> Option<(&'static str, i32)> {
-        for k in kids
-            .iter()
-            .filter(|k| k.exit.is_none() && k.name != "bridge")
-        {
+        for k in kids.iter().filter(|k| k.exit.is_none() && !k.killed_as_hung) {
             let kind = ServiceKind::from_name(k.name)?;
+            let quiet = if kind == ServiceKind::Bridge {
+                quiet + Duration::from_millis(500)
+            } else {
+                quiet
+            };
             if let Some((hb, seen)) = self.last[kind as usize] {
                 if hb.phase == phase::RUNNING && seen.elapsed() > quiet {
                     return Some((k.name, k.pid));

@@ -1,7 +1,7 @@
 //! A recorder restarted by `auv run` goes on with the files its predecessor wrote: the
 //! rows on disk are read back (metrics, input episodes), the files are cut after the last
 //! row both `trajectory.csv` and `status.csv` hold whole, and the states it missed come from
-//! the plant's publisher history (2 s). The cut-short `recording.mcap` is kept as
+//! the plant's publisher history (4 s). The cut-short `recording.mcap` is kept as
 //! [`MCAP_BEFORE`] (the supervisor recovers it); a new one starts at the rejoin.
 
 use std::io::{BufRead, BufReader};

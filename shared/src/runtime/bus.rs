@@ -29,7 +29,7 @@ pub struct TopicSpec {
 /// Data topics at 1 kHz: room for a recorder that never drops a sample (4 s of buffer),
 /// safe overflow so that a slow subscriber never blocks a publisher, and one publisher
 /// only: no second process can speak for the plant or the controller. The last
-/// [`HISTORY`] samples (2 s) go to a subscriber that connects late: a restarted recorder
+/// [`HISTORY`] samples (4 s) go to a subscriber that connects late: a restarted recorder
 /// receives what it missed, a restarted controller the state it must answer.
 pub const DATA: TopicSpec = TopicSpec {
     history: HISTORY,
@@ -37,8 +37,9 @@ pub const DATA: TopicSpec = TopicSpec {
     max_publishers: 1,
     max_subscribers: 8,
 };
-/// Samples a data publisher keeps for subscribers that connect late (2 s at 1 kHz).
-pub const HISTORY: usize = 2048;
+/// Samples a data publisher keeps for subscribers that connect late: 4 s at 1 kHz, more
+/// than the 2 s heartbeat timeout and a restart (within the topic's 4096 of buffer).
+pub const HISTORY: usize = 4000;
 /// The supervisor's [`crate::messages::Resume`] for restarted services.
 pub const RESUME: TopicSpec = TopicSpec {
     history: 8,

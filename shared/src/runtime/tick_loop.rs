@@ -37,6 +37,8 @@ use crate::runtime::wait::Woke;
 
 /// The longest wait without looking at the stop flag (lockstep).
 pub const POLL_NS: u64 = 100_000_000;
+/// A follower with no input sends a heartbeat this often (realtime).
+pub const HEART_WHILE_WAITING_NS: u64 = 100_000_000;
 /// Ticks after which allocation counting starts (connections are set up by then).
 pub const WARMUP_TICKS: u64 = 3;
 /// Realtime: a loop with no last tick of its own gives up this many ticks after the run's
@@ -269,6 +271,7 @@ impl<'a> TickLoop<'a> {
         let epoch_ns = self.ctx.start.epoch_ns;
         let end_ns = self.end_ns();
         let mut last_input_ns = now_ns().max(epoch_ns);
+        let mut last_beat_ns = 0u64;
         loop {
             if last.is_some_and(|l| k > l) {
                 break;
@@ -315,6 +318,12 @@ impl<'a> TickLoop<'a> {
                 }
                 if now.saturating_sub(last_input_ns) > timeout_ns {
                     self.ctx.stats.status |= heartbeat_status::STATE_MISSING;
+                    // Alive, waiting for its input: say so (the supervisor would take a
+                    // silent follower for a hung one while the plant is stopped).
+                    if now.saturating_sub(last_beat_ns) >= HEART_WHILE_WAITING_NS {
+                        last_beat_ns = now;
+                        self.heart.send(self.ctx.stats, crate::messages::phase::RUNNING);
+                    }
                 }
                 if now > end_ns {
                     break;
