@@ -70,19 +70,27 @@ pub struct PlantState {
     pub publish_ns: u64,
 }
 
-/// `tau_k`, computed by the controller from `x_k`.
+/// `tau_k`, computed by the controller from `x_k`, and the controller's states behind it
+/// (`I_k`, `u_r,k`, `s_k`, `s_PID,k`, whether it saturated): the command is what the plant
+/// acted on, so a warm restart resumes from the last command published, exactly, however
+/// the process died (eq. 26; see the controller's `resume`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("auv::Command::v3")]
 pub struct Command {
     pub tick: u64,
     pub status: u32,
-    pub _reserved: u32,
+    /// 1 if any axis was clipped (the integrators held this tick).
+    pub saturated: u32,
     pub tau: [f64; 6],
     /// `publish_ns` of the state this command was computed from.
     pub state_publish_ns: u64,
     /// CLOCK_MONOTONIC time of this command's publish (ns).
     pub publish_ns: u64,
+    pub i: [f64; 6],
+    pub u_r: [f64; 6],
+    pub s: [f64; 6],
+    pub s_pid: [f64; 6],
 }
 
 /// `d_k`, computed by the disturbance injector from `x_k`.
@@ -248,24 +256,24 @@ pub struct Progress {
 }
 
 /// From the supervisor to a restarted service: where the run was when it died (the last
-/// state of the plant and the last telemetry of the controller that the supervisor saw).
+/// state of the plant and the last command of the controller that the supervisor saw).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("auv::Resume::v3")]
 pub struct Resume {
     /// [`ServiceKind`] as u32: who this is for.
     pub service: u32,
-    /// 1: `state` is valid; 2: `telemetry` is valid (bits).
+    /// Which of `state` and `command` are valid ([`resume_valid`] bits).
     pub valid: u32,
     /// The pid of the process this is for (a resume for a dead one is ignored).
     pub pid: u32,
     pub _reserved: u32,
     pub state: PlantState,
-    pub telemetry: Telemetry,
+    pub command: Command,
 }
 
 /// Bits of [`Resume::valid`].
 pub mod resume_valid {
     pub const STATE: u32 = 1 << 0;
-    pub const TELEMETRY: u32 = 1 << 1;
+    pub const COMMAND: u32 = 1 << 1;
 }

@@ -20,7 +20,8 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use auv_shared::input_faults;
 use auv_shared::messages::{
-    clock_mode, phase, Heartbeat, PlantState, Progress, Resume, RunControl, ServiceKind, Telemetry,
+    clock_mode, phase, Command, Heartbeat, PlantState, Progress, Resume, RunControl, ServiceKind,
+    Telemetry,
 };
 use auv_shared::rundir::RunDir;
 use auv_shared::runtime::bus::{self, publish, Bus};
@@ -154,12 +155,14 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
         };
         let stop = StopFlag::install()?;
         kids = spawn_all(&plan)?;
+        let commands = bus.subscriber::<Command>(names::COMMAND, 64)?;
         let mut mon = Monitor::new(
             heartbeats,
             telemetry,
             states,
             std::io::stderr().is_terminal(),
-        );
+        )
+        .with_commands(commands);
         for k in &kids {
             if let Some(kind) = ServiceKind::from_name(k.name) {
                 mon.expect(kind, k.pid as u32);

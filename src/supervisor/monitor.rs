@@ -4,7 +4,9 @@
 use std::io::Write;
 use std::time::{Duration, Instant};
 
-use auv_shared::messages::{phase, plant_status, Heartbeat, PlantState, ServiceKind, Telemetry};
+use auv_shared::messages::{
+    phase, plant_status, Command, Heartbeat, PlantState, ServiceKind, Telemetry,
+};
 use auv_shared::runtime::bus::Sub;
 use auv_shared::runtime::clock::now_ns;
 
@@ -16,14 +18,16 @@ pub struct Monitor {
     state: Sub<PlantState>,
     /// The newest state of the plant (what a restarted plant resumes from).
     pub last_state: Option<PlantState>,
+    command: Option<Sub<Command>>,
+    /// The newest command of the controller (what a warm restart resumes from).
+    pub last_command: Option<Command>,
     last: [Option<(Heartbeat, Instant)>; 5],
     /// The pid of our own child of each kind: heartbeats from any other process are not
     /// ours (none can exist while the instance locks hold, but a heartbeat is not proof).
     pids: [Option<u32>; 5],
     /// Heartbeats ignored because they came from another process.
     pub foreign: u64,
-    /// The newest telemetry of the controller (what a warm restart resumes from).
-    pub tel: Option<Telemetry>,
+    tel: Option<Telemetry>,
     tty: bool,
     last_print: Instant,
     printed: bool,
@@ -41,6 +45,8 @@ impl Monitor {
             telemetry,
             state,
             last_state: None,
+            command: None,
+            last_command: None,
             last: [None; 5],
             pids: [None; 5],
             foreign: 0,
@@ -49,6 +55,12 @@ impl Monitor {
             last_print: Instant::now(),
             printed: false,
         }
+    }
+
+    /// Also keep the controller's newest command.
+    pub fn with_commands(mut self, sub: Sub<Command>) -> Self {
+        self.command = Some(sub);
+        self
     }
 
     /// Take heartbeats of `kind` only from `pid`.
@@ -105,6 +117,11 @@ impl Monitor {
         while let Ok(Some(s)) = self.state.receive() {
             self.last_state = Some(*s.payload());
         }
+        if let Some(c) = &self.command {
+            while let Ok(Some(s)) = c.receive() {
+                self.last_command = Some(*s.payload());
+            }
+        }
     }
 
     /// The last heartbeat of each service seen.
@@ -119,7 +136,10 @@ impl Monitor {
     /// A running service with no heartbeat for `quiet` (the bridge, which beats once a
     /// second: for `quiet` + 0.5 s).
     pub fn silent_service(&self, kids: &[Child], quiet: Duration) -> Option<(&'static str, i32)> {
-        for k in kids.iter().filter(|k| k.exit.is_none() && !k.killed_as_hung) {
+        for k in kids
+            .iter()
+            .filter(|k| k.exit.is_none() && !k.killed_as_hung)
+        {
             let kind = ServiceKind::from_name(k.name)?;
             let quiet = if kind == ServiceKind::Bridge {
                 quiet + Duration::from_millis(500)

@@ -1,7 +1,7 @@
 //! The run after the epoch: the fault schedule, deaths and their restarts, hung services,
 //! and the end. A restarted service rejoins the running epoch (`--rejoin`): the run
 //! control is in its topic's history, and where the run was (the plant's last state, the
-//! controller's last telemetry) goes to it as a [`Resume`].
+//! controller's last command) goes to it as a [`Resume`].
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -199,9 +199,9 @@ impl Running<'_> {
         if let Some(kind) = ServiceKind::from_name(name) {
             self.mon.restarted(kind, new.pid as u32);
             self.mon.drain();
-            let (state, tel) = (self.mon.last_state, self.mon.tel);
+            let (state, command) = (self.mon.last_state, self.mon.last_command);
             let valid = state.map_or(0, |_| resume_valid::STATE)
-                | tel.map_or(0, |_| resume_valid::TELEMETRY);
+                | command.map_or(0, |_| resume_valid::COMMAND);
             publish(
                 self.resume,
                 Resume {
@@ -210,7 +210,7 @@ impl Running<'_> {
                     pid: new.pid as u32,
                     _reserved: 0,
                     state: state.unwrap_or_default(),
-                    telemetry: tel.unwrap_or_default(),
+                    command: command.unwrap_or_default(),
                 },
             );
         }

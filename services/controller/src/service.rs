@@ -22,20 +22,20 @@ use auv_shared::{State, Vector6, DT};
 
 use crate::{AnyController, ControlOutput, Controller};
 
-/// The evaluation a telemetry sample reports (what a warm restart resumes from).
-pub fn output_of(t: &Telemetry) -> ControlOutput {
+/// The evaluation a command was computed with (what a warm restart resumes from).
+pub fn output_of(c: &Command) -> ControlOutput {
     ControlOutput {
-        tau: Vector6::from(t.tau),
-        saturated: t.saturated != 0,
-        e: Vector6::from(t.e),
-        s: Vector6::from(t.s),
-        s_pid: Vector6::from(t.s_pid),
-        u_r: Vector6::from(t.u_r),
-        i: Vector6::from(t.i),
+        tau: Vector6::from(c.tau),
+        saturated: c.saturated != 0,
+        e: Vector6::zeros(),
+        s: Vector6::from(c.s),
+        s_pid: Vector6::from(c.s_pid),
+        u_r: Vector6::from(c.u_r),
+        i: Vector6::from(c.i),
     }
 }
 
-/// `join`: a controller restarted by `auv run` resumes from its last telemetry
+/// `join`: a controller restarted by `auv run` resumes from its last command
 /// (`restart_mode = "warm"`) or from zero (`"cold"`), at the plant's current state.
 pub fn run(
     scenario: &Scenario,
@@ -57,11 +57,11 @@ pub fn run(
     if join == Join::Rejoin {
         let resume = await_resume(bus, ServiceKind::Controller, stop, Duration::from_secs(5))?;
         if scenario.supervision.restart_mode == RestartMode::Warm
-            && resume.valid & resume_valid::TELEMETRY != 0
-            && resume.telemetry.status & command_status::FAULT == 0
+            && resume.valid & resume_valid::COMMAND != 0
+            && resume.command.status & command_status::FAULT == 0
         {
-            controller.resume(&output_of(&resume.telemetry));
-            last_tick = Some(resume.telemetry.tick);
+            controller.resume(&output_of(&resume.command));
+            last_tick = Some(resume.command.tick);
         }
         // The plant connects to us and hands us its state at once.
         cmd_out.nudge();
@@ -109,7 +109,12 @@ pub fn run(
                         Command {
                             tick: x.tick,
                             status,
+                            saturated: out.saturated as u32,
                             tau: out.tau.into(),
+                            i: out.i.into(),
+                            u_r: out.u_r.into(),
+                            s: out.s.into(),
+                            s_pid: out.s_pid.into(),
                             ..Default::default()
                         },
                         Telemetry {

@@ -322,7 +322,8 @@ impl<'a> TickLoop<'a> {
                     // silent follower for a hung one while the plant is stopped).
                     if now.saturating_sub(last_beat_ns) >= HEART_WHILE_WAITING_NS {
                         last_beat_ns = now;
-                        self.heart.send(self.ctx.stats, crate::messages::phase::RUNNING);
+                        self.heart
+                            .send(self.ctx.stats, crate::messages::phase::RUNNING);
                     }
                 }
                 if now > end_ns {
