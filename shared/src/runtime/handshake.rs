@@ -38,7 +38,7 @@ pub fn await_start(
     let t0 = std::time::Instant::now();
     loop {
         heart.send(stats, phase::READY);
-        while let Ok(Some(s)) = sub.receive() {
+        if let Ok(Some(s)) = sub.receive() {
             let c = *s.payload();
             let mode = match c.clock {
                 clock_mode::REALTIME => ClockMode::Realtime,
