@@ -109,6 +109,28 @@ fn in_lockstep_a_killed_service_leaves_no_trace() {
     let _ = std::fs::remove_dir_all(&base);
 }
 
+/// The worst moment for a restart: before the first tick (the supervisor has seen no state
+/// and no command yet; the recorder's files may have no header). Still no trace.
+#[test]
+fn a_kill_before_the_first_tick_leaves_no_trace() {
+    let base = tmp("kill0-base");
+    sim(&base, "2", &[]);
+    for service in ["plant", "controller", "disturbance", "recorder"] {
+        let v = vehicle(&format!("k0-{service}"));
+        let dir = tmp(&format!("kill0-{service}"));
+        let spec = format!("{service}:kill@0s");
+        let out = output_in(&dir, &strs(&run_args(&v, "lockstep", "2", &[&spec])));
+        assert_ok(&out);
+        assert!(
+            same_file(&base.join("trajectory.csv"), &dir.join("trajectory.csv")),
+            "{spec}: trajectory.csv differs from the fault-free auv sim"
+        );
+        assert_no_leftovers(&v);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}
+
 /// The in-service faults act at their exact tick, in process as in the services: a
 /// lockstep run with the fault is byte-identical to `auv sim` with it, and differs from
 /// the fault-free run (so the fault did act).

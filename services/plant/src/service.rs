@@ -205,11 +205,17 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join) -> Result<()> {
         }
         Join::Rejoin => {
             let resume = await_resume(bus, ServiceKind::Plant, stop, Duration::from_secs(5))?;
-            anyhow::ensure!(
-                resume.valid & resume_valid::STATE != 0,
-                "the supervisor has no state of the plant to resume from"
-            );
-            rejoin(&mut plant, &resume.state, scenario, &start, &mut core.stats)
+            // Killed before the supervisor saw a state: x_0 is the scenario's, published
+            // again (the others may never have had it; a duplicate is ignored).
+            let last = if resume.valid & resume_valid::STATE != 0 {
+                resume.state
+            } else {
+                plant.fill(0);
+                plant.msg.publish_ns = now_ns();
+                plant.state.publish(plant.msg, &mut core.stats);
+                plant.msg
+            };
+            rejoin(&mut plant, &last, scenario, &start, &mut core.stats)
         }
     };
     let stats = &mut core.stats;

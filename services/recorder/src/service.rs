@@ -31,11 +31,11 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
     let on_disk = match join {
         Join::Start => None,
         Join::Rejoin => {
-            let d = resume::read(out_dir, scenario)?;
             if out_dir.path().join("recording.mcap").exists() {
                 out_dir.rename("recording.mcap", resume::MCAP_BEFORE)?;
             }
-            Some(d)
+            // Killed before its files had a header: start them afresh.
+            resume::read(out_dir, scenario).ok()
         }
     };
     let (spool, mcap) = writer::start(
