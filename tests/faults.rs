@@ -1,6 +1,7 @@
 //! Faults injected on purpose (issue 8), through real processes: the stack survives them,
 //! restarts what died, loses no row, and reports what happened. Lockstep runs with faults
-//! are byte-identical to the in-process simulator with the same faults.
+//! are byte-identical to the in-process simulator with the same faults. The tests run one
+//! at a time (`serial`): a realtime run must not share the two cores with another stack.
 
 mod common;
 
@@ -77,6 +78,7 @@ fn same_file(a: &Path, b: &Path) -> bool {
 /// any service, with a warm restart, leaves no trace in the trajectory.
 #[test]
 fn in_lockstep_a_killed_service_leaves_no_trace() {
+    let _serial = serial();
     let base = tmp("lockstep-kill-base");
     sim(&base, "3", &[]);
     for service in ["plant", "controller", "disturbance", "recorder"] {
@@ -113,6 +115,7 @@ fn in_lockstep_a_killed_service_leaves_no_trace() {
 /// and no command yet; the recorder's files may have no header). Still no trace.
 #[test]
 fn a_kill_before_the_first_tick_leaves_no_trace() {
+    let _serial = serial();
     let base = tmp("kill0-base");
     sim(&base, "2", &[]);
     for service in ["plant", "controller", "disturbance", "recorder"] {
@@ -136,6 +139,7 @@ fn a_kill_before_the_first_tick_leaves_no_trace() {
 /// the fault-free run (so the fault did act).
 #[test]
 fn in_lockstep_in_service_faults_match_the_simulator() {
+    let _serial = serial();
     let base = tmp("lockstep-fault-base");
     sim(&base, "9", &[]);
     for (i, spec) in [
@@ -283,6 +287,7 @@ fn an_unplanned_death_is_restarted_and_fails_the_run() {
 /// `--restart never` is the behaviour before restarts: the first death ends the run.
 #[test]
 fn restart_never_ends_the_run_at_the_first_death() {
+    let _serial = serial();
     let v = vehicle("never");
     let dir = tmp("never");
     let mut args = run_args(&v, "lockstep", "3", &["controller:kill@1s"]);
@@ -293,6 +298,34 @@ fn restart_never_ends_the_run_at_the_first_death() {
         !stderr_of(&out).contains("restarted"),
         "{}",
         stderr_of(&out)
+    );
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Six deaths within the window of a budget of five: the sixth is not restarted, and the
+/// run exits 3 saying why.
+#[test]
+fn an_exhausted_restart_budget_ends_the_run() {
+    let _serial = serial();
+    let v = vehicle("budget");
+    let dir = tmp("budget");
+    let kills: Vec<String> = ["1", "1.2", "1.4", "1.6", "1.8", "2"]
+        .iter()
+        .map(|t| format!("controller:kill@{t}s"))
+        .collect();
+    let kills: Vec<&str> = kills.iter().map(String::as_str).collect();
+    let out = output_in(&dir, &strs(&run_args(&v, "lockstep", "3", &kills)));
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert_eq!(
+        err.matches("the controller service restarted").count(),
+        5,
+        "{err}"
+    );
+    assert!(
+        err.contains("its restart budget is used up (5 restarts within 10 s)"),
+        "{err}"
     );
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);
@@ -378,6 +411,7 @@ fn a_killed_supervisor_leaves_nothing_behind() {
 /// A bad spec is a one-line error naming it, before anything starts.
 #[test]
 fn a_bad_fault_spec_is_refused_before_anything_starts() {
+    let _serial = serial();
     let v = vehicle("badfault");
     for (spec, says) in [
         ("pump:kill@1s", "unknown service"),
