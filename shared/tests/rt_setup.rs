@@ -35,3 +35,36 @@ fn a_priority_out_of_range_is_a_warning_not_a_panic() {
         );
     }
 }
+
+/// A PM QoS request is in force while it is held and gone when it is dropped (where the
+/// device is writable; elsewhere `hold` is an error, which `rt_setup` turns into a warning).
+#[test]
+fn a_pm_qos_request_holds_while_it_lives() {
+    use auv_shared::runtime::pm_qos::{current_us, PmQos};
+    let Some(before) = current_us() else {
+        eprintln!("no readable /dev/cpu_dma_latency: skipped");
+        return;
+    };
+    match PmQos::hold(3) {
+        Ok(held) => {
+            let now = current_us().unwrap();
+            assert!(now <= 3, "in force: {now} (before {before})");
+            drop(held);
+            // Another process may hold a lower value; ours is gone if the value is not 3
+            // or was 3 or lower already.
+            let after = current_us().unwrap();
+            assert!(
+                after == before || after != 3 || before <= 3,
+                "{before} -> {after}"
+            );
+        }
+        Err(e) => {
+            let rt = RuntimeSection {
+                cpu_dma_latency_us: Some(3),
+                ..RuntimeSection::default()
+            };
+            let w = rt_setup::apply(&rt);
+            assert!(w.iter().any(|w| w.contains("PM QoS")), "{e}: {w:?}");
+        }
+    }
+}

@@ -130,6 +130,15 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
     }
     // The recorder claims the directory; refuse here already what it would refuse.
     RunDir::check(&plan.out, plan.overwrite)?;
+    // Lockstep is a chain of wake-ups, one process after another: on an idle VM each pays
+    // the idle-exit latency of a vCPU. While the run lasts, idle CPUs poll instead (PM QoS
+    // 0, or the scenario's value), where permitted: measured 2.4x faster, and less CPU in
+    // all (README, Performance).
+    let _pm_qos = (plan.clock == ClockMode::Lockstep)
+        .then(|| {
+            auv_shared::runtime::pm_qos::PmQos::hold(s.runtime.cpu_dma_latency_us.unwrap_or(0)).ok()
+        })
+        .flatten();
 
     let ending;
     let mut kids;

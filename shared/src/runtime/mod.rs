@@ -22,6 +22,7 @@ pub mod input;
 pub mod instance;
 pub mod names;
 pub mod output;
+pub mod pm_qos;
 pub mod rejoin;
 pub mod rt_setup;
 pub mod stats;

@@ -1,5 +1,5 @@
-//! Real-time setup of a service process: timer slack always; SCHED_FIFO, mlockall and CPU
-//! affinity when the scenario asks and the OS permits. A refusal is a warning, not an
+//! Real-time setup of a service process: timer slack always; SCHED_FIFO, mlockall, CPU
+//! affinity and PM QoS (`cpu_dma_latency_us`) when the scenario asks and the OS permits. A refusal is a warning, not an
 //! error: the service runs on, and says so in its heartbeat.
 
 use crate::runtime::clock::set_timer_slack_1ns;
@@ -42,6 +42,14 @@ pub fn apply(rt: &RuntimeSection) -> Vec<String> {
             warnings.push(format!(
                 "mlockall refused ({}): pages may fault on the tick",
                 std::io::Error::last_os_error()
+            ));
+        }
+    }
+    if let Some(us) = rt.cpu_dma_latency_us {
+        if let Err(e) = crate::runtime::pm_qos::PmQos::hold_for_life(us) {
+            warnings.push(format!(
+                "PM QoS {us} us refused ({e}): the CPUs may sleep deep between ticks (write access to {} is needed)",
+                crate::runtime::pm_qos::DEVICE
             ));
         }
     }

@@ -470,6 +470,10 @@ pub struct RuntimeSection {
     pub phase_us: PhaseOffsets,
     /// How long a service waits for the run to be started (s); 0: forever (systemd).
     pub start_timeout_s: f64,
+    /// PM QoS: hold `/dev/cpu_dma_latency` at this many us for the life of each service
+    /// (0: idle CPUs poll instead of halting; none: leave the host as it is). A warning and
+    /// `RT_DEGRADED` in the heartbeat where not permitted.
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 impl Default for RuntimeSection {
@@ -484,6 +488,7 @@ impl Default for RuntimeSection {
             cpu: None,
             phase_us: PhaseOffsets::default(),
             start_timeout_s: 30.0,
+            cpu_dma_latency_us: None,
         }
     }
 }

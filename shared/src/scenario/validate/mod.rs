@@ -25,6 +25,7 @@
 //! | `runtime.fifo_priority` | 1 to 99 |
 //! | `runtime.cpu` | a CPU of this machine: 0 <= cpu < `sysconf(_SC_NPROCESSORS_CONF)` |
 //! | `runtime.phase_us.*` | < 1000 us (within the tick) |
+//! | `runtime.cpu_dma_latency_us` | 0 to 10000 us |
 //! | `runtime.start_timeout_s` | 0 <= s <= 1e6 (0: wait forever) |
 //! | `bridge.rates.*` | 0 to 1000 Hz |
 //! | `supervision.max_restarts` (and per service) | 0 to 1000 |

@@ -10,6 +10,15 @@ use crate::scenario::Scenario;
 use crate::DT;
 
 pub(super) fn runtime(r: &RuntimeSection) -> Check {
+    if r.cpu_dma_latency_us.is_some_and(|us| us > 10_000) {
+        return fail(
+            "runtime.cpu_dma_latency_us",
+            format!(
+                "{}: expected 0 to 10000 us",
+                r.cpu_dma_latency_us.unwrap_or(0)
+            ),
+        );
+    }
     if !crate::runtime::names::is_vehicle_id(&r.vehicle_id) {
         return fail(
             "runtime.vehicle_id",
