@@ -45,6 +45,10 @@ pub struct RunArgs {
     /// (a death ends the run, exit 3), `on-failure` (the default), `always`.
     #[arg(long, value_enum)]
     pub restart: Option<RestartArg>,
+    /// Lockstep: do not hold PM QoS (`/dev/cpu_dma_latency` at 0, or the scenario's
+    /// `runtime.cpu_dma_latency_us`) while the run lasts.
+    #[arg(long)]
+    pub no_pm_qos: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -94,6 +98,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         max_no_command,
         restart: args.restart.map(Into::into),
         cli_faults: args.faults.faults.clone(),
+        pm_qos: !args.no_pm_qos,
         scenario,
     };
     supervisor::run(plan)

@@ -54,6 +54,8 @@ pub struct RunPlan {
     pub restart: Option<Restart>,
     /// `--fault` specs, passed on to every service (each takes its own).
     pub cli_faults: Vec<String>,
+    /// Lockstep: hold PM QoS while the run lasts (`--no-pm-qos` clears it).
+    pub pm_qos: bool,
 }
 
 /// Exit status when a service died during the run.
@@ -134,7 +136,7 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
     // the idle-exit latency of a vCPU. While the run lasts, idle CPUs poll instead (PM QoS
     // 0, or the scenario's value), where permitted: measured 2.4x faster, and less CPU in
     // all (README, Performance).
-    let _pm_qos = (plan.clock == ClockMode::Lockstep)
+    let _pm_qos = (plan.clock == ClockMode::Lockstep && plan.pm_qos)
         .then(|| {
             auv_shared::runtime::pm_qos::PmQos::hold(s.runtime.cpu_dma_latency_us.unwrap_or(0)).ok()
         })
