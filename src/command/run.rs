@@ -21,7 +21,7 @@ pub struct RunArgs {
     /// Override the scenario's vehicle id (part of every shared-memory name).
     #[arg(long)]
     pub vehicle: Option<String>,
-    /// Seconds a service gets to stop after SIGTERM before SIGKILL.
+    /// Seconds a service gets to stop after SIGINT (the end of the run) before SIGKILL.
     #[arg(long, default_value = "3")]
     pub grace: f64,
     /// Do not start the Zenoh bridge.
