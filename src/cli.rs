@@ -56,6 +56,9 @@ pub enum Command {
     /// The standard fault campaign: each service killed and stopped, the controller's
     /// in-service faults, one short run each; a pass/fail table in faults.md and faults.json.
     Faults(crate::command::faults::FaultsArgs),
+    /// The host's real-time readiness (preemption, idle states, SCHED_FIFO, mlockall,
+    /// PM QoS, limits, isolated CPUs), each with what changes it, and a wake-up probe.
+    Doctor(crate::command::doctor::DoctorArgs),
 }
 
 /// How the bridge reaches Zenoh.

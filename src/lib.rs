@@ -8,6 +8,7 @@
 pub mod cli;
 pub mod command;
 pub mod faults;
+pub mod host;
 pub mod output;
 pub mod plot;
 

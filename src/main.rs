@@ -50,6 +50,7 @@ fn main() -> ExitCode {
         Command::Paper(args) => command::paper::run(args),
         Command::Recover(args) => command::recover::run(args),
         Command::Faults(args) => command::faults::run(args),
+        Command::Doctor(args) => command::doctor::run(args),
     };
     match result {
         Ok(code) => code,

@@ -2,6 +2,7 @@
 
 pub mod common;
 pub mod compare;
+pub mod doctor;
 pub mod faults;
 pub mod keygen;
 pub mod monitor;
