@@ -59,6 +59,8 @@ fn doctor_reports_every_check_and_a_consistent_probe() {
         }
     }
 
+    assert!(doc["probe"]["memory_locked"].is_boolean(), "{doc}");
+    assert_eq!(doc["probe"]["interval_us"], 1000);
     let n = variant(&doc, "normal");
     assert_eq!(n["status"], "ok", "{n}");
     let p = |k: &str| n[k].as_f64().unwrap_or_else(|| panic!("{k} in {n}"));
@@ -71,15 +73,26 @@ fn doctor_reports_every_check_and_a_consistent_probe() {
     assert!((0.0..=1.0).contains(&late), "{n}");
     let cpus = n["cpus"].as_array().unwrap().len();
     assert!(cpus >= 1);
-    let per_cpu: Vec<u64> = n["samples_per_cpu"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s.as_u64().unwrap())
-        .collect();
-    assert_eq!(per_cpu.len(), cpus, "{n}");
-    assert!(per_cpu.iter().all(|&s| (990..=1010).contains(&s)), "{n}");
-    assert_eq!(n["samples"].as_u64().unwrap(), per_cpu.iter().sum::<u64>());
+    // Every period is either a measured wake or a missed one (skipped, as cyclictest
+    // does): 1000 per CPU in 1 s at 1 ms.
+    let list = |k: &str| -> Vec<u64> {
+        n[k].as_array()
+            .unwrap_or_else(|| panic!("{k} in {n}"))
+            .iter()
+            .map(|s| s.as_u64().unwrap())
+            .collect()
+    };
+    let (samples, missed) = (list("samples_per_cpu"), list("missed_per_cpu"));
+    assert_eq!(n["periods_per_cpu"], 1000, "{n}");
+    assert_eq!(samples.len(), cpus, "{n}");
+    for (s, m) in samples.iter().zip(&missed) {
+        assert!(*s >= 1 && s + m == 1000, "{n}");
+    }
+    assert_eq!(n["samples"].as_u64().unwrap(), samples.iter().sum::<u64>());
+    eprintln!(
+        "probe (normal): {} wakes on {cpus} CPUs, {} periods missed",
+        n["samples"], n["missed"]
+    );
 
     // The other variants either ran, with ordered numbers, or say why not.
     for name in ["normal+pmqos0", "fifo80", "fifo80+pmqos0"] {
@@ -112,21 +125,25 @@ fn no_probe_gives_checks_only_and_bad_durations_are_refused() {
     }
 }
 
-/// The nearest-rank p99 (us) of a cyclictest `-h` histogram (`bucket count` lines);
-/// `None` when the p99 lies in the overflow.
+/// The nearest-rank p99 (us) of a cyclictest `-h` histogram (`bucket count...` lines, one
+/// count column per thread); `None` when the p99 lies in the overflow.
 fn histogram_p99(text: &str) -> Option<u64> {
+    let sum = |words: std::str::SplitWhitespace| -> u64 {
+        words.filter_map(|c| c.parse::<u64>().ok()).sum()
+    };
     let buckets: Vec<(u64, u64)> = text
         .lines()
         .filter(|l| !l.starts_with('#'))
         .filter_map(|l| {
             let mut w = l.split_whitespace();
-            Some((w.next()?.parse().ok()?, w.next()?.parse().ok()?))
+            let us = w.next()?.parse().ok()?;
+            Some((us, sum(w)))
         })
         .collect();
     let total: u64 = text
         .lines()
         .find_map(|l| l.strip_prefix("# Total:"))
-        .and_then(|t| t.trim().parse().ok())
+        .map(|t| sum(t.split_whitespace()))
         .unwrap_or_else(|| buckets.iter().map(|b| b.1).sum());
     let rank = (total as f64 * 0.99).ceil() as u64;
     let mut seen = 0;
@@ -146,6 +163,11 @@ fn the_histogram_reader_finds_the_p99() {
     let h = "000010 000980\n000500 000010\n000900 000010\n# Total: 000001000\n";
     assert_eq!(histogram_p99(h), Some(500));
     assert_eq!(histogram_p99("000010 000900\n# Total: 000001000\n"), None);
+    // Two threads: one column each.
+    let h = "000010 000495 000495\n000700 000005 000005\n# Total: 000000500 000000500\n";
+    assert_eq!(histogram_p99(h), Some(10));
+    let h = "000010 000490 000490\n000700 000010 000010\n# Total: 000000500 000000500\n";
+    assert_eq!(histogram_p99(h), Some(700));
 }
 
 /// Print the probe's p99 beside cyclictest's at the same scheduling (normal priority;
@@ -161,9 +183,20 @@ fn compare_with_cyclictest(doc: &Value) {
         );
         return;
     }
-    for (probe_variant, extra) in [("normal", Some("--laptop")), ("normal+pmqos0", None)] {
+    // The probe runs one thread per CPU; cyclictest -t1 one thread: the third line is
+    // cyclictest the probe's way (-t<cpus> -a, one pinned thread per CPU).
+    let cpus = variant(doc, "normal")["cpus"]
+        .as_array()
+        .map_or(1, Vec::len);
+    let per_cpu = format!("-t{cpus}");
+    let runs: [(&str, &[&str]); 3] = [
+        ("normal", &["-t1", "--laptop"]),
+        ("normal+pmqos0", &["-t1"]),
+        ("normal", &[per_cpu.as_str(), "-a", "--laptop"]),
+    ];
+    for (probe_variant, extra) in runs {
         let mut c = Command::new("cyclictest");
-        c.args(["-q", "-t1", "-i1000", "-l", "1000", "-h", "20000"]);
+        c.args(["-q", "-i1000", "-l", "1000", "-h", "20000"]);
         c.args(extra);
         let out = match c.output() {
             Ok(o) if o.status.success() => o,
@@ -182,9 +215,9 @@ fn compare_with_cyclictest(doc: &Value) {
         let ct = histogram_p99(&String::from_utf8_lossy(&out.stdout));
         let ours = variant(doc, probe_variant)["p99_us"].as_f64();
         eprintln!(
-            "p99 at {probe_variant}: auv doctor probe {} us, cyclictest -t1 -i1000 {} {} us",
+            "p99 at {probe_variant}: auv doctor probe {} us, cyclictest -i1000 {} {} us",
             ours.map_or("-".into(), |v| format!("{v:.1}")),
-            extra.unwrap_or(""),
+            extra.join(" "),
             ct.map_or("> 20000".into(), |v| v.to_string()),
         );
     }

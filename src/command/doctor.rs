@@ -43,17 +43,21 @@ pub fn run(args: DoctorArgs) -> anyhow::Result<ExitCode> {
     if args.json {
         let doc = serde_json::json!({
             "checks": checks,
-            "probe": probe.as_ref().map(|variants| serde_json::json!({
+            "probe": probe.as_ref().map(|p| serde_json::json!({
                 "seconds_per_variant": args.probe_seconds,
                 "interval_us": probe::INTERVAL_NS / 1000,
                 "late_threshold_us": probe::LATE_NS / 1000,
-                "variants": variants,
+                "memory_locked": p.memory_locked,
+                "variants": p.variants,
             })),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else if let Some(variants) = &probe {
+    } else if let Some(p) = &probe {
         println!();
-        print_probe(variants);
+        print_probe(&p.variants);
+        if !p.memory_locked {
+            println!("(memory not locked during the probe: mlockall refused)");
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -113,7 +117,7 @@ fn print_probe(variants: &[probe::VariantResult]) {
         "p99.9".to_string(),
         "max".to_string(),
         ">900us %".to_string(),
-        "samples".to_string(),
+        "wakes".to_string(),
     ]];
     for v in variants {
         if v.status != "ok" {
@@ -128,7 +132,7 @@ fn print_probe(variants: &[probe::VariantResult]) {
             us(v.max_us),
             v.late_900us_fraction
                 .map_or("-".into(), |f| format!("{:.3}", f * 100.0)),
-            format!("{} on CPUs {:?}", v.samples, v.cpus),
+            format!("{} ({} missed) on CPUs {:?}", v.samples, v.missed, v.cpus),
         ]);
     }
     print_table(&rows);

@@ -1,7 +1,9 @@
 //! The wake-up probe (the cyclictest method): one thread per CPU, pinned, sleeping to an
 //! absolute deadline every 1 ms (`clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`); its
 //! lateness (wake - deadline) is the floor under any 1 kHz service on this host, at the
-//! same scheduling. Four variants: normal priority and SCHED_FIFO, each with and without
+//! same scheduling. As cyclictest does, a wake past later deadlines skips them (counted
+//! as missed) rather than catching up: one 15 ms stall is one late wake and 14 missed
+//! periods, not 15 late wakes. Four variants: normal priority and SCHED_FIFO, each with and without
 //! PM QoS (`/dev/cpu_dma_latency` held at 0 while the variant runs).
 
 use std::sync::{Arc, Barrier};
@@ -69,13 +71,21 @@ pub struct VariantResult {
     /// `ok`, or `not permitted: ...`.
     pub status: String,
     pub cpus: Vec<usize>,
+    /// The 1 ms periods each CPU's thread ran for.
+    pub periods_per_cpu: usize,
+    /// Wakes measured (the percentiles are over these).
     pub samples: usize,
     pub samples_per_cpu: Vec<usize>,
+    /// Periods skipped because a wake came after their deadline too.
+    pub missed: u64,
+    pub missed_per_cpu: Vec<u64>,
     pub p50_us: Option<f64>,
     pub p99_us: Option<f64>,
     pub p999_us: Option<f64>,
     pub max_us: Option<f64>,
-    /// The fraction of wakes later than [`LATE_NS`] (0..1).
+    /// The fraction of periods without a wake within [`LATE_NS`] of their deadline (0..1):
+    /// late wakes plus missed periods, over all periods. For a 1 kHz chain, the share of
+    /// ticks that would miss the chain's budget.
     pub late_900us_fraction: Option<f64>,
 }
 
@@ -109,8 +119,11 @@ impl VariantResult {
             pm_qos: v.pm_qos,
             status: format!("not permitted: {why}"),
             cpus: cpus.to_vec(),
+            periods_per_cpu: 0,
             samples: 0,
             samples_per_cpu: vec![0; cpus.len()],
+            missed: 0,
+            missed_per_cpu: vec![0; cpus.len()],
             p50_us: None,
             p99_us: None,
             p999_us: None,
@@ -119,31 +132,63 @@ impl VariantResult {
         }
     }
 
-    /// The summary of the lateness of every CPU's wakes (ns).
-    pub fn from_samples(v: Variant, cpus: &[usize], per_cpu: Vec<Vec<u64>>) -> Self {
-        let samples_per_cpu: Vec<usize> = per_cpu.iter().map(Vec::len).collect();
-        let mut all: Vec<u64> = per_cpu.into_iter().flatten().collect();
+    /// The summary of every CPU's wakes: (lateness in ns of each wake, periods missed),
+    /// over `periods` periods per CPU.
+    pub fn from_samples(
+        v: Variant,
+        cpus: &[usize],
+        periods: usize,
+        per_cpu: Vec<(Vec<u64>, u64)>,
+    ) -> Self {
+        let samples_per_cpu: Vec<usize> = per_cpu.iter().map(|c| c.0.len()).collect();
+        let missed_per_cpu: Vec<u64> = per_cpu.iter().map(|c| c.1).collect();
+        let missed: u64 = missed_per_cpu.iter().sum();
+        let mut all: Vec<u64> = per_cpu.into_iter().flat_map(|c| c.0).collect();
         all.sort_unstable();
+        let all_periods = (periods * cpus.len()) as f64;
+        let late = fraction_above(&all, LATE_NS)
+            .map(|f| (f * all.len() as f64 + missed as f64) / all_periods.max(1.0));
         VariantResult {
             variant: v.name(),
             fifo: v.fifo,
             pm_qos: v.pm_qos,
             status: "ok".into(),
             cpus: cpus.to_vec(),
+            periods_per_cpu: periods,
             samples: all.len(),
             samples_per_cpu,
+            missed,
+            missed_per_cpu,
             p50_us: us(percentile(&all, 0.50)),
             p99_us: us(percentile(&all, 0.99)),
             p999_us: us(percentile(&all, 0.999)),
             max_us: us(all.last().copied()),
-            late_900us_fraction: fraction_above(&all, LATE_NS),
+            late_900us_fraction: late,
         }
     }
 }
 
-/// Run every variant for `seconds` each, one after the other.
-pub fn run_all(seconds: f64) -> Vec<VariantResult> {
-    Variant::ALL.iter().map(|v| run(*v, seconds)).collect()
+/// Every variant, one after the other.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProbeRun {
+    /// Whether the probe's memory was locked (mlockall) while it ran, as cyclictest does.
+    pub memory_locked: bool,
+    pub variants: Vec<VariantResult>,
+}
+
+/// Run every variant for `seconds` each, one after the other, with the memory locked
+/// where permitted (as cyclictest does: a page fault is not the host's wake-up latency).
+pub fn run_all(seconds: f64) -> ProbeRun {
+    // SAFETY: plain syscalls; munlockall undoes mlockall below.
+    let memory_locked = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0;
+    let variants = Variant::ALL.iter().map(|v| run(*v, seconds)).collect();
+    if memory_locked {
+        unsafe { libc::munlockall() };
+    }
+    ProbeRun {
+        memory_locked,
+        variants,
+    }
 }
 
 /// Run one variant for `seconds` on every CPU this process may use.
@@ -179,30 +224,47 @@ pub fn run(v: Variant, seconds: f64) -> VariantResult {
             Err(_) => return VariantResult::refused(v, &cpus, "a probe thread panicked".into()),
         }
     }
-    VariantResult::from_samples(v, &cpus, per_cpu)
+    VariantResult::from_samples(v, &cpus, wakes, per_cpu)
 }
 
-/// One CPU's probe: pin, set the scheduling, then `wakes` absolute 1 ms sleeps. Every
-/// thread reaches the barrier (even when its setup failed) so the others never wait for
-/// ever; a failure is returned after it.
+/// One CPU's probe: pin, set the scheduling, then absolute 1 ms sleeps over `periods`
+/// periods; returns each wake's lateness (ns) and the periods missed. Every thread
+/// reaches the barrier (even when its setup failed) so the others never wait for ever; a
+/// failure is returned after it.
 fn probe_thread(
     cpu: usize,
     fifo: bool,
-    wakes: usize,
+    periods: usize,
     barrier: &Barrier,
-) -> Result<Vec<u64>, String> {
+) -> Result<(Vec<u64>, u64), String> {
     let setup = setup_thread(cpu, fifo);
     // Touch every page before the first deadline: no page fault inside the loop.
-    let mut lateness = vec![u64::MAX; wakes];
+    let mut lateness = vec![u64::MAX; periods];
     barrier.wait();
     setup?;
+    let periods = periods as u64;
     let start = now_ns() + INTERVAL_NS;
-    for (i, slot) in lateness.iter_mut().enumerate() {
-        let deadline = start + i as u64 * INTERVAL_NS;
+    let (mut i, mut n, mut missed) = (0u64, 0usize, 0u64);
+    while i < periods {
+        let deadline = start + i * INTERVAL_NS;
         sleep_until_ns(deadline);
-        *slot = now_ns().saturating_sub(deadline);
+        let now = now_ns();
+        if now < deadline {
+            continue; // woken early (a signal): sleep again to the same deadline
+        }
+        lateness[n] = now - deadline;
+        n += 1;
+        let next = next_period(start, now, i).min(periods);
+        missed += next - i - 1;
+        i = next;
     }
-    Ok(lateness)
+    lateness.truncate(n);
+    Ok((lateness, missed))
+}
+
+/// The first period after `i` whose deadline (`start + j ms`) is not yet past at `now`.
+pub fn next_period(start: u64, now: u64, i: u64) -> u64 {
+    (now.saturating_sub(start) / INTERVAL_NS + 1).max(i + 1)
 }
 
 fn setup_thread(cpu: usize, fifo: bool) -> Result<(), String> {
@@ -267,26 +329,42 @@ mod tests {
     #[test]
     fn a_summary_in_microseconds_over_all_cpus() {
         let v = Variant::ALL[0];
-        let r =
-            VariantResult::from_samples(v, &[0, 1], vec![vec![1_000, 3_000], vec![2_000, 950_000]]);
-        assert_eq!(r.samples, 4);
-        assert_eq!(r.samples_per_cpu, vec![2, 2]);
-        assert_eq!(r.p50_us, Some(2.0));
+        let r = VariantResult::from_samples(
+            v,
+            &[0, 1],
+            4,
+            vec![(vec![1_000, 3_000, 5_000], 1), (vec![2_000, 950_000], 2)],
+        );
+        assert_eq!(r.samples, 5);
+        assert_eq!(r.samples_per_cpu, vec![3, 2]);
+        assert_eq!((r.missed, r.missed_per_cpu.clone()), (3, vec![1, 2]));
+        assert_eq!(r.p50_us, Some(3.0));
         assert_eq!(r.max_us, Some(950.0));
-        assert_eq!(r.late_900us_fraction, Some(0.25));
+        // One late wake and three missed periods of eight.
+        assert_eq!(r.late_900us_fraction, Some(0.5));
         assert_eq!(r.variant, "normal");
         assert_eq!(Variant::ALL[3].name(), "fifo80+pmqos0");
+    }
+
+    #[test]
+    fn a_late_wake_skips_the_deadlines_already_past() {
+        let ms = INTERVAL_NS;
+        // On time, or late within the period: the next period.
+        assert_eq!(next_period(0, 3 * ms + 10, 3), 4);
+        // 2.5 ms late for period 3: periods 4 and 5 are past, 6 is next.
+        assert_eq!(next_period(0, 5 * ms + ms / 2, 3), 6);
+        // Never backwards, even with a clock read before the deadline.
+        assert_eq!(next_period(10 * ms, 5 * ms, 3), 4);
     }
 
     #[test]
     fn a_short_probe_wakes_once_a_millisecond_on_every_cpu() {
         let r = run(Variant::ALL[0], 0.05);
         assert_eq!(r.status, "ok");
-        assert!(
-            r.samples_per_cpu.iter().all(|&n| n == 50),
-            "{:?}",
-            r.samples_per_cpu
-        );
+        assert_eq!(r.periods_per_cpu, 50);
+        for (n, m) in r.samples_per_cpu.iter().zip(&r.missed_per_cpu) {
+            assert!(*n >= 1 && *n as u64 + m == 50, "{r:?}");
+        }
         assert!(r.p50_us <= r.p99_us && r.p99_us <= r.max_us);
     }
 }
