@@ -62,14 +62,15 @@ pub fn run(args: DoctorArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Left-aligned columns, each as wide as its widest cell.
+/// Left-aligned columns, each as wide as its widest cell; a row's last cell is never
+/// padded and does not widen its column (a variant's "not permitted: ..." line).
 fn print_table(rows: &[Vec<String>]) {
     let cols = rows.iter().map(Vec::len).max().unwrap_or(0);
     let widths: Vec<usize> = (0..cols)
         .map(|c| {
             rows.iter()
-                .filter_map(|r| r.get(c))
-                .map(|s| s.chars().count())
+                .filter(|r| c + 1 < r.len())
+                .map(|r| r[c].chars().count())
                 .max()
                 .unwrap_or(0)
         })

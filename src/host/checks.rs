@@ -342,6 +342,8 @@ fn rlimit_rtprio() -> Check {
             ),
             if nice {
                 "CAP_SYS_NICE held: the limit does not apply".to_string()
+            } else if cur == 0 {
+                "without CAP_SYS_NICE, no SCHED_FIFO at all".to_string()
             } else if cur >= DEFAULT_FIFO_PRIORITY as u64 {
                 format!("SCHED_FIFO up to {cur} without privileges")
             } else {
