@@ -308,13 +308,15 @@ fn mlockall() -> Check {
     )
 }
 
+#[allow(clippy::unnecessary_cast)] // rlim_t is 32 bits on some 32-bit targets
 fn rlimit(resource: libc::__rlimit_resource_t) -> Option<(u64, u64)> {
     let mut r = libc::rlimit {
         rlim_cur: 0,
         rlim_max: 0,
     };
     // SAFETY: a valid rlimit pointer.
-    (unsafe { libc::getrlimit(resource, &mut r) } == 0).then_some((r.rlim_cur, r.rlim_max))
+    (unsafe { libc::getrlimit(resource, &mut r) } == 0)
+        .then_some((r.rlim_cur as u64, r.rlim_max as u64))
 }
 
 /// Whether this process has `cap` in its effective set (from /proc/self/status).
@@ -371,7 +373,7 @@ fn rlimit_memlock() -> Check {
             ),
             if lock {
                 "CAP_IPC_LOCK held: the limit does not apply".to_string()
-            } else if cur == libc::RLIM_INFINITY as u64 {
+            } else if cur == parse::RLIM_INFINITY {
                 "any amount of memory may be locked".to_string()
             } else {
                 "mlockall of a whole service fails above this size".to_string()

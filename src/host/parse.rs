@@ -86,11 +86,15 @@ pub fn cpu_list(s: &str) -> Option<Vec<usize>> {
     Some(cpus)
 }
 
+/// `RLIM_INFINITY` as a u64 (rlim_t is 32 bits on some 32-bit targets).
+#[allow(clippy::unnecessary_cast)]
+pub const RLIM_INFINITY: u64 = libc::RLIM_INFINITY as u64;
+
 /// An rlimit value as people read it: `unlimited` or the number (`bytes`: in KiB/MiB).
 pub fn rlimit_text(v: u64, bytes: bool) -> String {
-    if v == libc::RLIM_INFINITY as u64 {
+    if v == RLIM_INFINITY {
         "unlimited".into()
-    } else if bytes && v >= 1 << 20 && v % (1 << 20) == 0 {
+    } else if bytes && v >= 1 << 20 && v.is_multiple_of(1 << 20) {
         format!("{} MiB", v >> 20)
     } else if bytes && v >= 1 << 10 {
         format!("{} KiB", v >> 10)
@@ -163,7 +167,7 @@ mod tests {
 
     #[test]
     fn rlimits_read_as_people_read_them() {
-        assert_eq!(rlimit_text(libc::RLIM_INFINITY as u64, true), "unlimited");
+        assert_eq!(rlimit_text(RLIM_INFINITY, true), "unlimited");
         assert_eq!(rlimit_text(8 << 20, true), "8 MiB");
         assert_eq!(rlimit_text(65536, true), "64 KiB");
         assert_eq!(rlimit_text(99, false), "99");
