@@ -13,8 +13,7 @@
 //!   next tick): later is a deadline miss, and nothing for `input_timeout` sets
 //!   `STATE_MISSING` in the heartbeat. In lockstep it waits as long as it takes.
 //!
-//! Every wait looks at the stop flag at least every [`POLL_NS`]; nothing busy-spins but the
-//! bounded [`LOCKSTEP_SPIN_NS`] of a lockstep run where the idle CPUs may halt. The
+//! Every wait looks at the stop flag at least every [`POLL_NS`]; nothing busy-spins. The
 //! tick path must not allocate: allocations are counted from the [`WARMUP_TICKS`]-th tick
 //! on (the counting allocator of [`crate::alloc_count`]) and reported in the heartbeat.
 //!
@@ -38,8 +37,6 @@ use crate::runtime::wait::Woke;
 
 /// The longest wait without looking at the stop flag (lockstep).
 pub const POLL_NS: u64 = 100_000_000;
-/// Lockstep, where the idle CPUs may halt: spin this long before each blocking wait.
-pub const LOCKSTEP_SPIN_NS: u64 = 50_000;
 /// A follower with no input sends a heartbeat this often (realtime).
 pub const HEART_WHILE_WAITING_NS: u64 = 100_000_000;
 /// Ticks after which allocation counting starts (connections are set up by then).
@@ -190,11 +187,6 @@ impl<'a> TickLoop<'a> {
     /// counting is stopped on return; the final heartbeat is the caller's (some have
     /// something to publish first).
     pub fn run(mut self, ticker: &mut impl Ticker) {
-        // Lockstep without PM QoS in force: spin a little before each block (see wait).
-        let polling = crate::runtime::pm_qos::current_us().is_some_and(|us| us <= 1);
-        if self.ctx.start.mode == ClockMode::Lockstep && !polling {
-            crate::runtime::wait::set_spin_ns(LOCKSTEP_SPIN_NS);
-        }
         match (self.trigger, self.ctx.start.mode) {
             (
                 Trigger::Clock {

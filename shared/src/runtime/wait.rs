@@ -1,12 +1,5 @@
 //! Waiting for iceoryx2 events with an absolute deadline, without a WaitSet (which
 //! allocates per call): `ppoll` on the listeners' file descriptors.
-//!
-//! Lockstep may spin first ([`set_spin_ns`]): a bounded spin of zero-timeout polls before
-//! the blocking one. The next hop of the lockstep chain usually comes within tens of
-//! microseconds, and an idle vCPU takes longer than that to wake from a halt; where PM QoS
-//! is held (the idle CPUs poll anyway) there is no spin.
-
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
@@ -24,13 +17,6 @@ pub enum Woke {
     Interrupted,
 }
 
-static SPIN_NS: AtomicU64 = AtomicU64::new(0);
-
-/// Spin up to `ns` before each blocking wait of this process (0: never spin).
-pub fn set_spin_ns(ns: u64) {
-    SPIN_NS.store(ns, Ordering::Relaxed);
-}
-
 /// Wait until any of `listeners` has an event or CLOCK_MONOTONIC reaches `deadline_ns`.
 /// At most 4 listeners. Drains every listener before returning.
 pub fn wait_any(listeners: &[&Listener<Svc>], deadline_ns: u64) -> Woke {
@@ -44,24 +30,6 @@ pub fn wait_any(listeners: &[&Listener<Svc>], deadline_ns: u64) -> Woke {
         // SAFETY: the descriptor belongs to the listener, which outlives this call; it is
         // only polled, never closed.
         fds[i].fd = unsafe { l.file_descriptor().native_handle() };
-    }
-    let spin = SPIN_NS.load(Ordering::Relaxed);
-    if spin > 0 {
-        let until = now_ns().saturating_add(spin).min(deadline_ns);
-        let zero = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        loop {
-            // SAFETY: as below, with a zero timeout.
-            let r = unsafe {
-                libc::ppoll(fds.as_mut_ptr(), n as libc::nfds_t, &zero, std::ptr::null())
-            };
-            if r != 0 || now_ns() >= until {
-                break;
-            }
-            std::hint::spin_loop();
-        }
     }
     let now = now_ns();
     let rem = deadline_ns.saturating_sub(now);
