@@ -113,7 +113,13 @@ fn recorder_writes_recording_mcap() {
             "{service}: {beats:?}"
         );
         assert!(running.len() >= 15, "{service}: {beats:?}");
-        assert!(*running.last().unwrap() >= 1900, "{service}: {beats:?}");
+        // The recorder beats every 100 of its own ticks, and in lockstep one of its ticks
+        // may take several rows (more of them the faster the chain goes, as with PM QoS).
+        let last_at_least = if service == "recorder" { 1800 } else { 1900 };
+        assert!(
+            *running.last().unwrap() >= last_at_least,
+            "{service}: {beats:?}"
+        );
         assert_eq!(beats.last().unwrap().0, 3, "{service}: {beats:?}");
     }
 }
