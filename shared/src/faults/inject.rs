@@ -111,102 +111,54 @@ pub trait Faultable: Copy {
     fn tick_of(&self) -> u64;
 }
 
-impl Faultable for Command {
-    fn with_tick(self, tick: u64) -> Self {
-        Self { tick, ..self }
-    }
-    fn poisoned(self) -> Self {
-        Self {
-            tau: [f64::NAN; 6],
-            ..self
+/// The data messages: `payload` is what `nan` poisons and `silent` (lockstep) empties.
+macro_rules! data_faults {
+    ($($t:ty => $payload:ident),* $(,)?) => {$(
+        impl Faultable for $t {
+            fn with_tick(self, tick: u64) -> Self {
+                Self { tick, ..self }
+            }
+            fn poisoned(self) -> Self {
+                Self { $payload: [f64::NAN; 6], ..self }
+            }
+            fn withheld(self) -> Self {
+                Self {
+                    status: self.status | command_status::WITHHELD,
+                    $payload: [0.0; 6],
+                    ..self
+                }
+            }
+            fn tick_of(&self) -> u64 {
+                self.tick
+            }
         }
-    }
-    fn withheld(self) -> Self {
-        Self {
-            status: self.status | command_status::WITHHELD,
-            tau: [0.0; 6],
-            ..self
-        }
-    }
-    fn tick_of(&self) -> u64 {
-        self.tick
-    }
+    )*};
 }
 
-impl Faultable for DisturbanceWrench {
-    fn with_tick(self, tick: u64) -> Self {
-        Self { tick, ..self }
-    }
-    fn poisoned(self) -> Self {
-        Self {
-            wrench: [f64::NAN; 6],
-            ..self
-        }
-    }
-    fn withheld(self) -> Self {
-        Self {
-            status: self.status | command_status::WITHHELD,
-            wrench: [0.0; 6],
-            ..self
-        }
-    }
-    fn tick_of(&self) -> u64 {
-        self.tick
-    }
-}
-
-impl Faultable for Telemetry {
-    fn with_tick(self, tick: u64) -> Self {
-        Self { tick, ..self }
-    }
-    fn poisoned(self) -> Self {
-        Self {
-            tau: [f64::NAN; 6],
-            ..self
-        }
-    }
-    fn withheld(self) -> Self {
-        Self {
-            status: self.status | command_status::WITHHELD,
-            ..self
-        }
-    }
-    fn tick_of(&self) -> u64 {
-        self.tick
-    }
-}
+data_faults!(Command => tau, DisturbanceWrench => wrench, Telemetry => tau);
 
 /// The plant's state and the recorder's progress take no data faults (only `hang` and
 /// `late`): these leave them as they are.
-impl Faultable for PlantState {
-    fn with_tick(self, _tick: u64) -> Self {
-        self
-    }
-    fn poisoned(self) -> Self {
-        self
-    }
-    fn withheld(self) -> Self {
-        self
-    }
-    fn tick_of(&self) -> u64 {
-        self.tick
-    }
+macro_rules! no_data_faults {
+    ($($t:ty),*) => {$(
+        impl Faultable for $t {
+            fn with_tick(self, _tick: u64) -> Self {
+                self
+            }
+            fn poisoned(self) -> Self {
+                self
+            }
+            fn withheld(self) -> Self {
+                self
+            }
+            fn tick_of(&self) -> u64 {
+                self.tick
+            }
+        }
+    )*};
 }
 
-impl Faultable for Progress {
-    fn with_tick(self, _tick: u64) -> Self {
-        self
-    }
-    fn poisoned(self) -> Self {
-        self
-    }
-    fn withheld(self) -> Self {
-        self
-    }
-    fn tick_of(&self) -> u64 {
-        self.tick
-    }
-}
+no_data_faults!(PlantState, Progress);
 
 #[cfg(test)]
 mod tests {

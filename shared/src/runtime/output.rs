@@ -5,7 +5,6 @@
 use std::cell::Cell;
 
 use anyhow::Result;
-use iceoryx2::port::update_connections::UpdateConnections;
 
 use crate::runtime::bus::{publish, Bus, Notify, Pub, ZeroCopySend};
 use crate::runtime::stats::TickStats;
@@ -64,7 +63,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Output<T> {
     /// Connect subscribers that came meanwhile and hand them the history (iceoryx2 does
     /// this on a send; a publisher that waits, as in lockstep, must do it itself).
     pub fn refresh(&self) {
-        let _ = self.publisher.update_connections();
+        crate::runtime::bus::refresh(&self.publisher);
     }
 
     /// Wake the subscribers (with no sample): a restarted service does this so that the

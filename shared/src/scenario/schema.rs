@@ -155,20 +155,9 @@ pub enum Restart {
     /// A service that ends before the run does (a signal, a non-zero status, or an exit
     /// mid-run) is restarted.
     OnFailure,
-    /// As `on-failure`, and a service that hangs (no heartbeat for 2 s) is killed and
-    /// restarted too... which `on-failure` also does: the two differ only for the bridge,
-    /// which `always` restarts even when it exits with status 0.
+    /// As `on-failure`, and the bridge also when it exits with status 0 (it is not bound
+    /// to the run's end as the 1 kHz services are).
     Always,
-}
-
-impl Restart {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Restart::Never => "never",
-            Restart::OnFailure => "on-failure",
-            Restart::Always => "always",
-        }
-    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
