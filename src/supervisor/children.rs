@@ -69,8 +69,14 @@ impl Child {
             .process_group(0);
         // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
         let parent = std::process::id() as libc::pid_t;
+        // The bridge is a network tool: its Zenoh start-up (a second of CPU, again at each
+        // restart) must never take a core from the 1 kHz loops.
+        let nice = if name == "bridge" { 10 } else { 0 };
         unsafe {
             cmd.pre_exec(move || {
+                if nice != 0 {
+                    libc::nice(nice);
+                }
                 libc::prctl(
                     libc::PR_SET_PDEATHSIG,
                     libc::SIGINT as libc::c_ulong,
