@@ -78,6 +78,20 @@ pub struct ZenohArgs {
     /// [bridge] signing_key, else an ephemeral key no monitor can trust.
     #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
+    /// Publish the vehicle to ROS 2 as well, over rmw_zenoh ([bridge.ros2] enabled):
+    /// /auv/<id>/odom, pose, reference, wrench and /diagnostics.
+    #[arg(long)]
+    pub ros2: bool,
+    /// ROS_DOMAIN_ID of the ROS 2 side (default: [bridge.ros2] domain_id, 0).
+    #[arg(long, value_name = "N")]
+    pub ros2_domain: Option<u32>,
+    /// The ROS 2 router (rmw_zenohd) to connect to (default: [bridge.ros2] connect,
+    /// tcp/localhost:7447).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub ros2_connect: Option<String>,
+    /// Zenoh json5 for the ROS 2 session (default: deploy/zenoh/ros2.json5, built in).
+    #[arg(long, value_name = "FILE")]
+    pub ros2_config: Option<PathBuf>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

@@ -9,6 +9,7 @@
 //! - [`zconfig`]: Zenoh configuration from `deploy/zenoh/*.json5` with command-line overrides.
 //! - [`service`]: the bridge process (iceoryx2 in, Zenoh out, liveliness, info queryable).
 //! - [`monitor`]: the remote side (`auv monitor`).
+//! - [`ros2`]: the ROS 2 gateway (rmw_zenoh), a mode of the bridge.
 //!
 //! Nothing that arrives over Zenoh can change what the vehicle does: the bridge declares no
 //! subscriber, and its one queryable only answers with static run information.
@@ -21,6 +22,7 @@ pub mod keys;
 pub mod monitor;
 pub mod options;
 pub mod rate;
+pub mod ros2;
 pub mod service;
 pub mod zconfig;
 

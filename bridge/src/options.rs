@@ -19,6 +19,17 @@ pub struct BridgeOptions {
     pub zenoh: zenoh::Config,
     /// The vehicle's key; None: the bridge makes an ephemeral one (and warns).
     pub signing_key: Option<SigningKey>,
+    /// The ROS 2 gateway, where turned on.
+    pub ros2: Option<Ros2Options>,
+}
+
+/// The ROS 2 gateway's options (`[bridge.ros2]`, `--ros2*`).
+#[derive(Clone, Debug)]
+pub struct Ros2Options {
+    pub domain_id: u32,
+    pub rate: f64,
+    pub diagnostics_rate: f64,
+    pub zenoh: zenoh::Config,
 }
 
 /// The command line's say (`--zenoh-config`, `--zenoh-listen`, `--bridge-rate`,
@@ -29,6 +40,11 @@ pub struct Overrides {
     pub zenoh_listen: Option<String>,
     pub bridge_rate: Option<f64>,
     pub signing_key: Option<PathBuf>,
+    /// Turn the ROS 2 gateway on (`--ros2`).
+    pub ros2: bool,
+    pub ros2_domain: Option<u32>,
+    pub ros2_connect: Option<String>,
+    pub ros2_config: Option<PathBuf>,
 }
 
 /// The bridge's options for `scenario` (its vehicle id already final), or the first thing
@@ -72,12 +88,47 @@ pub fn resolve(scenario: &Scenario, o: &Overrides) -> Result<BridgeOptions> {
                 .context("bridge signing key")
         })
         .transpose()?;
+    let r = &scenario.bridge.ros2;
+    let ros2 = if o.ros2 || r.enabled {
+        let domain_id = o.ros2_domain.unwrap_or(r.domain_id);
+        anyhow::ensure!(
+            domain_id <= 232,
+            "--ros2-domain {domain_id}: 0 to 232 (ROS_DOMAIN_ID)"
+        );
+        let file: Option<PathBuf> = o
+            .ros2_config
+            .clone()
+            .or_else(|| r.zenoh_config.as_ref().map(PathBuf::from));
+        if let Some(f) = &file {
+            anyhow::ensure!(
+                f.is_file(),
+                "ROS 2 zenoh config {}: no such file",
+                f.display()
+            );
+        }
+        let connect = o.ros2_connect.clone().unwrap_or_else(|| r.connect.clone());
+        zenoh::config::EndPoint::from_str(&connect).map_err(|e| {
+            anyhow::anyhow!(
+                "ROS 2 router {connect:?}: not a Zenoh endpoint ({}); e.g. tcp/localhost:7447",
+                crate::without_locations(&e.to_string())
+            )
+        })?;
+        Some(Ros2Options {
+            domain_id,
+            rate: r.rate,
+            diagnostics_rate: r.diagnostics_rate,
+            zenoh: crate::zconfig::ros2(file.as_deref(), Some(&connect))?,
+        })
+    } else {
+        None
+    };
     Ok(BridgeOptions {
         vehicle,
         scenario: scenario.name.clone(),
         rates,
         zenoh,
         signing_key,
+        ros2,
     })
 }
 
@@ -96,6 +147,60 @@ mod tests {
             Ok(_) => panic!("{o:?} resolved"),
             Err(e) => format!("{e:#}"),
         }
+    }
+
+    #[test]
+    fn ros2_is_off_by_default_and_its_options_are_checked() {
+        assert!(resolve(&scenario(), &Overrides::default())
+            .unwrap()
+            .ros2
+            .is_none());
+        let on = |o: Overrides| resolve(&scenario(), &Overrides { ros2: true, ..o });
+        let r = on(Overrides::default()).unwrap().ros2.unwrap();
+        assert_eq!((r.domain_id, r.rate), (0, 50.0));
+        let r = on(Overrides {
+            ros2_domain: Some(42),
+            ..Default::default()
+        })
+        .unwrap()
+        .ros2
+        .unwrap();
+        assert_eq!(r.domain_id, 42);
+        let e = on(Overrides {
+            ros2_domain: Some(233),
+            ..Default::default()
+        })
+        .err()
+        .unwrap();
+        assert!(format!("{e:#}").contains("--ros2-domain 233"), "{e:#}");
+        let e = on(Overrides {
+            ros2_connect: Some("nowhere".into()),
+            ..Default::default()
+        })
+        .err()
+        .unwrap();
+        assert!(format!("{e:#}").contains("\"nowhere\""), "{e:#}");
+        let e = on(Overrides {
+            ros2_config: Some("/nonexistent/ros2.json5".into()),
+            ..Default::default()
+        })
+        .err()
+        .unwrap();
+        assert!(
+            format!("{e:#}").contains("/nonexistent/ros2.json5"),
+            "{e:#}"
+        );
+        let mut s = scenario();
+        s.bridge.ros2.enabled = true;
+        s.bridge.ros2.domain_id = 7;
+        assert_eq!(
+            resolve(&s, &Overrides::default())
+                .unwrap()
+                .ros2
+                .unwrap()
+                .domain_id,
+            7
+        );
     }
 
     #[test]

@@ -31,6 +31,7 @@ use crate::auth::Signer;
 use crate::envelope::{encode_into, Envelope, Payload, FORMAT_VERSION, TRAILER_LEN};
 use crate::keys;
 use crate::rate::forward;
+use crate::ros2::{Gateway, RosIn};
 use crate::zerr;
 
 pub use crate::envelope::Info;
@@ -111,6 +112,30 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
         public_key: hex::encode(signer.public().as_bytes()),
     }));
     let tick = Arc::new(AtomicU64::new(0));
+    // The ROS 2 gateway, where on: its own thread and Zenoh session (crate::ros2).
+    let ros_rate = opts.ros2.as_ref().map(|r| r.rate).unwrap_or(0.0);
+    let (ros_tx, ros_thread) = match opts.ros2.take() {
+        Some(r) => {
+            let (tx, rx) = sync_channel::<RosIn>(4096);
+            let g = Gateway {
+                opts: r,
+                vehicle: v.clone(),
+            };
+            let h = std::thread::Builder::new()
+                .name("ros2".into())
+                .spawn(move || g.run(rx))?;
+            (Some(tx), Some(h))
+        }
+        None => (None, None),
+    };
+    let ros_dropped = std::cell::Cell::new(0u64);
+    let to_ros = |m: RosIn| {
+        if let Some(tx) = &ros_tx {
+            if let Err(TrySendError::Full(_)) = tx.try_send(m) {
+                ros_dropped.set(ros_dropped.get() + 1);
+            }
+        }
+    };
     let (tx, rx) = sync_channel::<Out>(8192);
     let side = ZenohSide {
         session,
@@ -179,14 +204,24 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
         while let Ok(Some(s)) = control_sub.receive() {
             let c = *s.payload();
             let offset = now_ns() as i128 - c.epoch_ns as i128;
-            info.lock().expect("info lock").start_time_unix_ns =
-                Some((unix_ns() as i128 - offset).max(0) as u64);
+            let start = (unix_ns() as i128 - offset).max(0) as u64;
+            info.lock().expect("info lock").start_time_unix_ns = Some(start);
+            to_ros(RosIn::Start { unix_ns: start });
         }
         while let Ok(Some(s)) = state_sub.receive() {
             let x = s.payload();
             stats.ticks += 1;
             stats.tick = x.tick;
             tick.store(x.tick, Ordering::Relaxed);
+            if ros_tx.is_some() && forward(x.tick, ros_rate) {
+                to_ros(RosIn::State {
+                    tick: x.tick,
+                    eta: x.eta,
+                    nu: x.nu,
+                    tau: x.tau_applied,
+                    input_status: x.input_status,
+                });
+            }
             if forward(x.tick, opts.rates.state) {
                 let p = Payload::State {
                     eta: x.eta,
@@ -236,6 +271,12 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
         }
         while let Ok(Some(s)) = tel_sub.receive() {
             let t = s.payload();
+            if ros_tx.is_some() && forward(t.tick, ros_rate) {
+                to_ros(RosIn::Reference {
+                    tick: t.tick,
+                    eta_ref: t.eta_ref,
+                });
+            }
             if forward(t.tick, opts.rates.telemetry) {
                 let p = Payload::Telemetry {
                     eta_ref: t.eta_ref,
@@ -259,6 +300,7 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
             let Some(kind) = ServiceKind::from_u32(hb.service) else {
                 continue;
             };
+            to_ros(RosIn::Health(hb));
             let now = Instant::now();
             let (sent_at, prev_ticks, prev_at) = last_health.get(&hb.service).copied().unwrap_or((
                 now - Duration::from_secs(3600),
@@ -313,6 +355,10 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
                 let up = node_up && !finished.contains(name);
                 if up != alive.get(name).copied().unwrap_or(false) {
                     alive.insert(name, up);
+                    to_ros(RosIn::Alive {
+                        service: kind,
+                        alive: up,
+                    });
                     send(
                         &tx,
                         Out::Alive {
@@ -332,6 +378,16 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     beat(&stats, phase::FINAL);
     drop(tx);
     let _ = zenoh_thread.join();
+    drop(ros_tx);
+    if let Some(h) = ros_thread {
+        let _ = h.join();
+    }
+    if ros_dropped.get() > 0 {
+        tracing::warn!(
+            "bridge: {} samples not handed to the ROS 2 gateway (it fell behind)",
+            ros_dropped.get()
+        );
+    }
     if dropped.get() > 0 {
         tracing::warn!(
             "bridge: {} samples dropped (the Zenoh side fell behind)",

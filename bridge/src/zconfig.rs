@@ -10,6 +10,8 @@ use crate::zerr;
 
 /// `deploy/zenoh/peer-loopback.json5`, built in.
 pub const DEFAULT: &str = include_str!("../../deploy/zenoh/peer-loopback.json5");
+/// `deploy/zenoh/ros2.json5`, built in: the ROS 2 gateway's client of rmw_zenohd.
+pub const ROS2_DEFAULT: &str = include_str!("../../deploy/zenoh/ros2.json5");
 /// The endpoint the default bridge listens on, and a default monitor connects to.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 
@@ -47,6 +49,21 @@ pub fn bridge(file: Option<&Path>, listen: Option<&str>) -> Result<Config> {
     Ok(c)
 }
 
+/// The ROS 2 gateway's configuration: the file or the built-in client of
+/// `tcp/localhost:7447`, with `connect` replacing its connect endpoints.
+pub fn ros2(file: Option<&Path>, connect: Option<&str>) -> Result<Config> {
+    let mut c = match file {
+        Some(_) => load(file)?,
+        None => Config::from_json5(ROS2_DEFAULT)
+            .map_err(zerr)
+            .context("built-in ROS 2 zenoh config")?,
+    };
+    if let Some(e) = connect {
+        set(&mut c, "connect/endpoints", &endpoint_list(e)?)?;
+    }
+    Ok(c)
+}
+
 /// A monitor's configuration. Without a file: a peer that listens nowhere and connects to
 /// `connect` (default the local bridge). With a file: the file, and `connect` if given.
 pub fn monitor(file: Option<&Path>, connect: Option<&str>) -> Result<Config> {
@@ -79,6 +96,7 @@ mod tests {
             "acl-router.json5",
             "acl-vehicle.json5",
             "acl-operator.json5",
+            "ros2.json5",
         ] {
             Config::from_file(format!("{root}{f}")).unwrap_or_else(|e| panic!("{f}: {e}"));
         }
@@ -95,5 +113,12 @@ mod tests {
             "[]"
         );
         assert!(monitor(None, Some("not an endpoint")).is_err());
+        let r = ros2(None, None).unwrap();
+        assert_eq!(r.get_json("mode").unwrap(), "\"client\"");
+        let r = ros2(None, Some("tcp/10.0.0.2:7447")).unwrap();
+        assert_eq!(
+            r.get_json("connect/endpoints").unwrap().replace(' ', ""),
+            "[\"tcp/10.0.0.2:7447\"]"
+        );
     }
 }

@@ -90,6 +90,10 @@ pub fn bridge_overrides(z: &ZenohArgs) -> auv_bridge::options::Overrides {
         zenoh_listen: z.zenoh_listen.clone(),
         bridge_rate: z.bridge_rate,
         signing_key: z.signing_key.clone(),
+        ros2: z.ros2,
+        ros2_domain: z.ros2_domain,
+        ros2_connect: z.ros2_connect.clone(),
+        ros2_config: z.ros2_config.clone(),
     }
 }
 

@@ -444,6 +444,18 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
         if let Some(k) = &z.signing_key {
             args.extend(["--signing-key".to_string(), k.display().to_string()]);
         }
+        if z.ros2 {
+            args.push("--ros2".to_string());
+        }
+        if let Some(d) = z.ros2_domain {
+            args.extend(["--ros2-domain".to_string(), d.to_string()]);
+        }
+        if let Some(c) = &z.ros2_connect {
+            args.extend(["--ros2-connect".to_string(), c.clone()]);
+        }
+        if let Some(f) = &z.ros2_config {
+            args.extend(["--ros2-config".to_string(), f.display().to_string()]);
+        }
         match Child::spawn("bridge", &exe, &args) {
             Ok(c) => kids.push(c),
             Err(e) => {

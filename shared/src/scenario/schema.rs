@@ -213,6 +213,8 @@ pub struct BridgeSection {
     /// The vehicle's secret key file (`auv keygen`); `--signing-key` overrides it. None:
     /// an ephemeral key, which no monitor can trust.
     pub signing_key: Option<String>,
+    /// `[bridge.ros2]`: the ROS 2 gateway (rmw_zenoh's wire format).
+    pub ros2: Ros2Section,
 }
 
 impl Default for BridgeSection {
@@ -222,6 +224,40 @@ impl Default for BridgeSection {
             required: true,
             rates: BridgeRates::default(),
             signing_key: None,
+            ros2: Ros2Section::default(),
+        }
+    }
+}
+
+/// `[bridge.ros2]`: the bridge also publishes the vehicle to ROS 2 over rmw_zenoh
+/// (`/auv/<id>/odom`, `pose`, `reference`, `wrench`, `/diagnostics`); `auv run --ros2`
+/// turns it on from the command line.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ros2Section {
+    pub enabled: bool,
+    /// `ROS_DOMAIN_ID` of the ROS 2 side (0 to 232).
+    pub domain_id: u32,
+    /// Odometry, pose, reference and wrench rate (Hz, above 0, at most 1000).
+    pub rate: f64,
+    /// `/diagnostics` rate (Hz, 0.1 to 100).
+    pub diagnostics_rate: f64,
+    /// The ROS 2 router (rmw_zenohd) to connect to.
+    pub connect: String,
+    /// A Zenoh json5 file for the gateway's session instead of the built-in
+    /// `deploy/zenoh/ros2.json5` (`connect` still replaces its connect endpoints).
+    pub zenoh_config: Option<String>,
+}
+
+impl Default for Ros2Section {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            domain_id: 0,
+            rate: 50.0,
+            diagnostics_rate: 1.0,
+            connect: "tcp/localhost:7447".into(),
+            zenoh_config: None,
         }
     }
 }

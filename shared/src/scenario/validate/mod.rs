@@ -28,6 +28,8 @@
 //! | `runtime.cpu_dma_latency_us` | 0 to 10000 us |
 //! | `runtime.start_timeout_s` | 0 <= s <= 1e6 (0: wait forever) |
 //! | `bridge.rates.*` | 0 to 1000 Hz |
+//! | `bridge.ros2.domain_id` / `rate` / `diagnostics_rate` | 0 to 232 / above 0, at most 1000 Hz / 0.1 to 100 Hz |
+//! | `bridge.ros2.connect` | a Zenoh endpoint, `<protocol>/<address>:<port>` |
 //! | `supervision.max_restarts` (and per service) | 0 to 1000 |
 //! | `supervision.window_s` / `backoff_ms` | 0.001 to 1e6 s / 0 to 60000 ms |
 //! | `[[fault]]` | a service and an action that applies to it, at a time before the end, a duration where one fits (see `auv run --help`) |

@@ -97,6 +97,35 @@ pub(super) fn bridge(b: &BridgeSection) -> Check {
             "0 to 1000 Hz",
         )?;
     }
+    let r = &b.ros2;
+    if r.domain_id > 232 {
+        return fail(
+            "bridge.ros2.domain_id",
+            format!("{}: expected 0 to 232 (ROS_DOMAIN_ID)", r.domain_id),
+        );
+    }
+    if !(r.rate > 0.0 && r.rate <= 1000.0) {
+        return fail(
+            "bridge.ros2.rate",
+            format!("{}: expected above 0 and at most 1000 Hz", r.rate),
+        );
+    }
+    within(
+        "bridge.ros2.diagnostics_rate",
+        &[r.diagnostics_rate],
+        0.1,
+        100.0,
+        "0.1 to 100 Hz",
+    )?;
+    if !(r.connect.contains('/') && !r.connect.contains('"') && !r.connect.contains('\\')) {
+        return fail(
+            "bridge.ros2.connect",
+            format!(
+                "{:?}: expected a Zenoh endpoint, e.g. tcp/localhost:7447",
+                r.connect
+            ),
+        );
+    }
     Ok(())
 }
 
