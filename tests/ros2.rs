@@ -124,6 +124,9 @@ fn ros2_sees_the_vehicle_and_every_sample_checks_out() {
         assert!(c["max_error"].as_f64().unwrap() <= 1e-9, "{topic}: {c}");
     }
     assert!(r["samples"]["/diagnostics"]["n"].as_u64().unwrap() >= 2);
+    // The plant's tick rate as /diagnostics gave it while running: about 1 kHz.
+    let rate = r["plant_tick_rate_hz_max"].as_f64().unwrap_or(0.0);
+    assert!((500.0..1500.0).contains(&rate), "plant tick rate {rate} Hz");
     assert_eq!(r["node_tokens"].as_array().unwrap().len(), 1);
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(&report);
