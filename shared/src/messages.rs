@@ -8,7 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bump on any change of a message below.
-pub const LAYOUT_VERSION: u32 = 3;
+pub const LAYOUT_VERSION: u32 = 4;
 
 /// Status bits of [`PlantState::status`].
 pub mod plant_status {
@@ -53,7 +53,7 @@ pub mod command_status {
 /// applied over the step `[t_k-1, t_k)` that led here.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::PlantState::v3")]
+#[type_name("auv::PlantState::v4")]
 pub struct PlantState {
     pub tick: u64,
     pub status: u32,
@@ -76,7 +76,7 @@ pub struct PlantState {
 /// the process died (eq. 26; see the controller's `resume`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Command::v3")]
+#[type_name("auv::Command::v4")]
 pub struct Command {
     pub tick: u64,
     pub status: u32,
@@ -96,7 +96,7 @@ pub struct Command {
 /// `d_k`, computed by the disturbance injector from `x_k`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Disturbance::v3")]
+#[type_name("auv::Disturbance::v4")]
 pub struct DisturbanceWrench {
     pub tick: u64,
     pub status: u32,
@@ -107,7 +107,7 @@ pub struct DisturbanceWrench {
 /// What the controller saw and computed at tick `k` (names of the paper).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Telemetry::v3")]
+#[type_name("auv::Telemetry::v4")]
 pub struct Telemetry {
     pub tick: u64,
     pub status: u32,
@@ -198,7 +198,7 @@ pub mod heartbeat_status {
 /// Health from the loop itself, published from the tick (PX4's lesson).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Heartbeat::v3")]
+#[type_name("auv::Heartbeat::v4")]
 pub struct Heartbeat {
     /// [`ServiceKind`] as u32.
     pub service: u32,
@@ -222,6 +222,9 @@ pub struct Heartbeat {
     pub tick_allocations: u64,
     pub lateness_p50_ns: u64,
     pub lateness_p99_ns: u64,
+    /// p99.9: what a 60 s run's p99 hides (60 ticks), and what `auv bench` compares with
+    /// the host's wake-up probe.
+    pub lateness_p999_ns: u64,
     pub lateness_max_ns: u64,
     /// CPU time of the process (ns).
     pub cpu_ns: u64,
@@ -239,7 +242,7 @@ pub mod clock_mode {
 /// From the supervisor: when tick 0 is (CLOCK_MONOTONIC, ns), how many ticks, which clock.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::RunControl::v3")]
+#[type_name("auv::RunControl::v4")]
 pub struct RunControl {
     pub epoch_ns: u64,
     pub ticks: u64,
@@ -250,7 +253,7 @@ pub struct RunControl {
 /// From the recorder, in lockstep: every tick up to `tick` is recorded (flow control).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Progress::v3")]
+#[type_name("auv::Progress::v4")]
 pub struct Progress {
     pub tick: u64,
 }
@@ -259,7 +262,7 @@ pub struct Progress {
 /// state of the plant and the last command of the controller that the supervisor saw).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Resume::v3")]
+#[type_name("auv::Resume::v4")]
 pub struct Resume {
     /// [`ServiceKind`] as u32: who this is for.
     pub service: u32,

@@ -16,6 +16,9 @@ pub struct ServiceStats {
     pub deadline_misses: u64,
     pub lateness_p50_us: f64,
     pub lateness_p99_us: f64,
+    /// 0 in summaries written before it was kept.
+    #[serde(default)]
+    pub lateness_p999_us: f64,
     pub lateness_max_us: f64,
     pub cpu_s: f64,
     /// Inputs refused (non-finite or flagged faulty).
@@ -32,6 +35,10 @@ pub struct ServiceStats {
     pub loop_latency_p50_us: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loop_latency_p99_us: Option<f64>,
+    /// Peak resident memory of the process (KiB; the kernel's `ru_maxrss` when the
+    /// supervisor reaped it, the largest over its restarts). Not in a heartbeat.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_rss_kib: Option<u64>,
 }
 
 impl ServiceStats {
@@ -43,6 +50,7 @@ impl ServiceStats {
             deadline_misses: hb.deadline_misses,
             lateness_p50_us: hb.lateness_p50_ns as f64 / 1e3,
             lateness_p99_us: hb.lateness_p99_ns as f64 / 1e3,
+            lateness_p999_us: hb.lateness_p999_ns as f64 / 1e3,
             lateness_max_us: hb.lateness_max_ns as f64 / 1e3,
             cpu_s: hb.cpu_ns as f64 * 1e-9,
             rejected: hb.rejected,
@@ -53,6 +61,7 @@ impl ServiceStats {
                 .then(|| hb.loop_latency_p50_ns as f64 / 1e3),
             loop_latency_p99_us: (hb.loop_latency_p99_ns > 0)
                 .then(|| hb.loop_latency_p99_ns as f64 / 1e3),
+            max_rss_kib: None,
         }
     }
 }
@@ -220,5 +229,23 @@ mod tests {
         old.as_object_mut().unwrap().remove("publish_failures");
         let back: ServiceStats = serde_json::from_value(old).unwrap();
         assert_eq!(back.publish_failures, 0);
+    }
+
+    #[test]
+    fn p99_9_comes_from_the_heartbeat_and_peak_memory_from_the_supervisor_only() {
+        let hb = Heartbeat {
+            lateness_p99_ns: 40_000,
+            lateness_p999_ns: 950_000,
+            ..Default::default()
+        };
+        let st = ServiceStats::from_heartbeat(&hb);
+        assert_eq!((st.lateness_p99_us, st.lateness_p999_us), (40.0, 950.0));
+        assert_eq!(st.max_rss_kib, None);
+        let mut json = serde_json::to_value(&st).unwrap();
+        assert!(json.get("max_rss_kib").is_none());
+        // A summary from before p99.9 was kept still reads.
+        json.as_object_mut().unwrap().remove("lateness_p999_us");
+        let back: ServiceStats = serde_json::from_value(json).unwrap();
+        assert_eq!(back.lateness_p999_us, 0.0);
     }
 }

@@ -53,6 +53,9 @@ pub struct Child {
     pub exited_at: Option<Instant>,
     /// User + system CPU time, known once reaped.
     pub cpu_s: f64,
+    /// Peak resident memory (KiB, `ru_maxrss`), known once reaped; with the processes it
+    /// replaced (the largest of them).
+    pub max_rss_kib: u64,
 }
 
 impl Child {
@@ -103,6 +106,7 @@ impl Child {
             exit: None,
             exited_at: None,
             cpu_s: 0.0,
+            max_rss_kib: 0,
         })
     }
 
@@ -129,6 +133,7 @@ impl Child {
             self.exited_at = Some(Instant::now());
             let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
             self.cpu_s = tv(ru.ru_utime) + tv(ru.ru_stime);
+            self.max_rss_kib = self.max_rss_kib.max(ru.ru_maxrss.max(0) as u64);
             true
         } else {
             false

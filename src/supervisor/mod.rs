@@ -650,11 +650,13 @@ fn report(
             salvage::summary_from_disk(out, &plan.scenario, &run.beats, run.wall_s, why)
         }
     };
-    // The kernel's account of each process's CPU time is better than its own.
+    // The kernel's account of each process's CPU time (and its peak memory) is better
+    // than its own.
     if let Some(services) = sum.services.as_mut() {
         for k in kids {
             if let Some(st) = services.get_mut(k.name) {
                 st.cpu_s = k.total_cpu_s();
+                st.max_rss_kib = (k.max_rss_kib > 0).then_some(k.max_rss_kib);
             }
         }
     }

@@ -194,6 +194,7 @@ impl Running<'_> {
         }
         let mut new = Child::spawn(old.name, &self.exe, &args)?;
         new.prior_cpu_s = old.total_cpu_s();
+        new.max_rss_kib = old.max_rss_kib;
         let (name, old_pid) = (old.name, old.pid);
         self.driver.restarted(name, old_pid, new.pid);
         if let Some(kind) = ServiceKind::from_name(name) {

@@ -76,12 +76,13 @@ impl TickStats {
 
     /// Fill the statistics of a heartbeat (no allocation: walks the histogram's buckets).
     pub fn heartbeat(&self, service: u32, phase: u32, tick_allocations: u64) -> Heartbeat {
-        let (p50, p99, max) = if self.lateness.is_empty() {
-            (0, 0, 0)
+        let (p50, p99, p999, max) = if self.lateness.is_empty() {
+            (0, 0, 0, 0)
         } else {
             (
                 self.lateness.value_at_quantile(0.5),
                 self.lateness.value_at_quantile(0.99),
+                self.lateness.value_at_quantile(0.999),
                 self.lateness.max(),
             )
         };
@@ -99,6 +100,7 @@ impl TickStats {
             tick_allocations,
             lateness_p50_ns: p50,
             lateness_p99_ns: p99,
+            lateness_p999_ns: p999,
             lateness_max_ns: max,
             cpu_ns: process_cpu_ns(),
             loop_latency_p50_ns: quantile(&self.loop_latency, 0.5),

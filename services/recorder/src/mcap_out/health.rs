@@ -24,9 +24,10 @@ const INTEGERS: [&str; 7] = [
     "tick_allocations",
     "publish_failures",
 ];
-const NUMBERS: [&str; 6] = [
+const NUMBERS: [&str; 7] = [
     "lateness_p50_us",
     "lateness_p99_us",
+    "lateness_p999_us",
     "lateness_max_us",
     "cpu_s",
     "loop_latency_p50_us",
@@ -59,7 +60,7 @@ pub fn health_schema() -> String {
     }
     let mut required = vec!["t", "tick", "phase"];
     required.extend(INTEGERS);
-    required.extend(&NUMBERS[..4]);
+    required.extend(&NUMBERS[..5]);
     serde_json::json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "auv.Health",
