@@ -59,6 +59,13 @@ pub enum Command {
     /// The host's real-time readiness (preemption, idle states, SCHED_FIFO, mlockall,
     /// PM QoS, limits, isolated CPUs), each with what changes it, and a wake-up probe.
     Doctor(crate::command::doctor::DoctorArgs),
+    /// Measure the stack against this host's floor in one run: in-process speed, the
+    /// wake-up floor, a raw iceoryx2 ring, lockstep, realtime at each scheduling; one
+    /// markdown table with the targets.
+    Bench(crate::command::bench::BenchArgs),
+    /// One node of `auv bench`'s iceoryx2 ring (spawned by `auv bench`, not for users).
+    #[command(name = "bench-ring-node", hide = true)]
+    BenchRingNode(crate::command::bench::RingNodeArgs),
 }
 
 /// How the bridge reaches Zenoh.

@@ -5,6 +5,7 @@
 //! This is the root package so that the process tests in `tests/` own the binary they
 //! spawn (`CARGO_BIN_EXE_auv`).
 
+pub mod bench;
 pub mod cli;
 pub mod command;
 pub mod faults;

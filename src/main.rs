@@ -51,6 +51,8 @@ fn main() -> ExitCode {
         Command::Recover(args) => command::recover::run(args),
         Command::Faults(args) => command::faults::run(args),
         Command::Doctor(args) => command::doctor::run(args),
+        Command::Bench(args) => command::bench::run(args),
+        Command::BenchRingNode(args) => command::bench::ring_node(args),
     };
     match result {
         Ok(code) => code,

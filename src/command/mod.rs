@@ -1,5 +1,6 @@
 //! One file per `auv` subcommand, each with its own Args type (`main.rs` only dispatches).
 
+pub mod bench;
 pub mod common;
 pub mod compare;
 pub mod doctor;
