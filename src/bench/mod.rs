@@ -105,7 +105,9 @@ fn run_in(plan: &Plan, scratch: &std::path::Path) -> anyhow::Result<Report> {
         p.say(&format!("floor: cyclictest {name}"));
         cyclic.push(cyclictest::run(fifo, plan.cyclictest_loops));
     }
-    let mut ring = Vec::new();
+    // Each lockstep run right after the ring at the same PM QoS: its ratio to the ring
+    // is of the same minute.
+    let (mut ring, mut lockstep) = (Vec::new(), Vec::new());
     for pm_qos in [true, false] {
         p.say(&format!(
             "iceoryx2 ring, {} processes, {} cycles, PM QoS {}",
@@ -114,9 +116,6 @@ fn run_in(plan: &Plan, scratch: &std::path::Path) -> anyhow::Result<Report> {
             if pm_qos { "0" } else { "off" }
         ));
         ring.push(ring::measure(plan.ring_cycles, pm_qos));
-    }
-    let mut lockstep = Vec::new();
-    for pm_qos in [true, false] {
         p.say(&format!(
             "lockstep, {} s simulated{}",
             plan.lockstep_s,

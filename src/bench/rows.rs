@@ -124,8 +124,10 @@ fn lockstep_rows(report: &Report, l: &super::runs::LockstepResult) -> Vec<Row> {
         .iter()
         .find(|r| r.pm_qos == l.pm_qos)
         .and_then(|r| r.cycles_per_s.map(|c| (c, r.hops_per_cycle)));
-    let over_ring = ring.and_then(|(c, _)| targets::ratio(tps, c));
-    let per_hop = ring.and_then(|(c, h)| targets::per_hop(tps, c, h));
+    // The ring's time leaves its start-up out: so does the run's own rate.
+    let run_tps = l.run_ticks_per_s.unwrap_or(tps);
+    let over_ring = ring.and_then(|(c, _)| targets::ratio(run_tps, c));
+    let per_hop = ring.and_then(|(c, h)| targets::per_hop(run_tps, c, h));
     let result = format!(
         "{:.2} s = {} ticks/s (the whole command; the run alone {} ticks/s), {:.2} CPU-s",
         l.wall_s,
@@ -134,7 +136,7 @@ fn lockstep_rows(report: &Report, l: &super::runs::LockstepResult) -> Vec<Row> {
         l.cpu_s
     );
     let ratio = format!(
-        "{} ring (ticks/s / ring cycles/s, same PM QoS); {} per hop ({} hops a tick, {} a cycle)",
+        "{} ring (the run's ticks/s / ring cycles/s, same PM QoS); {} per hop ({} hops a tick, {} a cycle)",
         times(over_ring),
         times(per_hop),
         num(targets::LOCKSTEP_HOPS_PER_TICK),
@@ -156,8 +158,8 @@ fn lockstep_rows(report: &Report, l: &super::runs::LockstepResult) -> Vec<Row> {
     let vs = Row::new(
         "lockstep / ring, PM QoS 0",
         format!(
-            "{} ticks/s / {} cycles/s",
-            num(tps),
+            "{} ticks/s (the run alone) / {} cycles/s",
+            num(run_tps),
             ring.map_or("-".into(), |(c, _)| num(c))
         ),
     )
@@ -282,4 +284,137 @@ fn realtime_rows(report: &Report, rt: &super::RealtimeResult) -> Vec<Row> {
     }
     rows.push(row);
     rows
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::super::plan::Plan;
+    use super::super::ring::RingResult;
+    use super::super::runs::{LockstepResult, RealtimeRun, ServiceRow};
+    use super::super::{RealtimeResult, SimResult};
+    use super::*;
+    use crate::host::probe::Variant;
+
+    fn service(p99: f64, cpu_pct: f64) -> ServiceRow {
+        ServiceRow {
+            lateness_p50_us: 10.0,
+            lateness_p99_us: p99,
+            lateness_p999_us: 2.0 * p99,
+            lateness_max_us: 1000.0,
+            cpu_s: 0.0,
+            cpu_pct,
+            max_rss_kib: Some(10 * 1024),
+        }
+    }
+
+    /// A floor whose p99 is 50 us, with 1% of its periods past 900 us.
+    fn floor() -> VariantResult {
+        let mut wakes = vec![50_000u64; 99];
+        wakes.push(950_000);
+        VariantResult::from_samples(Variant::ALL[0], &[0], 100, vec![(wakes, 0)])
+    }
+
+    fn report() -> Report {
+        let services: BTreeMap<String, ServiceRow> = [
+            ("plant", service(60.0, 3.0)),
+            ("controller", service(90.0, 2.0)),
+            ("bridge", service(0.0, 5.0)),
+        ]
+        .into_iter()
+        .map(|(n, s)| (n.to_string(), s))
+        .collect();
+        Report {
+            plan: Plan::scaled(1.0),
+            started: "now".into(),
+            checks: vec![],
+            sim: SimResult {
+                status: "ok".into(),
+                ticks: 1000,
+                wall_s: 0.002,
+                ticks_per_s: Some(500_000.0),
+            },
+            floor: vec![floor()],
+            cyclictest: vec![],
+            ring: vec![RingResult {
+                pm_qos: true,
+                status: "ok".into(),
+                cycles: 1000,
+                seconds: 0.04,
+                cycles_per_s: Some(25_000.0),
+                hops_per_cycle: 3,
+                us_per_hop: Some(13.3),
+            }],
+            lockstep: vec![LockstepResult {
+                pm_qos: true,
+                status: "ok".into(),
+                ticks: 1000,
+                wall_s: 0.04,
+                ticks_per_s: Some(25_000.0),
+                run_ticks_per_s: Some(30_000.0),
+                cpu_s: 0.05,
+            }],
+            realtime: vec![RealtimeResult {
+                variant: "normal+bridge".into(),
+                fifo_pmqos: false,
+                bridge: true,
+                floor: floor(),
+                status: "ok".into(),
+                run: Some(RealtimeRun {
+                    ticks: 1000,
+                    wall_s: 1.0,
+                    stale_commands: 40,
+                    stale_fraction: 0.04,
+                    stack_cpu_pct: 10.0,
+                    services,
+                }),
+            }],
+        }
+    }
+
+    fn target<'a>(rows: &'a [Row], what: &str) -> &'a Target {
+        rows.iter()
+            .filter_map(|r| r.target.as_ref())
+            .find(|t| t.what == what)
+            .unwrap_or_else(|| panic!("no target {what}"))
+    }
+
+    #[test]
+    fn each_target_is_a_ratio_to_the_floor_or_the_ring_of_the_same_run() {
+        let rows = rows(&report());
+        // The whole command's rate against 20k; the run's own rate against the ring.
+        let t = target(&rows, "lockstep ticks/s");
+        assert_eq!((t.value, t.met), (Some(25_000.0), Some(true)));
+        let t = target(&rows, "lockstep over ring");
+        assert_eq!((t.value, t.met), (Some(1.2), Some(true)));
+        // 60 us against the floor's 50.
+        let t = target(&rows, "normal+bridge plant p99 over floor");
+        assert_eq!(t.met, Some(true));
+        assert!((t.value.unwrap() - 1.2).abs() < 1e-12);
+        // 4% stale against 2 wakes x 1%: twice the prediction.
+        let t = target(&rows, "normal+bridge stale commands over prediction");
+        assert_eq!((t.value, t.met), (Some(2.0), Some(false)));
+        let t = target(&rows, "normal+bridge stack CPU %");
+        assert_eq!((t.value, t.met), (Some(10.0), Some(true)));
+        // Per hop: 2 hops a tick at 30k ticks/s over 3 a cycle at 25k cycles/s.
+        let lockstep = rows
+            .iter()
+            .find(|r| r.what.starts_with("lockstep, "))
+            .unwrap();
+        assert!(lockstep.ratio.contains("1.2x ring"), "{}", lockstep.ratio);
+        assert!(
+            lockstep.ratio.contains("0.8x per hop"),
+            "{}",
+            lockstep.ratio
+        );
+        // The bridge has no lateness of its own: not in the lateness row, in the CPU row.
+        let late = rows.iter().find(|r| r.what.contains("lateness")).unwrap();
+        assert!(late
+            .result
+            .starts_with("plant 10 / 60 / 120 / 1000; controller"));
+        assert!(!late.result.contains("bridge"));
+        let cpu = rows.iter().find(|r| r.what.contains("CPU")).unwrap();
+        assert!(cpu.result.contains("bridge 5% 10 MiB"), "{}", cpu.result);
+    }
 }
