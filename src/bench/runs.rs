@@ -138,17 +138,23 @@ pub fn lockstep(seconds: f64, pm_qos: bool, vehicle: &str, dir: &Path) -> Lockst
 }
 
 /// The scenario file of the FIFO variant: `paper` with SCHED_FIFO 80, mlockall and PM
-/// QoS 0 asked for in `[runtime]` (the keys a vehicle's scenario would set).
+/// QoS 0 asked for in `[runtime]` (the keys a vehicle's scenario would set), merged into
+/// whatever `[runtime]` it has.
 pub fn fifo_scenario(dir: &Path) -> Result<PathBuf> {
+    use toml_edit::{value, DocumentMut, Item, Table};
+    let mut doc: DocumentMut = PAPER.parse().context("the built-in paper scenario")?;
+    let rt = doc
+        .entry("runtime")
+        .or_insert(Item::Table(Table::new()))
+        .as_table_mut()
+        .context("[runtime] is not a table")?;
+    rt["sched_fifo"] = value(true);
+    rt["fifo_priority"] = value(i64::from(crate::host::probe::FIFO_PRIORITY));
+    rt["lock_memory"] = value(true);
+    rt["cpu_dma_latency_us"] = value(0);
     std::fs::create_dir_all(dir)?;
     let p = dir.join("paper-fifo.toml");
-    std::fs::write(
-        &p,
-        format!(
-            "{PAPER}\n[runtime]\nsched_fifo = true\nfifo_priority = {}\nlock_memory = true\ncpu_dma_latency_us = 0\n",
-            crate::host::probe::FIFO_PRIORITY
-        ),
-    )?;
+    std::fs::write(&p, doc.to_string())?;
     Ok(p)
 }
 
@@ -230,5 +236,23 @@ pub fn realtime_from(s: &RunSummary) -> RealtimeRun {
         },
         services,
         stack_cpu_pct,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fifo_scenario_is_paper_with_the_runtime_keys() {
+        let dir = std::env::temp_dir().join(format!("auv-bench-unit-{}", std::process::id()));
+        let p = fifo_scenario(&dir).unwrap();
+        let s = auv_shared::scenario::load(p.to_str().unwrap()).unwrap();
+        let paper = auv_shared::scenario::load("paper").unwrap();
+        assert!(s.runtime.sched_fifo && s.runtime.lock_memory);
+        assert_eq!(s.runtime.fifo_priority, 80);
+        assert_eq!(s.runtime.cpu_dma_latency_us, Some(0));
+        assert_eq!((s.name.as_str(), s.duration_s), ("paper", paper.duration_s));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
