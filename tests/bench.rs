@@ -28,6 +28,7 @@ const VARIANTS: &[&str] = &[
     "normal+bridge",
     "fifo80+pmqos0",
     "fifo80+pmqos0+bridge",
+    "normal+bridge+ros2",
 ];
 
 const VARIANT_ROWS: &[&str] = &[
@@ -80,9 +81,9 @@ fn a_scaled_bench_has_every_row_column_and_number() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     // A progress line per step on stderr.
-    assert!(stderr.contains("auv bench [1/20] host checks"), "{stderr}");
+    assert!(stderr.contains("auv bench [1/22] host checks"), "{stderr}");
     assert!(
-        stderr.contains("[20/20] realtime fifo80+pmqos0+bridge"),
+        stderr.contains("[22/22] realtime normal+bridge+ros2"),
         "{stderr}"
     );
 
@@ -129,9 +130,18 @@ fn a_scaled_bench_has_every_row_column_and_number() {
         }
     }
     // The targets: lockstep (2), then per variant the plant's p99 and the stale
-    // commands, and the stack's CPU with the bridge.
+    // commands, the stack's CPU with the bridge (3 variants), and the ROS 2 gateway's
+    // variant against the same without it.
     let targets: Vec<&Vec<String>> = rows.iter().filter(|r| !r[3].is_empty()).collect();
-    assert_eq!(targets.len(), 2 + 2 * VARIANTS.len() + 2, "{md}");
+    assert_eq!(targets.len(), 2 + 2 * VARIANTS.len() + 3 + 1, "{md}");
+    assert!(
+        has("realtime normal+bridge+ros2: ROS 2 samples received by a subscriber"),
+        "{md}"
+    );
+    assert!(
+        has("realtime normal+bridge+ros2 vs normal+bridge: plant p99"),
+        "{md}"
+    );
     assert!(targets.iter().any(|r| r[3] == ">= 20k ticks/s"), "{md}");
     assert!(targets.iter().any(|r| r[3] == ">= 0.8x"), "{md}");
     assert!(targets.iter().any(|r| r[3] == "<= 1.3x"), "{md}");
@@ -170,11 +180,7 @@ fn a_scaled_bench_has_every_row_column_and_number() {
         assert_eq!(rt["variant"], VARIANTS[i]);
         assert_eq!(rt["status"], "ok", "{rt}");
         let services = rt["run"]["services"].as_object().unwrap();
-        let want = if VARIANTS[i].ends_with("bridge") {
-            5
-        } else {
-            4
-        };
+        let want = if VARIANTS[i].contains("bridge") { 5 } else { 4 };
         assert_eq!(services.len(), want, "{rt}");
         for (name, st) in services {
             for k in [
@@ -190,6 +196,10 @@ fn a_scaled_bench_has_every_row_column_and_number() {
         number(&rt["run"], "stale_fraction");
         assert!(number(&rt["run"], "stack_cpu_pct") > 0.0);
         assert_eq!(number(&rt["run"], "ticks"), 1000.0);
+        if VARIANTS[i].ends_with("ros2") {
+            // The gateway published to the bench's stand-in router, and it received.
+            assert!(number(&rt["run"], "ros2_samples") > 0.0, "{rt}");
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -77,6 +77,10 @@ pub struct StackVariant {
     pub fifo_pmqos: bool,
     /// With the Zenoh bridge at its default rate.
     pub bridge: bool,
+    /// The bridge's ROS 2 gateway too (`--ros2`), publishing to a Zenoh router that the
+    /// bench opens in its own process, where a subscriber takes every sample (what
+    /// rmw_zenohd and one ROS 2 subscriber would do).
+    pub ros2: bool,
     /// More `auv run` arguments.
     pub extra_args: &'static [&'static str],
 }
@@ -87,28 +91,37 @@ pub const VARIANTS: &[StackVariant] = &[
         name: "normal",
         fifo_pmqos: false,
         bridge: false,
+        ros2: false,
         extra_args: &[],
     },
     StackVariant {
         name: "normal+bridge",
         fifo_pmqos: false,
         bridge: true,
+        ros2: false,
         extra_args: &[],
     },
     StackVariant {
         name: "fifo80+pmqos0",
         fifo_pmqos: true,
         bridge: false,
+        ros2: false,
         extra_args: &[],
     },
     StackVariant {
         name: "fifo80+pmqos0+bridge",
         fifo_pmqos: true,
         bridge: true,
+        ros2: false,
         extra_args: &[],
     },
-    // The bridge with its ROS 2 gateway, when `auv run --ros2` exists:
-    // StackVariant { name: "normal+bridge+ros2", fifo_pmqos: false, bridge: true, extra_args: &["--ros2"] },
+    StackVariant {
+        name: "normal+bridge+ros2",
+        fifo_pmqos: false,
+        bridge: true,
+        ros2: true,
+        extra_args: &[],
+    },
 ];
 
 impl StackVariant {

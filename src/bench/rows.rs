@@ -1,6 +1,7 @@
 //! A report as the table's rows: what was measured, the result, its ratio to the floor or
 //! the ring of the same run, and the target where it has one.
 
+use super::runs::RealtimeRun;
 use super::table::{num, opt, pct, times, Row};
 use super::targets::{self, Bound, Target};
 use super::{floor, Report};
@@ -283,6 +284,59 @@ fn realtime_rows(report: &Report, rt: &super::RealtimeResult) -> Vec<Row> {
         );
     }
     rows.push(row);
+    if let Some(n) = run.ros2_samples {
+        rows.extend(ros2_rows(report, rt, run, n));
+    }
+    rows
+}
+
+/// The `+ros2` variant: what its subscriber received, and the plant's p99 and the stale
+/// commands against the same variant without the gateway, in this bench run.
+fn ros2_rows(report: &Report, rt: &super::RealtimeResult, run: &RealtimeRun, n: u64) -> Vec<Row> {
+    let name = &rt.variant;
+    // Four topics at 50 Hz and /diagnostics at 1 Hz.
+    let expected = (report.plan.realtime_s * (4.0 * 50.0 + 1.0)).round() as u64;
+    let mut rows = vec![Row::new(
+        format!("realtime {name}: ROS 2 samples received by a subscriber"),
+        format!("{n} (4 topics x 50 Hz + /diagnostics 1 Hz over the run: about {expected})"),
+    )];
+    let base_name = name.trim_end_matches("+ros2");
+    let Some(base) = report
+        .realtime
+        .iter()
+        .find(|r| r.variant == base_name)
+        .and_then(|r| r.run.as_ref())
+    else {
+        return rows;
+    };
+    let p99 = |r: &RealtimeRun| r.services.get("plant").map(|p| p.lateness_p99_us);
+    let over = p99(run)
+        .zip(p99(base))
+        .and_then(|(a, b)| targets::ratio(a, b));
+    rows.push(
+        Row::new(
+            format!("realtime {name} vs {base_name}: plant p99, stale commands"),
+            format!(
+                "p99 {} / {} us; stale {} / {} ({} / {})",
+                opt(p99(run)),
+                opt(p99(base)),
+                run.stale_commands,
+                base.stale_commands,
+                pct(run.stale_fraction),
+                pct(base.stale_fraction)
+            ),
+        )
+        .ratio(times(over))
+        .target(
+            Target::new(
+                format!("{name} plant p99 over {base_name}"),
+                over,
+                Bound::AtMost,
+                targets::PLANT_P99_OVER_FLOOR,
+            ),
+            "x",
+        ),
+    );
     rows
 }
 
@@ -368,6 +422,7 @@ mod tests {
                     stale_fraction: 0.04,
                     stack_cpu_pct: 10.0,
                     services,
+                    ros2_samples: None,
                 }),
             }],
         }

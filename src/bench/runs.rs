@@ -57,6 +57,9 @@ pub struct RealtimeRun {
     pub services: BTreeMap<String, ServiceRow>,
     /// Every service process's CPU together, % of one core.
     pub stack_cpu_pct: f64,
+    /// With the ROS 2 gateway: the samples its stand-in router's subscriber received.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ros2_samples: Option<u64>,
 }
 
 /// `auv` (this binary), its logging at warnings.
@@ -189,12 +192,69 @@ pub fn realtime(
     } else {
         args.push("--no-bridge".into());
     }
+    let ros2 = if v.ros2 {
+        let r = Ros2Sink::open()?;
+        args.extend(["--ros2".into(), "--ros2-connect".into(), r.endpoint.clone()]);
+        Some(r)
+    } else {
+        None
+    };
     args.extend(strings(v.extra_args));
     let dir = scratch.join(v.name);
     run_auv(&args, &dir)?;
     let s = read_summary(&dir)?;
     let _ = std::fs::remove_dir_all(&dir);
-    Ok(realtime_from(&s))
+    let mut run = realtime_from(&s);
+    run.ros2_samples = ros2.map(|r| r.received());
+    Ok(run)
+}
+
+/// The ROS 2 side of the `+ros2` variant: a Zenoh router on loopback in this process
+/// (standing in for rmw_zenohd) with one subscriber on every ROS 2 data key of domain 0.
+struct Ros2Sink {
+    endpoint: String,
+    count: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    _sub: auv_bridge::zenoh::pubsub::Subscriber<()>,
+    _session: auv_bridge::zenoh::Session,
+}
+
+impl Ros2Sink {
+    fn open() -> Result<Self> {
+        use auv_bridge::zenoh::{self, Wait};
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+        let mut c = zenoh::Config::default();
+        for (k, v) in [
+            ("mode", "\"router\"".to_string()),
+            ("listen/endpoints", format!("[\"{endpoint}\"]")),
+            ("scouting/multicast/enabled", "false".into()),
+            ("scouting/gossip/enabled", "false".into()),
+        ] {
+            c.insert_json5(k, &v)
+                .map_err(|e| anyhow::anyhow!("zenoh config {k}: {e}"))?;
+        }
+        let session = zenoh::open(c)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("the ROS 2 stand-in router: {e}"))?;
+        let count = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let n = count.clone();
+        let sub = session
+            .declare_subscriber("0/**")
+            .callback(move |_| {
+                n.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("the ROS 2 stand-in subscriber: {e}"))?;
+        Ok(Self {
+            endpoint,
+            count,
+            _sub: sub,
+            _session: session,
+        })
+    }
+
+    fn received(&self) -> u64 {
+        self.count.load(std::sync::atomic::Ordering::Relaxed)
+    }
 }
 
 /// The realtime numbers of a run's summary.
@@ -236,6 +296,7 @@ pub fn realtime_from(s: &RunSummary) -> RealtimeRun {
         },
         services,
         stack_cpu_pct,
+        ros2_samples: None,
     }
 }
 
