@@ -5,13 +5,12 @@
 use anyhow::Result;
 use auv_shared::input_faults::InputFaults;
 use auv_shared::messages::{
-    Command, DisturbanceWrench, Heartbeat, Progress, ServiceKind, Telemetry,
+    Command, DisturbanceWrench, Heartbeat, PlantState, Progress, ServiceKind, Telemetry,
 };
 use auv_shared::metrics::MetricsAccumulator;
 use auv_shared::reference::AnyReference;
 use auv_shared::runtime::bus::{Bus, Sub, ZeroCopySend};
 use auv_shared::runtime::clock::now_ns;
-use auv_shared::runtime::input::StateInput;
 use auv_shared::runtime::names;
 use auv_shared::runtime::output::Output;
 use auv_shared::runtime::tick_loop::{Flow, Poll, TickContext, Ticker};
@@ -24,6 +23,8 @@ use crate::writer::{Item, Rows};
 
 /// Progress is reported every this many ticks in lockstep.
 const PROGRESS_EVERY: u64 = 64;
+/// The recorder's longest sleep in lockstep (it is never woken by a state).
+pub const LOCKSTEP_POLL_NS: u64 = 1_000_000;
 
 /// Rows are handed to the writer at least this often, so a recorder killed with SIGKILL
 /// loses at most about this much of the recording (the writer writes each batch to the
@@ -65,7 +66,9 @@ fn drain_seq<T: std::fmt::Debug + ZeroCopySend>(
 }
 
 pub struct Recorder {
-    state: StateInput,
+    /// No listener: the recorder is never woken by a state (see [`Recorder::wait`]), so
+    /// the plant notifies one process fewer on every tick.
+    state: Sub<PlantState>,
     cmd_sub: Sub<Command>,
     dist_sub: Sub<DisturbanceWrench>,
     tel_sub: Sub<Telemetry>,
@@ -91,7 +94,7 @@ impl Recorder {
     pub fn open(bus: &Bus, scenario: &Scenario, spool: Rows) -> Result<Self> {
         let m = &scenario.metrics;
         Ok(Self {
-            state: StateInput::open(bus, names::STATE, 4096)?,
+            state: bus.subscriber(names::STATE, 4096)?,
             cmd_sub: bus.subscriber(names::COMMAND, 4096)?,
             dist_sub: bus.subscriber(names::DISTURBANCE, 4096)?,
             tel_sub: bus.subscriber(names::TELEMETRY, 4096)?,
@@ -163,11 +166,14 @@ impl Recorder {
 }
 
 impl Ticker for Recorder {
-    /// Realtime: every tick of the clock. Lockstep: after every wake-up (a state event, or
-    /// the poll timeout, so that rows are flushed even when the stack stalls).
+    /// Realtime: every tick of the clock. Lockstep: after every wake-up (at most
+    /// [`LOCKSTEP_POLL_NS`] apart), at the tick of the rows recorded so far: its heartbeat's
+    /// `tick` is its progress, its `ticks` its wake-ups.
     fn poll(&mut self, ctx: &mut TickContext) -> Poll {
-        if !ctx.lockstep() || ctx.woke.is_some() {
+        if !ctx.lockstep() {
             Poll::Ready(ctx.tick)
+        } else if ctx.woke.is_some() {
+            Poll::Ready(ctx.tick.max(self.rows))
         } else if ctx.stop.is_set() {
             Poll::End
         } else {
@@ -175,8 +181,15 @@ impl Ticker for Recorder {
         }
     }
 
+    /// Lockstep: a sleep of at most [`LOCKSTEP_POLL_NS`], then whatever the plant
+    /// published meanwhile (tens of states at lockstep speed, well inside the plant's
+    /// window). Woken per state, the recorder took as much CPU as the plant, on the cores
+    /// the lockstep chain needs (21k ticks/s then on this 2-core machine).
     fn wait(&self, deadline_ns: u64) -> Woke {
-        self.state.wait(deadline_ns)
+        let now = now_ns();
+        let until = deadline_ns.min(now + LOCKSTEP_POLL_NS);
+        std::thread::sleep(std::time::Duration::from_nanos(until.saturating_sub(now)));
+        Woke::Timeout
     }
 
     fn refresh(&self) {
@@ -184,7 +197,9 @@ impl Ticker for Recorder {
     }
 
     fn tick(&mut self, ctx: &mut TickContext, _tick: u64) -> Flow {
-        while let Some(x) = self.state.next() {
+        while let Ok(Some(s)) = self.state.receive() {
+            let x = *s.payload();
+            drop(s);
             if let Some((row, status)) = self.assembler.push(&x) {
                 let e = row.eta - row.eta_ref;
                 self.metrics.push(row.t, &e, &row.nu, &row.tau);

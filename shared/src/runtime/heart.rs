@@ -1,4 +1,5 @@
-//! Heartbeats published from the tick loop itself: every 100 ticks, and a final one.
+//! Heartbeats published from the tick loop itself: every 100 ticks of the run, and a final
+//! one.
 
 use std::cell::Cell;
 
@@ -18,6 +19,8 @@ pub struct Heart {
     kind: ServiceKind,
     /// Heartbeats that could not be published, added to the tick's own publish failures.
     failed: Cell<u64>,
+    /// `tick / EVERY` at the last heartbeat.
+    beat_at: Cell<u64>,
 }
 
 impl Heart {
@@ -26,6 +29,7 @@ impl Heart {
             publisher: bus.publisher::<Heartbeat>(names::HEARTBEAT)?,
             kind,
             failed: Cell::new(0),
+            beat_at: Cell::new(0),
         })
     }
 
@@ -38,10 +42,14 @@ impl Heart {
     }
 
     /// Call once per tick: publishes after the first tick (the supervisor sees a
-    /// restarted process tick at once) and every [`EVERY`] ticks.
+    /// restarted process tick at once) and whenever the run's tick passes a multiple of
+    /// [`EVERY`] (10 Hz of run time, also for the lockstep recorder, whose one wake-up
+    /// takes tens of ticks).
     #[inline]
     pub fn tick(&self, stats: &TickStats) {
-        if stats.ticks % EVERY == 0 || stats.ticks == 1 {
+        let at = stats.tick / EVERY;
+        if at != self.beat_at.get() || stats.ticks == 1 {
+            self.beat_at.set(at);
             self.send(stats, phase::RUNNING);
         }
     }
