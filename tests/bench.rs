@@ -26,6 +26,7 @@ const ROWS: &[&str] = &[
 const VARIANTS: &[&str] = &[
     "normal",
     "normal+bridge",
+    "normal+pmqos0+bridge",
     "fifo80+pmqos0",
     "fifo80+pmqos0+bridge",
     "normal+bridge+ros2",
@@ -81,9 +82,9 @@ fn a_scaled_bench_has_every_row_column_and_number() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     // A progress line per step on stderr.
-    assert!(stderr.contains("auv bench [1/22] host checks"), "{stderr}");
+    assert!(stderr.contains("auv bench [1/24] host checks"), "{stderr}");
     assert!(
-        stderr.contains("[22/22] realtime normal+bridge+ros2"),
+        stderr.contains("[24/24] realtime normal+bridge+ros2"),
         "{stderr}"
     );
 
@@ -130,10 +131,10 @@ fn a_scaled_bench_has_every_row_column_and_number() {
         }
     }
     // The targets: lockstep (2), then per variant the plant's p99 and the stale
-    // commands, the stack's CPU with the bridge (3 variants), and the ROS 2 gateway's
+    // commands, the stack's CPU with the bridge (4 variants), and the ROS 2 gateway's
     // variant against the same without it.
     let targets: Vec<&Vec<String>> = rows.iter().filter(|r| !r[3].is_empty()).collect();
-    assert_eq!(targets.len(), 2 + 2 * VARIANTS.len() + 3 + 1, "{md}");
+    assert_eq!(targets.len(), 2 + 2 * VARIANTS.len() + 4 + 1, "{md}");
     assert!(
         has("realtime normal+bridge+ros2: ROS 2 samples received by a subscriber"),
         "{md}"

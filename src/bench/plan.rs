@@ -75,6 +75,8 @@ pub struct StackVariant {
     /// SCHED_FIFO 80, mlockall and PM QoS 0 (scenario `[runtime]` keys); else normal
     /// priority, nothing held.
     pub fifo_pmqos: bool,
+    /// PM QoS 0 only (`[runtime] cpu_dma_latency_us = 0`), at normal priority.
+    pub pm_qos: bool,
     /// With the Zenoh bridge at its default rate.
     pub bridge: bool,
     /// The bridge's ROS 2 gateway too (`--ros2`), publishing to a Zenoh router that the
@@ -90,6 +92,7 @@ pub const VARIANTS: &[StackVariant] = &[
     StackVariant {
         name: "normal",
         fifo_pmqos: false,
+        pm_qos: false,
         bridge: false,
         ros2: false,
         extra_args: &[],
@@ -97,6 +100,15 @@ pub const VARIANTS: &[StackVariant] = &[
     StackVariant {
         name: "normal+bridge",
         fifo_pmqos: false,
+        pm_qos: false,
+        bridge: true,
+        ros2: false,
+        extra_args: &[],
+    },
+    StackVariant {
+        name: "normal+pmqos0+bridge",
+        fifo_pmqos: false,
+        pm_qos: true,
         bridge: true,
         ros2: false,
         extra_args: &[],
@@ -104,6 +116,7 @@ pub const VARIANTS: &[StackVariant] = &[
     StackVariant {
         name: "fifo80+pmqos0",
         fifo_pmqos: true,
+        pm_qos: false,
         bridge: false,
         ros2: false,
         extra_args: &[],
@@ -111,6 +124,7 @@ pub const VARIANTS: &[StackVariant] = &[
     StackVariant {
         name: "fifo80+pmqos0+bridge",
         fifo_pmqos: true,
+        pm_qos: false,
         bridge: true,
         ros2: false,
         extra_args: &[],
@@ -118,6 +132,7 @@ pub const VARIANTS: &[StackVariant] = &[
     StackVariant {
         name: "normal+bridge+ros2",
         fifo_pmqos: false,
+        pm_qos: false,
         bridge: true,
         ros2: true,
         extra_args: &[],
@@ -129,7 +144,7 @@ impl StackVariant {
     pub fn floor(&self) -> crate::host::probe::Variant {
         crate::host::probe::Variant {
             fifo: self.fifo_pmqos,
-            pm_qos: self.fifo_pmqos,
+            pm_qos: self.fifo_pmqos || self.pm_qos,
         }
     }
 }

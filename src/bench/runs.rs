@@ -144,6 +144,12 @@ pub fn lockstep(seconds: f64, pm_qos: bool, vehicle: &str, dir: &Path) -> Lockst
 /// QoS 0 asked for in `[runtime]` (the keys a vehicle's scenario would set), merged into
 /// whatever `[runtime]` it has.
 pub fn fifo_scenario(dir: &Path) -> Result<PathBuf> {
+    runtime_scenario(dir, true)
+}
+
+/// `paper` with `[runtime] cpu_dma_latency_us = 0` and, if `fifo`, SCHED_FIFO 80 and
+/// mlockall too.
+fn runtime_scenario(dir: &Path, fifo: bool) -> Result<PathBuf> {
     use toml_edit::{value, DocumentMut, Item, Table};
     let mut doc: DocumentMut = PAPER.parse().context("the built-in paper scenario")?;
     let rt = doc
@@ -151,12 +157,14 @@ pub fn fifo_scenario(dir: &Path) -> Result<PathBuf> {
         .or_insert(Item::Table(Table::new()))
         .as_table_mut()
         .context("[runtime] is not a table")?;
-    rt["sched_fifo"] = value(true);
-    rt["fifo_priority"] = value(i64::from(crate::host::probe::FIFO_PRIORITY));
-    rt["lock_memory"] = value(true);
+    if fifo {
+        rt["sched_fifo"] = value(true);
+        rt["fifo_priority"] = value(i64::from(crate::host::probe::FIFO_PRIORITY));
+        rt["lock_memory"] = value(true);
+    }
     rt["cpu_dma_latency_us"] = value(0);
     std::fs::create_dir_all(dir)?;
-    let p = dir.join("paper-fifo.toml");
+    let p = dir.join(if fifo { "paper-fifo.toml" } else { "paper-pmqos.toml" });
     std::fs::write(&p, doc.to_string())?;
     Ok(p)
 }
@@ -177,6 +185,8 @@ pub fn realtime(
 ) -> Result<RealtimeRun> {
     let scenario = if v.fifo_pmqos {
         fifo_scenario(scratch)?.display().to_string()
+    } else if v.pm_qos {
+        runtime_scenario(scratch, false)?.display().to_string()
     } else {
         "paper".to_string()
     };
