@@ -89,7 +89,24 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     let signer = signer(&mut opts)?;
     let bus = Bus::new(&v, "bridge")?;
     let state_sub = bus.subscriber::<PlantState>(names::STATE, 2048)?;
-    let state_ev = bus.listener(names::STATE)?;
+    // Forwarding at high rates wakes on every state. At 100 Hz and below (the default is
+    // 50) a 10 ms poll is enough (the subscribers buffer 2 s): the bridge then has no
+    // listener on the state, so the plant does not notify it on every tick, and it wakes
+    // 100 times a second, not 1000.
+    let event_driven = [
+        opts.rates.state,
+        opts.rates.command,
+        opts.rates.disturbance,
+        opts.rates.telemetry,
+        opts.ros2.as_ref().map_or(0.0, |r| r.rate),
+    ]
+    .iter()
+    .any(|r| *r > 100.0);
+    let state_ev = if event_driven {
+        Some(bus.listener(names::STATE)?)
+    } else {
+        None
+    };
     let cmd_sub = bus.subscriber::<Command>(names::COMMAND, 2048)?;
     let dist_sub = bus.subscriber::<DisturbanceWrench>(names::DISTURBANCE, 2048)?;
     let tel_sub = bus.subscriber::<Telemetry>(names::TELEMETRY, 2048)?;
@@ -185,21 +202,12 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     let mut last_health: BTreeMap<u32, (Instant, u64, Instant)> = BTreeMap::new();
     let mut last_nodes = Instant::now() - Duration::from_secs(1);
     let mut last_beat = Instant::now();
-    // Forwarding at high rates wakes on every state; at the default 50 Hz a 5 ms poll is
-    // enough (the subscribers buffer 2 s) and costs far less CPU.
-    let event_driven = [
-        opts.rates.state,
-        opts.rates.command,
-        opts.rates.disturbance,
-        opts.rates.telemetry,
-    ]
-    .iter()
-    .any(|r| *r > 100.0);
     while !stop.is_set() {
-        if event_driven {
-            wait_any(&[&state_ev], now_ns() + 10_000_000);
-        } else {
-            std::thread::sleep(Duration::from_millis(5));
+        match &state_ev {
+            Some(ev) => {
+                wait_any(&[ev], now_ns() + 10_000_000);
+            }
+            None => std::thread::sleep(Duration::from_millis(10)),
         }
         while let Ok(Some(s)) = control_sub.receive() {
             let c = *s.payload();

@@ -164,7 +164,11 @@ fn runtime_scenario(dir: &Path, fifo: bool) -> Result<PathBuf> {
     }
     rt["cpu_dma_latency_us"] = value(0);
     std::fs::create_dir_all(dir)?;
-    let p = dir.join(if fifo { "paper-fifo.toml" } else { "paper-pmqos.toml" });
+    let p = dir.join(if fifo {
+        "paper-fifo.toml"
+    } else {
+        "paper-pmqos.toml"
+    });
     std::fs::write(&p, doc.to_string())?;
     Ok(p)
 }
