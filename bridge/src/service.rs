@@ -54,6 +54,9 @@ enum Out {
     },
 }
 
+/// How often the bridge lists iceoryx2's nodes (liveliness).
+const NODE_LIST_EVERY: Duration = Duration::from_millis(200);
+
 const TOPICS: [&str; 4] = ["state", "command", "disturbance", "telemetry"];
 
 fn unix_ns() -> u64 {
@@ -351,7 +354,9 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
         }
         // Liveliness from iceoryx2: a node is alive while its process is; a final
         // heartbeat withdraws the token at once.
-        if last_nodes.elapsed() >= Duration::from_millis(50) {
+        // Every 200 ms: listing iceoryx2's nodes reads and parses a file per node of every
+        // vehicle on the machine; at 20 Hz it was half of the bridge's CPU.
+        if last_nodes.elapsed() >= NODE_LIST_EVERY {
             last_nodes = Instant::now();
             let nodes = bus::live_nodes(&node_prefix);
             for kind in ServiceKind::TICKING {
