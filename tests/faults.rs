@@ -168,6 +168,19 @@ fn in_lockstep_in_service_faults_match_the_simulator() {
         );
         let r = faults_json(&dir);
         assert_eq!(r["faults"][0]["planned"], true, "{r}");
+        // At its exact tick, not when the supervisor noticed the run had passed it (in
+        // lockstep that was up to 150 ticks later, and the refused ticks before it were
+        // then held against the run: exit 4 now and then).
+        let at: f64 = spec
+            .split('@')
+            .nth(1)
+            .unwrap()
+            .split('s')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(r["faults"][0]["at_s"].as_f64(), Some(at), "{spec}: {r}");
         let _ = std::fs::remove_dir_all(&dir);
         let _ = std::fs::remove_dir_all(&s);
     }

@@ -61,7 +61,10 @@ impl FaultDriver {
                 obs: Observed {
                     service: name.to_string(),
                     action: f.action.name().to_string(),
-                    at_s: tick as f64 * DT,
+                    // A signal lands when it is sent; an in-service fault acts at its
+                    // exact tick, whenever the supervisor notices the run has passed it
+                    // (in lockstep, heartbeats later: up to a hundred ticks or more).
+                    at_s: if sig.is_some() { tick } else { f.at_tick } as f64 * DT,
                     duration_s: f.duration_s,
                     planned: true,
                     pid: kid.map(|k| k.pid as u32),
