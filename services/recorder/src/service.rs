@@ -95,6 +95,7 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
         alloc_count::counted(),
     );
     rec.keep_beat(mine);
+    rec.release_beats(None);
     heart.send(&stats, phase::FINAL);
     rec.publish_done(&mut stats);
 

@@ -2,6 +2,8 @@
 //! count the other topics' gaps, keep the last heartbeat of each service, report progress
 //! (lockstep) and hand rows to the writer every [`FLUSH_EVERY_NS`].
 
+use std::collections::VecDeque;
+
 use anyhow::Result;
 use auv_shared::input_faults::InputFaults;
 use auv_shared::messages::{
@@ -25,6 +27,8 @@ use crate::writer::{Item, Rows};
 const PROGRESS_EVERY: u64 = 64;
 /// The recorder's longest sleep in lockstep (it is never woken by a state).
 pub const LOCKSTEP_POLL_NS: u64 = 1_000_000;
+/// Heartbeats held for their rows at most (2048 ticks ahead: 21 a service at 10 Hz).
+const BEATS_DUE: usize = 256;
 
 /// Rows are handed to the writer at least this often, so a recorder killed with SIGKILL
 /// loses at most about this much of the recording (the writer writes each batch to the
@@ -81,6 +85,10 @@ pub struct Recorder {
     pub tel_seq: Sequence,
     /// The last heartbeat of each service, indexed by ServiceKind.
     pub beats: [Option<Heartbeat>; 5],
+    /// Heartbeats received and not yet written: each goes to the writer with the first
+    /// row of its tick or later, so the recording's chunks stay in time order (in lockstep
+    /// the plant runs up to 2048 ticks ahead of the rows, and its heartbeats with it).
+    beats_due: VecDeque<Heartbeat>,
     pub inputs: InputFaults,
     pub spool: Rows,
     /// Rows handed to the writer.
@@ -106,6 +114,7 @@ impl Recorder {
             dist_seq: Sequence::new(),
             tel_seq: Sequence::new(),
             beats: [None; 5],
+            beats_due: VecDeque::with_capacity(BEATS_DUE),
             inputs: InputFaults::default(),
             spool,
             rows: 0,
@@ -121,12 +130,31 @@ impl Recorder {
         }
     }
 
-    /// The last heartbeat of its service, and to the writer for `/auv/health/<service>`.
+    /// The last heartbeat of its service, and (see [`Recorder::release_beats`]) to the
+    /// writer for `/auv/health/<service>`.
     pub fn keep_beat(&mut self, hb: Heartbeat) {
         if let Some(slot) = self.beats.get_mut(hb.service as usize) {
             *slot = Some(hb);
-            self.spool.push(Item::Health(hb));
+            if self.beats_due.len() == BEATS_DUE {
+                if let Some(old) = self.beats_due.pop_front() {
+                    self.spool.push(Item::Health(old));
+                }
+            }
+            self.beats_due.push_back(hb);
         }
+    }
+
+    /// Hand the writer the heartbeats due by `tick` (all of them: None), in the order
+    /// they came.
+    pub fn release_beats(&mut self, tick: Option<u64>) {
+        let spool = &mut self.spool;
+        self.beats_due.retain(|hb| {
+            let due = tick.is_none_or(|t| hb.tick <= t);
+            if due {
+                spool.push(Item::Health(*hb));
+            }
+            !due
+        });
     }
 
     /// Count what arrived on the topics the rows are not made of.
@@ -197,10 +225,14 @@ impl Ticker for Recorder {
     }
 
     fn tick(&mut self, ctx: &mut TickContext, _tick: u64) -> Flow {
+        self.take_heartbeats();
         while let Ok(Some(s)) = self.state.receive() {
             let x = *s.payload();
             drop(s);
             if let Some((row, status)) = self.assembler.push(&x) {
+                if !self.beats_due.is_empty() {
+                    self.release_beats(Some(status.tick));
+                }
                 let e = row.eta - row.eta_ref;
                 self.metrics.push(row.t, &e, &row.nu, &row.tau);
                 self.inputs.push(status.tick, status.input_status, DT);
@@ -209,7 +241,9 @@ impl Ticker for Recorder {
             }
         }
         self.take_sequences();
-        self.take_heartbeats();
+        if self.assembler.finished {
+            self.release_beats(None);
+        }
         if ctx.lockstep() && self.rows >= self.last_progress + PROGRESS_EVERY {
             self.last_progress = self.rows;
             let tick = self.rows.saturating_sub(1);
