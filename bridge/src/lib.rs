@@ -29,6 +29,14 @@ pub mod zconfig;
 /// Re-exported for tools and tests that speak to the bridge.
 pub use zenoh;
 
+/// The wall clock in Unix nanoseconds (what envelopes, stamps and attachments carry).
+pub(crate) fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
 /// `zenoh::Error` is a boxed error that `?` cannot convert into anyhow. Its message names
 /// the source lines it came from (" at /.../file.rs:61."): cut, so a user reads one line.
 pub(crate) fn zerr(e: zenoh::Error) -> anyhow::Error {

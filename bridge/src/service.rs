@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use auv_shared::messages::{
@@ -32,7 +32,7 @@ use crate::envelope::{encode_into, Envelope, Payload, FORMAT_VERSION, TRAILER_LE
 use crate::keys;
 use crate::rate::forward;
 use crate::ros2::{Gateway, RosIn};
-use crate::zerr;
+use crate::{unix_ns, zerr};
 
 pub use crate::envelope::Info;
 pub use crate::options::BridgeOptions;
@@ -58,13 +58,6 @@ enum Out {
 const NODE_LIST_EVERY: Duration = Duration::from_millis(200);
 
 const TOPICS: [&str; 4] = ["state", "command", "disturbance", "telemetry"];
-
-fn unix_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
-}
 
 /// The vehicle's key, or an ephemeral one with the one warning that says what that means.
 fn signer(opts: &mut BridgeOptions) -> Result<Signer> {
@@ -96,12 +89,13 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     // 50) a 10 ms poll is enough (the subscribers buffer 2 s): the bridge then has no
     // listener on the state, so the plant does not notify it on every tick, and it wakes
     // 100 times a second, not 1000.
+    let ros_rate = opts.ros2.as_ref().map_or(0.0, |r| r.rate);
     let event_driven = [
         opts.rates.state,
         opts.rates.command,
         opts.rates.disturbance,
         opts.rates.telemetry,
-        opts.ros2.as_ref().map_or(0.0, |r| r.rate),
+        ros_rate,
     ]
     .iter()
     .any(|r| *r > 100.0);
@@ -133,7 +127,6 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     }));
     let tick = Arc::new(AtomicU64::new(0));
     // The ROS 2 gateway, where on: its own thread and Zenoh session (crate::ros2).
-    let ros_rate = opts.ros2.as_ref().map(|r| r.rate).unwrap_or(0.0);
     let (ros_tx, ros_thread) = match opts.ros2.take() {
         Some(r) => {
             let (tx, rx) = sync_channel::<RosIn>(4096);

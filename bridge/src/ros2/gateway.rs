@@ -8,7 +8,7 @@
 //! keep-last publishers are: a stalled ROS 2 subscriber loses samples, never blocks us.
 
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use auv_shared::messages::{heartbeat_status, input_status, phase, Heartbeat, ServiceKind};
 use zenoh::qos::CongestionControl;
@@ -19,6 +19,7 @@ use super::frames::{flu, pose_enu};
 use super::graph::{self, Node, QOS_DEPTH};
 use super::msgs::{self, level, Diagnostics, MsgType, Stamp};
 use crate::options::Ros2Options;
+use crate::unix_ns;
 
 /// What the iceoryx2 thread hands over (plain data: sending allocates nothing).
 #[derive(Clone, Copy, Debug)]
@@ -91,13 +92,6 @@ impl Out {
         self.sequence += 1;
         let _ = self.publisher.put(bytes).attachment(att).wait();
     }
-}
-
-fn unix_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
 }
 
 /// What /diagnostics says of one service.
