@@ -473,3 +473,48 @@ fn recording_formats_are_csv_and_or_mcap() {
     let s = scenario::parse(GOOD, "x.toml", "x").unwrap();
     assert!(s.recording.wants("mcap") && s.recording.wants("csv"));
 }
+
+#[test]
+fn ros2_values_are_bounded_and_named() {
+    for (section, needle, key) in [
+        ("[bridge.ros2]\nrate = nan", "rate", "bridge.ros2.rate"),
+        ("[bridge.ros2]\nrate = 0.0", "rate", "bridge.ros2.rate"),
+        ("[bridge.ros2]\nrate = 1e9", "rate", "bridge.ros2.rate"),
+        (
+            "[bridge.ros2]\ndomain_id = 233",
+            "domain_id",
+            "bridge.ros2.domain_id",
+        ),
+        (
+            "[bridge.ros2]\ndiagnostics_rate = inf",
+            "diagnostics_rate",
+            "bridge.ros2.diagnostics_rate",
+        ),
+        (
+            "[bridge.ros2]\nconnect = \"nowhere\"",
+            "connect",
+            "bridge.ros2.connect",
+        ),
+        (
+            "[bridge.ros2]\nconnect = \"tcp/a\\\"b:1\"",
+            "connect",
+            "bridge.ros2.connect",
+        ),
+        (
+            "[bridge.ros2]\nrouter = \"tcp/x:1\"",
+            "router",
+            "bridge.ros2.router",
+        ),
+        (
+            "[bridge.ros2]\ndomain_id = -1",
+            "domain_id",
+            "bridge.ros2.domain_id",
+        ),
+    ] {
+        assert_rejected(&with(section), needle, key);
+    }
+    // And the defaults pass: the gateway is off, domain 0, 50 Hz.
+    let s = scenario::parse(&with("[bridge.ros2]\nenabled = true"), "x.toml", "x").unwrap();
+    assert!(s.bridge.ros2.enabled);
+    assert_eq!((s.bridge.ros2.domain_id, s.bridge.ros2.rate), (0, 50.0));
+}
