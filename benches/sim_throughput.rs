@@ -3,14 +3,24 @@
 //! 60 s runs: without output, with the CSV formatted on the tick thread, and with the CSV
 //! formatted on a writer thread as `auv sim` does (rows spooled in batches).
 //!
+//! Then the controllers' own cost per tick, `pid-ftsmc` and `pid-ftsmc-robust` on the same
+//! inputs: the measured states and references of a recorded run, each law stepped over
+//! them alone (median ns per tick), and the whole in-process run with each law.
+//!
 //! `cargo bench --bench sim_throughput`
 
 use std::io::{self, BufWriter};
 
+use std::time::Instant;
+
 use auv::sim::Simulation;
-use auv_shared::scenario;
+use auv_controller::{AnyController, Controller};
+use auv_shared::model::Model;
+use auv_shared::reference::{AnyReference, Reference};
+use auv_shared::scenario::{self, ControllerKind};
 use auv_shared::spool::Spool;
 use auv_shared::trajectory::{Extras, TrajectoryRow, TrajectoryWriter};
+use auv_shared::{State, DT};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -21,6 +31,59 @@ fn main() {
     let repeats = 7;
     for name in ["paper", "heavy", "heavy-current", "heavy-noisy"] {
         bench(name, repeats);
+    }
+    for name in [
+        "paper",
+        "heavy",
+        "heavy-current",
+        "heavy-noisy",
+        "heavy-slow",
+    ] {
+        controllers(name, repeats);
+    }
+}
+
+/// Each law's cost per tick on the inputs of one recorded run, and the whole run with it.
+fn controllers(name: &str, repeats: usize) {
+    let s = scenario::load(name).unwrap();
+    let reference = AnyReference::from_scenario(&s);
+    let mut inputs = Vec::new();
+    let mut sim = Simulation::new(s.clone()).unwrap();
+    sim.run(|row| {
+        inputs.push((
+            State::new(row.eta_meas, row.nu_meas),
+            reference.sample(row.t),
+        ))
+    });
+    for kind in [ControllerKind::PidFtsmc, ControllerKind::PidFtsmcRobust] {
+        let mut s = s.clone();
+        s.controller.kind = kind;
+        let mut per_tick = Vec::new();
+        for _ in 0..repeats {
+            let mut c = AnyController::from_scenario(&s, Model::new(s.vehicle.clone()).unwrap());
+            let t0 = Instant::now();
+            for (x, r) in &inputs {
+                std::hint::black_box(c.step(x, r).ok());
+            }
+            per_tick.push(t0.elapsed().as_secs_f64() / inputs.len() as f64 * 1e9);
+        }
+        let mut rates = Vec::new();
+        for _ in 0..repeats {
+            let mut sim = Simulation::new(s.clone()).unwrap();
+            let out = sim.run(|row| {
+                std::hint::black_box(row);
+            });
+            rates.push(out.ticks_run as f64 / out.wall_s);
+        }
+        println!(
+            "{name:<13} {:<17}: controller median {:>6.0} ns/tick over {} ticks; whole run median {:>9.0} ticks/s ({} runs, {} s simulated each)",
+            kind.as_str(),
+            median(per_tick),
+            inputs.len(),
+            median(rates),
+            repeats,
+            inputs.len() as f64 * DT
+        );
     }
 }
 

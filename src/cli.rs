@@ -173,6 +173,7 @@ pub struct ScenarioArgs {
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControllerArg {
     PidFtsmc,
+    PidFtsmcRobust,
     Ctc,
     Smc,
 }
@@ -182,6 +183,7 @@ impl ControllerArg {
         use auv_shared::scenario::ControllerKind;
         match self {
             ControllerArg::PidFtsmc => ControllerKind::PidFtsmc,
+            ControllerArg::PidFtsmcRobust => ControllerKind::PidFtsmcRobust,
             ControllerArg::Ctc => ControllerKind::Ctc,
             ControllerArg::Smc => ControllerKind::Smc,
         }

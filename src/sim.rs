@@ -94,9 +94,21 @@ impl Simulation {
         scenario: Scenario,
         plant: VehicleParams,
     ) -> Result<Self, SingularMass> {
+        let actuator = scenario.actuator.clone();
+        Self::with_plant(scenario, plant, actuator)
+    }
+
+    /// As [`with_plant_vehicle`](Self::with_plant_vehicle), and the vehicle's thrusters are
+    /// `plant_actuator` (their dynamics, say, slower than the controller was told):
+    /// what `auv tune --robust` samples.
+    pub fn with_plant(
+        scenario: Scenario,
+        plant: VehicleParams,
+        plant_actuator: auv_shared::scenario::ActuatorSection,
+    ) -> Result<Self, SingularMass> {
         let model = Model::new(scenario.vehicle.clone())?;
         let plant_model = Model::new(plant)?;
-        let actuator = scenario.actuator.actuator();
+        let actuator = plant_actuator.actuator();
         let limits = actuator.admission();
         let x0 = State::new(
             Vector6::from(scenario.initial.eta),

@@ -461,33 +461,42 @@ fn a_bad_fault_spec_is_refused_before_anything_starts() {
 /// `auv sim`'s to the byte.
 #[test]
 fn in_lockstep_the_heavy_s_thrusters_and_sensors_survive_a_kill() {
+    heavy_kills(None, &["plant", "controller", "recorder"]);
+}
+
+/// The lag-robust law's observer, filters and thrust estimate (the command's `law`
+/// states) and the T200's hidden states (the plant's) survive a kill to the bit.
+#[test]
+fn in_lockstep_the_robust_law_survives_a_kill_of_plant_or_controller() {
+    heavy_kills(Some("pid-ftsmc-robust"), &["plant", "controller"]);
+}
+
+fn heavy_kills(controller: Option<&str>, services: &[&str]) {
     let _serial = serial();
-    let base = tmp("heavy-kill-base");
-    assert_ok(&output_in(
-        &base,
-        &[
-            "sim",
-            "--scenario",
-            "heavy-noisy",
-            "--duration",
-            "2",
-            "--record",
-            "csv",
-        ],
-    ));
-    for service in ["plant", "controller", "recorder"] {
-        let v = vehicle(&format!("hk-{service}"));
-        let dir = tmp(&format!("heavy-kill-{service}"));
+    let tag = controller.unwrap_or("paper");
+    let base = tmp(&format!("heavy-kill-base-{tag}"));
+    let mut extra: Vec<String> = ["--scenario", "heavy-noisy"].map(String::from).to_vec();
+    if let Some(c) = controller {
+        extra.extend(["--controller".to_string(), c.to_string()]);
+    }
+    let mut sim: Vec<String> = ["sim", "--duration", "2", "--record", "csv"]
+        .map(String::from)
+        .to_vec();
+    sim.extend(extra.iter().cloned());
+    assert_ok(&output_in(&base, &strs(&sim)));
+    for service in services {
+        let v = vehicle(&format!("hk-{service}-{}", &tag[..3]));
+        let dir = tmp(&format!("heavy-kill-{service}-{tag}"));
         // 1.05 s: between two 10 Hz samples of x, y and the DVL, the lag mid-response.
         let spec = format!("{service}:kill@1.05s");
         let mut args = run_args(&v, "lockstep", "2", &[&spec]);
-        args.extend(["--scenario".to_string(), "heavy-noisy".to_string()]);
+        args.extend(extra.iter().cloned());
         assert_ok(&output_in(&dir, &strs(&args)));
         assert!(
             same_file(&base.join("trajectory.csv"), &dir.join("trajectory.csv")),
-            "{spec}: trajectory.csv differs from the fault-free auv sim"
+            "{spec} ({tag}): trajectory.csv differs from the fault-free auv sim"
         );
-        assert_eq!(faults_json(&dir)["restarts"][service], 1);
+        assert_eq!(faults_json(&dir)["restarts"][*service], 1);
         assert_no_leftovers(&v);
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -89,7 +89,7 @@ fn the_recorded_tau_is_what_the_thrusters_made() {
             r.t
         );
     }
-    // The lag: the first tick makes 1 - exp(-1 ms / 0.1 s) of the first command.
+    // The lag: on its first tick the T200 (63 % in 20 ms) makes under 1 % of the command.
     assert!(out[0].thrust.amax() > 0.0 && out[0].thrust.amax() < 0.01 * 51.48);
     // Some thruster reaches its limit in the transient.
     let peak = out.iter().map(|r| r.thrust.amax()).fold(0.0, f64::max);

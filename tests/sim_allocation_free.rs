@@ -34,12 +34,30 @@ fn simulation_ticks_allocate_nothing() {
     ] {
         let mut s = scenario::load(name).unwrap();
         s.evaluation = evaluation;
-        s.duration_s = 5.0;
-        let extras = Extras::of(&s);
-        let mut sim = Simulation::new(s).unwrap();
-        let mut w = TrajectoryWriter::with_extras(BufWriter::new(io::sink()), extras).unwrap();
-        let (out, n) = count_allocations(|| sim.run(|row| w.write(row).unwrap()));
-        assert_eq!(out.ticks_run, 5000);
-        assert_eq!(n, 0, "{name}: {n} allocations in 5000 ticks");
+        allocation_free(name, s);
     }
+    // The lag-robust law: observer, filters, thrust estimate, the moments-first cut (its
+    // bisection runs on the saturated ticks of the first seconds), the held-sample
+    // prediction of the noisy sensors.
+    for name in [
+        "paper",
+        "heavy",
+        "heavy-current",
+        "heavy-noisy",
+        "heavy-slow",
+    ] {
+        let mut s = scenario::load(name).unwrap();
+        s.controller.kind = scenario::ControllerKind::PidFtsmcRobust;
+        allocation_free(&format!("{name} pid-ftsmc-robust"), s);
+    }
+}
+
+fn allocation_free(name: &str, mut s: scenario::Scenario) {
+    s.duration_s = 5.0;
+    let extras = Extras::of(&s);
+    let mut sim = Simulation::new(s).unwrap();
+    let mut w = TrajectoryWriter::with_extras(BufWriter::new(io::sink()), extras).unwrap();
+    let (out, n) = count_allocations(|| sim.run(|row| w.write(row).unwrap()));
+    assert_eq!(out.ticks_run, 5000);
+    assert_eq!(n, 0, "{name}: {n} allocations in 5000 ticks");
 }

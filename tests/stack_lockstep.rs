@@ -4,31 +4,32 @@ mod common;
 use common::*;
 
 fn sim_vs_lockstep(scenario: &str, duration: &str) {
-    let v = vehicle(&format!("ls-{scenario}"));
-    let (sim_dir, run_dir) = (
-        tmp(&format!("sim-{scenario}")),
-        tmp(&format!("ls-{scenario}")),
-    );
-    let sim = output_in(
-        &sim_dir,
-        &["sim", "--scenario", scenario, "--duration", duration],
-    );
+    sim_vs_lockstep_with(scenario, duration, &[]);
+}
+
+/// As [`sim_vs_lockstep`], with `extra` arguments given to both (`--controller X`).
+fn sim_vs_lockstep_with(scenario: &str, duration: &str, extra: &[&str]) {
+    let tag = format!("{scenario}{}", extra.join("-"));
+    let v = vehicle(&format!("ls-{}", &tag[..tag.len().min(14)]));
+    let (sim_dir, run_dir) = (tmp(&format!("sim-{tag}")), tmp(&format!("ls-{tag}")));
+    let mut sim_args = vec!["sim", "--scenario", scenario, "--duration", duration];
+    sim_args.extend(extra);
+    let sim = output_in(&sim_dir, &sim_args);
     assert_ok(&sim);
-    let run = output_in(
-        &run_dir,
-        &[
-            "run",
-            "--no-bridge",
-            "--clock",
-            "lockstep",
-            "--scenario",
-            scenario,
-            "--duration",
-            duration,
-            "--vehicle",
-            &v,
-        ],
-    );
+    let mut run_args = vec![
+        "run",
+        "--no-bridge",
+        "--clock",
+        "lockstep",
+        "--scenario",
+        scenario,
+        "--duration",
+        duration,
+        "--vehicle",
+        &v,
+    ];
+    run_args.extend(extra);
+    let run = output_in(&run_dir, &run_args);
     assert_ok(&run);
     let a = std::fs::read(sim_dir.join("trajectory.csv")).unwrap();
     let b = std::fs::read(run_dir.join("trajectory.csv")).unwrap();
@@ -68,6 +69,13 @@ fn lockstep_paper_is_byte_identical_to_sim() {
 #[test]
 fn lockstep_heavy_noisy_is_byte_identical_to_sim() {
     sim_vs_lockstep("heavy-noisy", "2");
+}
+
+/// The lag-robust law: its observer, filters and thrust estimate live in the controller
+/// process and give the numbers of the in-process run.
+#[test]
+fn lockstep_robust_law_on_the_heavy_is_byte_identical_to_sim() {
+    sim_vs_lockstep_with("heavy-noisy", "2", &["--controller", "pid-ftsmc-robust"]);
 }
 
 #[test]

@@ -303,3 +303,58 @@ fn the_scenario_file_can_hold_the_sweep_ranges_and_the_tune_bounds() {
     assert!(g.kd.iter().all(|k| (1.0..=1.5).contains(k)), "{:?}", g.kd);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `auv tune --controller` tunes that controller (it was once shadowed by a second flag of
+/// the same name and silently ignored), and `--robust N` costs the worst of N vehicles,
+/// says so in both files, and refuses 0 and 1001.
+#[test]
+fn tune_takes_the_controller_asked_for_and_a_robust_objective() {
+    let d = tmp("tune-robust");
+    let out = output_in(
+        &d,
+        &[
+            "tune",
+            "--scenario",
+            "heavy",
+            "--controller",
+            "pid-ftsmc-robust",
+            "--duration",
+            "2",
+            "--budget",
+            "9",
+            "--population",
+            "4",
+            "--robust",
+            "2",
+        ],
+    );
+    assert_ok(&out);
+    let md = std::fs::read_to_string(d.join("comparison.md")).unwrap();
+    assert!(md.contains("heavy (pid-ftsmc-robust)"), "{md}");
+    assert!(md.contains("the worst of 2 seeded vehicles"), "{md}");
+    let toml = std::fs::read_to_string(d.join("tuned.toml")).unwrap();
+    assert!(toml.contains("--controller pid-ftsmc-robust") && toml.contains("--robust 2"));
+    let tuned = auv_shared::scenario::load(d.join("tuned.toml").to_str().unwrap()).unwrap();
+    assert_eq!(
+        tuned.controller.kind,
+        auv_shared::scenario::ControllerKind::PidFtsmcRobust
+    );
+    for bad in ["0", "1001", "-1", "x"] {
+        let out = output_in(
+            &d.join(format!("bad-{bad}")),
+            &[
+                "tune",
+                "--scenario",
+                "heavy",
+                "--robust",
+                bad,
+                "--budget",
+                "9",
+            ],
+        );
+        assert!(!out.status.success(), "--robust {bad} was taken");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--robust"), "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

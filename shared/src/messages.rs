@@ -8,7 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bump on any change of a message below.
-pub const LAYOUT_VERSION: u32 = 5;
+pub const LAYOUT_VERSION: u32 = 6;
 
 /// Status bits of [`PlantState::status`].
 pub mod plant_status {
@@ -53,7 +53,7 @@ pub mod command_status {
 /// applied over the step `[t_k-1, t_k)` that led here.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::PlantState::v5")]
+#[type_name("auv::PlantState::v6")]
 pub struct PlantState {
     pub tick: u64,
     pub status: u32,
@@ -74,15 +74,18 @@ pub struct PlantState {
     pub nu_meas: [f64; 6],
     /// The Heavy's eight thrusts over `[t_k-1, t_k)` (N); zero for the box actuator.
     pub thrust: [f64; 8],
+    /// The thrusters' hidden states (the T200 model's second and third per thruster, zero
+    /// for the first-order lag): with `thrust`, what a restarted plant resumes exactly.
+    pub thrust_hidden: [f64; 16],
 }
 
 /// `tau_k`, computed by the controller from `x_k`, and the controller's states behind it
 /// (`I_k`, `u_r,k`, `s_k`, `s_PID,k`, whether it saturated): the command is what the plant
 /// acted on, so a warm restart resumes from the last command published, exactly, however
 /// the process died (eq. 26; see the controller's `resume`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Command::v5")]
+#[type_name("auv::Command::v6")]
 pub struct Command {
     pub tick: u64,
     pub status: u32,
@@ -97,12 +100,36 @@ pub struct Command {
     pub u_r: [f64; 6],
     pub s: [f64; 6],
     pub s_pid: [f64; 6],
+    /// The law's own states after this tick where `i`, `u_r`, `s` do not say them all (the
+    /// lag-robust PID-FTSMC's observer, filters and thrust estimate; zero for the others).
+    pub law: [f64; LAW_STATE_LEN],
 }
+
+impl Default for Command {
+    fn default() -> Self {
+        Self {
+            tick: 0,
+            status: 0,
+            saturated: 0,
+            tau: [0.0; 6],
+            state_publish_ns: 0,
+            publish_ns: 0,
+            i: [0.0; 6],
+            u_r: [0.0; 6],
+            s: [0.0; 6],
+            s_pid: [0.0; 6],
+            law: [0.0; LAW_STATE_LEN],
+        }
+    }
+}
+
+/// Length of [`Command::law`].
+pub const LAW_STATE_LEN: usize = 100;
 
 /// `d_k`, computed by the disturbance injector from `x_k`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Disturbance::v5")]
+#[type_name("auv::Disturbance::v6")]
 pub struct DisturbanceWrench {
     pub tick: u64,
     pub status: u32,
@@ -113,7 +140,7 @@ pub struct DisturbanceWrench {
 /// What the controller saw and computed at tick `k` (names of the paper).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Telemetry::v5")]
+#[type_name("auv::Telemetry::v6")]
 pub struct Telemetry {
     pub tick: u64,
     pub status: u32,
@@ -204,7 +231,7 @@ pub mod heartbeat_status {
 /// Health from the loop itself, published from the tick (PX4's lesson).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Heartbeat::v5")]
+#[type_name("auv::Heartbeat::v6")]
 pub struct Heartbeat {
     /// [`ServiceKind`] as u32.
     pub service: u32,
@@ -248,7 +275,7 @@ pub mod clock_mode {
 /// From the supervisor: when tick 0 is (CLOCK_MONOTONIC, ns), how many ticks, which clock.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::RunControl::v5")]
+#[type_name("auv::RunControl::v6")]
 pub struct RunControl {
     pub epoch_ns: u64,
     pub ticks: u64,
@@ -259,7 +286,7 @@ pub struct RunControl {
 /// From the recorder, in lockstep: every tick up to `tick` is recorded (flow control).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Progress::v5")]
+#[type_name("auv::Progress::v6")]
 pub struct Progress {
     pub tick: u64,
 }
@@ -268,7 +295,7 @@ pub struct Progress {
 /// state of the plant and the last command of the controller that the supervisor saw).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Resume::v5")]
+#[type_name("auv::Resume::v6")]
 pub struct Resume {
     /// [`ServiceKind`] as u32: who this is for.
     pub service: u32,

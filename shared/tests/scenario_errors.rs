@@ -600,3 +600,117 @@ fn the_heavy_the_current_and_the_sensors_name_their_key() {
         "sensors",
     );
 }
+
+/// The lag-robust law's section, complete and valid.
+const ROBUST: &str = r#"
+[controller.pid_ftsmc_robust]
+kp = [3.0, 3.0, 3.0, 6.0, 6.0, 6.0]
+ki = [1.0, 1.0, 1.0, 10.0, 10.0, 10.0]
+k1 = [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]
+k2 = [2.0, 2.0, 2.0, 2.0, 2.0, 2.0]
+k3 = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+a = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+e0 = [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
+v_max = [2.0, 2.0, 2.0, 1.0, 1.0, 1.0]
+phi = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+observer = [5.0, 5.0, 5.0, 20.0, 20.0, 20.0]
+s_dot_filter_s = 0.02
+lead_filter_s = 0.01
+"#;
+
+#[test]
+fn the_robust_law_and_the_t200_dynamics_name_their_key() {
+    let good = format!(
+        "{}{ROBUST}",
+        GOOD.replace("kind = \"pid-ftsmc\"", "kind = \"pid-ftsmc-robust\"")
+    );
+    scenario::parse(&good, "x.toml", "x").unwrap();
+    let set = |key: &str, value: &str| {
+        let mut done = false;
+        let s: Vec<String> = good
+            .lines()
+            .map(|l| {
+                if !done && l.split('=').next().map(str::trim) == Some(key) && l.contains('=') {
+                    done = true;
+                    format!("{key} = {value}")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect();
+        let mut s = s.join("\n");
+        if !done {
+            s = s.replace(
+                "[controller.pid_ftsmc_robust]\n",
+                &format!("[controller.pid_ftsmc_robust]\n{key} = {value}\n"),
+            );
+        }
+        s
+    };
+    for (key, value) in [
+        ("kp", "[3.0, 3.0, 3.0, 6.0, 6.0, -1.0]"),
+        ("ki", "[1.0, 1.0, nan, 1.0, 1.0, 1.0]"),
+        ("k2", "[1.0, 1.0, 1.0, 1.0, 1.0, inf]"),
+        ("e0", "[0.05, 0.0, 0.05, 0.05, 0.05, 0.05]"),
+        ("v_max", "[2.0, 2.0, 2.0, 1.0, 1.0, -1.0]"),
+        ("phi", "[1.0, 1.0, 1.0, 0.0, 1.0, 1.0]"),
+        ("observer", "[5.0, 5.0, 5.0, 20.0, 20.0, 600.0]"),
+        ("s_dot_filter_s", "-0.01"),
+        ("lead_filter_s", "0.0"),
+        ("lead_s", "2.0"),
+        ("lead_s", "nan"),
+        ("alpha", "1.0"),
+        ("gamma", "1.0"),
+    ] {
+        let src = set(key, value);
+        assert_rejected(
+            &src,
+            &format!("{key} ="),
+            &format!("controller.pid_ftsmc_robust.{key}"),
+        );
+    }
+    // An unknown key, a vector too short.
+    let src = good.replace("phi = [1.0", "phii = [1.0");
+    let (_, _, k, _) = err(&src);
+    assert!(k.starts_with("controller.pid_ftsmc_robust"), "{k}");
+    assert_rejected(
+        &set("k3", "[1.0, 1.0]"),
+        "k3 =",
+        "controller.pid_ftsmc_robust.k3",
+    );
+    // Without its section, the law names it.
+    let missing = GOOD.replace("kind = \"pid-ftsmc\"", "kind = \"pid-ftsmc-robust\"");
+    let (_, _, k, message) = err(&missing);
+    assert_eq!(k, "controller.pid_ftsmc_robust", "{message}");
+    // The thrusters' dynamics.
+    let heavy = "[actuator]\nmodel = \"heavy-t200\"\n";
+    for (section, needle, key) in [
+        (
+            format!("{heavy}dynamics = \"third-order\""),
+            "dynamics",
+            "actuator.dynamics",
+        ),
+        (
+            format!("{heavy}time_scale = 0.0"),
+            "time_scale",
+            "actuator.time_scale",
+        ),
+        (
+            format!("{heavy}time_scale = inf"),
+            "time_scale",
+            "actuator.time_scale",
+        ),
+        (
+            format!("{heavy}time_scale = 101.0"),
+            "time_scale",
+            "actuator.time_scale",
+        ),
+    ] {
+        assert_rejected(&with(&section), needle, key);
+    }
+    let s = scenario::parse(&with(&format!("{heavy}dynamics = \"t200\"")), "x.toml", "x").unwrap();
+    assert_eq!(
+        s.actuator.dynamics,
+        auv_shared::actuator::model::ThrusterDynamics::T200
+    );
+}

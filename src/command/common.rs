@@ -16,9 +16,18 @@ pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
         s.duration_s = d;
     }
     if let Some(c) = args.controller {
+        with_controller(&mut s, c)?;
+    }
+    Ok(s)
+}
+
+/// Apply `--controller`: its gains section must be in the scenario.
+pub fn with_controller(s: &mut Scenario, c: crate::cli::ControllerArg) -> Result<()> {
+    {
         let kind = c.kind();
         let present = match kind {
             ControllerKind::PidFtsmc => s.controller.pid_ftsmc.is_some(),
+            ControllerKind::PidFtsmcRobust => s.controller.pid_ftsmc_robust.is_some(),
             ControllerKind::Ctc => s.controller.ctc.is_some(),
             ControllerKind::Smc => s.controller.smc.is_some(),
         };
@@ -31,7 +40,7 @@ pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
         );
         s.controller.kind = kind;
     }
-    Ok(s)
+    Ok(())
 }
 
 /// Add `--fault` specs to the scenario's `[[fault]]` entries and check them all against

@@ -43,6 +43,10 @@ pub struct SweepRunArgs {
     /// Override the scenario's duration (s).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Sweep this controller instead of the scenario's `[controller] kind` (its gains
+    /// section must be in the scenario).
+    #[arg(long, value_enum)]
+    pub controller: Option<crate::cli::ControllerArg>,
     /// `KEY=LOW..HIGH[:N]` (set) or `KEY*=LOW..HIGH[:N]` (scale the scenario's value);
     /// repeatable. Default: `[study.sweep] vary` of the scenario.
     #[arg(long)]
@@ -91,6 +95,9 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
 
 fn run_sweep(a: SweepRunArgs) -> anyhow::Result<ExitCode> {
     let mut scenario = auv_shared::scenario::load(&a.scenario)?;
+    if let Some(c) = a.controller {
+        super::common::with_controller(&mut scenario, c)?;
+    }
     if let Some(d) = a.duration {
         check_duration(d)?;
         scenario.duration_s = d;

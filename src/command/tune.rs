@@ -4,8 +4,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use auv_shared::scenario::{study, ControllerKind};
-use clap::{Args, ValueEnum};
+use auv_shared::scenario::study;
+use clap::Args;
 
 use crate::cli::ScenarioArgs;
 use crate::output;
@@ -22,9 +22,6 @@ pub const FILES: [&str; 3] = ["tuned.toml", "history.csv", "comparison.md"];
 pub struct TuneArgs {
     #[command(flatten)]
     pub common: ScenarioArgs,
-    /// The controller to tune (default: the scenario's).
-    #[arg(long, value_enum)]
-    pub controller: Option<ControllerArg>,
     /// Weights of the objective, e.g. `settle=1,ise=0.1,overshoot=10,chatter=1` (the
     /// defaults; terms not named keep theirs).
     #[arg(long, default_value = "")]
@@ -47,23 +44,15 @@ pub struct TuneArgs {
     /// Tune each axis on its own (default: translation and rotation share a value).
     #[arg(long)]
     pub per_axis: bool,
-}
-
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ControllerArg {
-    PidFtsmc,
-    Ctc,
-    Smc,
-}
-
-impl From<ControllerArg> for ControllerKind {
-    fn from(c: ControllerArg) -> Self {
-        match c {
-            ControllerArg::PidFtsmc => ControllerKind::PidFtsmc,
-            ControllerArg::Ctc => ControllerKind::Ctc,
-            ControllerArg::Smc => ControllerKind::Smc,
-        }
-    }
+    /// Fly every candidate on N seeded vehicles that differ from the model (mass, damping
+    /// and added mass +-30 %, thruster time scale x0.5 to x2, the plant only) and minimise
+    /// the worst J of the N (1 to 1000; seeded by `--seed`).
+    #[arg(long, value_name = "N")]
+    pub robust: Option<usize>,
+    /// With `--robust`: the cost is the `ceil(q N)`-th smallest of the N instead of the
+    /// worst (0 < q <= 1; 1: the worst).
+    #[arg(long, value_name = "Q", default_value_t = 1.0, requires = "robust")]
+    pub robust_quantile: f64,
 }
 
 pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
@@ -72,7 +61,12 @@ pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
         check_duration(d)?;
         scenario.duration_s = d;
     }
-    let kind = args.controller.map_or(scenario.controller.kind, Into::into);
+    // `--controller` (of the scenario arguments): the controller to tune (default: the
+    // scenario's).
+    let kind = args
+        .common
+        .controller
+        .map_or(scenario.controller.kind, |c| c.kind());
     let weights = Weights::parse(&args.objective).map_err(anyhow::Error::msg)?;
     anyhow::ensure!(args.budget > 0, "--budget 0: expected at least one run");
     anyhow::ensure!(
@@ -80,6 +74,10 @@ pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
         "--sigma {}: expected 0 < sigma <= 1",
         args.sigma
     );
+    if let Some(n) = args.robust {
+        crate::study::robust::check_samples(n).map_err(anyhow::Error::msg)?;
+    }
+    crate::study::robust::check_quantile(args.robust_quantile).map_err(anyhow::Error::msg)?;
     let space = GainSpace::new(kind, args.per_axis, &scenario.study.tune.bounds)
         .map_err(|e| anyhow::anyhow!("scenario {}: key {e}", src.file))?;
     let start = start_gains(&scenario, kind)?;
@@ -98,6 +96,12 @@ pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
         seed: args.seed,
         population: args.population,
         sigma: args.sigma,
+        robust: crate::study::robust::Robust {
+            samples: args
+                .robust
+                .map_or_else(Vec::new, |n| crate::study::robust::factors(n, args.seed)),
+            quantile: args.robust_quantile,
+        },
     };
     let dir = outdir::claim(&dir, &FILES, args.common.overwrite)?;
     let bar = pool::progress(args.budget as u64, "tune");

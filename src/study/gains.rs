@@ -9,12 +9,15 @@
 
 use std::collections::BTreeMap;
 
-use auv_shared::scenario::{ControllerKind, CtcGains, PidFtsmcGains, Scenario, SmcGains};
+use auv_shared::scenario::{
+    ControllerKind, CtcGains, PidFtsmcGains, PidFtsmcRobustGains, Scenario, SmcGains,
+};
 
 /// The gain vectors of each controller, as named in the scenario file.
 pub fn gain_names(kind: ControllerKind) -> &'static [&'static str] {
     match kind {
         ControllerKind::PidFtsmc => &["kp", "ki", "k1", "k2", "k3", "a"],
+        ControllerKind::PidFtsmcRobust => &["kp", "ki", "k1", "k2", "k3", "phi", "observer"],
         ControllerKind::Ctc => &["kp", "kd"],
         ControllerKind::Smc => &["lambda", "K"],
     }
@@ -29,6 +32,13 @@ pub fn default_bounds(kind: ControllerKind, gain: &str) -> [f64; 2] {
         (ControllerKind::PidFtsmc, "k2") => [0.1, 200.0],
         (ControllerKind::PidFtsmc, "k3") => [0.1, 1000.0],
         (ControllerKind::PidFtsmc, "a") => [0.01, 100.0],
+        (ControllerKind::PidFtsmcRobust, "kp") => [0.1, 50.0],
+        (ControllerKind::PidFtsmcRobust, "ki") => [0.001, 20.0],
+        (ControllerKind::PidFtsmcRobust, "k1") => [0.01, 20.0],
+        (ControllerKind::PidFtsmcRobust, "k2") => [0.01, 20.0],
+        (ControllerKind::PidFtsmcRobust, "k3") => [0.01, 100.0],
+        (ControllerKind::PidFtsmcRobust, "phi") => [0.01, 100.0],
+        (ControllerKind::PidFtsmcRobust, "observer") => [0.1, 50.0],
         (ControllerKind::Ctc, "kp") => [0.1, 400.0],
         (ControllerKind::Ctc, "kd") => [0.1, 100.0],
         (ControllerKind::Smc, "lambda") => [0.05, 50.0],
@@ -62,6 +72,10 @@ pub fn gains_of(s: &Scenario, kind: ControllerKind) -> Option<Vec<[f64; 6]>> {
             .pid_ftsmc
             .as_ref()
             .map(|g| vec![g.kp, g.ki, g.k1, g.k2, g.k3, g.a]),
+        ControllerKind::PidFtsmcRobust => c
+            .pid_ftsmc_robust
+            .as_ref()
+            .map(|g| vec![g.kp, g.ki, g.k1, g.k2, g.k3, g.phi, g.observer]),
         ControllerKind::Ctc => c.ctc.as_ref().map(|g| vec![g.kp, g.kd]),
         ControllerKind::Smc => c.smc.as_ref().map(|g| vec![g.lambda, g.k]),
     }
@@ -89,6 +103,26 @@ pub fn set_gains(s: &mut Scenario, kind: ControllerKind, v: &[[f64; 6]]) {
                 alpha,
                 gamma,
                 eps,
+            });
+        }
+        ControllerKind::PidFtsmcRobust => {
+            // The rest of the law (widths, caps, filters, lead) stays the scenario's, or
+            // that of the built-in `heavy`.
+            let base = c.pid_ftsmc_robust.clone().unwrap_or_else(|| {
+                auv_shared::scenario::load("heavy")
+                    .ok()
+                    .and_then(|h| h.controller.pid_ftsmc_robust)
+                    .expect("the built-in heavy scenario has pid-ftsmc-robust gains")
+            });
+            c.pid_ftsmc_robust = Some(PidFtsmcRobustGains {
+                kp: v[0],
+                ki: v[1],
+                k1: v[2],
+                k2: v[3],
+                k3: v[4],
+                phi: v[5],
+                observer: v[6],
+                ..base
             });
         }
         ControllerKind::Ctc => c.ctc = Some(CtcGains { kp: v[0], kd: v[1] }),

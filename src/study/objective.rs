@@ -14,7 +14,7 @@
 
 use auv_shared::metrics::AxisMetrics;
 use auv_shared::model::VehicleParams;
-use auv_shared::scenario::Scenario;
+use auv_shared::scenario::{ActuatorSection, Scenario};
 use auv_shared::DT;
 
 use crate::sim::Simulation;
@@ -139,12 +139,22 @@ pub fn combine(
     (total, terms)
 }
 
+/// The vehicle a run drives where it is not the one the controller was built for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Truth {
+    pub vehicle: VehicleParams,
+    pub actuator: ActuatorSection,
+}
+
 /// Run `scenario` in process (its plant `plant`, or the scenario's vehicle) and cost it.
 /// A scenario whose mass matrix cannot be inverted costs as a run that diverged at once.
-pub fn evaluate(scenario: Scenario, plant: Option<VehicleParams>, w: &Weights) -> Cost {
+pub fn evaluate(scenario: Scenario, plant: Option<Truth>, w: &Weights) -> Cost {
     let duration_s = scenario.duration_s;
-    let plant = plant.unwrap_or_else(|| scenario.vehicle.clone());
-    let mut sim = match Simulation::with_plant_vehicle(scenario, plant) {
+    let plant = plant.unwrap_or_else(|| Truth {
+        vehicle: scenario.vehicle.clone(),
+        actuator: scenario.actuator.clone(),
+    });
+    let mut sim = match Simulation::with_plant(scenario, plant.vehicle, plant.actuator) {
         Ok(sim) => sim,
         Err(_) => {
             return Cost {

@@ -144,7 +144,15 @@ impl Plan {
 
     pub fn run_one(&self, k: usize) -> Record {
         let (s, plant) = self.scenario_of(k).expect("checked by Plan::new");
-        let c = evaluate(s, Some(plant), &self.weights);
+        let actuator = s.actuator.clone();
+        let c = evaluate(
+            s,
+            Some(super::objective::Truth {
+                vehicle: plant,
+                actuator,
+            }),
+            &self.weights,
+        );
         Record {
             sample: k,
             values: sample(&self.vary, &self.design, k),

@@ -10,7 +10,8 @@ use auv_shared::scenario::{ControllerKind, Scenario};
 use cmaes::{CMAESOptions, DVector, TerminationReason};
 
 use super::gains::{gains_of, set_gains, GainSpace};
-use super::objective::{evaluate, Cost, Weights};
+use super::objective::{Cost, Weights};
+use super::robust::worst;
 
 /// What to tune and how hard.
 #[derive(Clone, Debug)]
@@ -27,6 +28,9 @@ pub struct TuneConfig {
     pub population: Option<usize>,
     /// Initial step in the unit box (1 spans it).
     pub sigma: f64,
+    /// `--robust N`: the vehicles every candidate is flown on, costing its worst (none:
+    /// the scenario's own vehicle).
+    pub robust: super::robust::Robust,
 }
 
 /// One generation.
@@ -87,15 +91,15 @@ pub fn tune(
     );
     let cost_at = |z: &[f64]| -> Cost {
         let s = with_gains(&cfg.scenario, cfg.kind, &space.gains_at(z));
-        evaluate(s, None, &cfg.weights)
+        worst(&s, &cfg.robust, &cfg.weights)
     };
     let z0 = space.point_of(&start_gains);
     let (start, start_cost) = pool.install(|| {
         rayon::join(
             || {
-                evaluate(
-                    with_gains(&cfg.scenario, cfg.kind, &start_gains),
-                    None,
+                worst(
+                    &with_gains(&cfg.scenario, cfg.kind, &start_gains),
+                    &cfg.robust,
                     &cfg.weights,
                 )
             },
@@ -147,9 +151,9 @@ pub fn tune(
         }
     }
     let tuned_gains = space.gains_at(&best.0);
-    let tuned = evaluate(
-        with_gains(&cfg.scenario, cfg.kind, &tuned_gains),
-        None,
+    let tuned = worst(
+        &with_gains(&cfg.scenario, cfg.kind, &tuned_gains),
+        &cfg.robust,
         &cfg.weights,
     );
     Ok(TuneResult {
@@ -171,6 +175,7 @@ pub fn start_gains(s: &Scenario, kind: ControllerKind) -> anyhow::Result<Vec<[f6
     }
     let builtin = match kind {
         ControllerKind::PidFtsmc => "paper",
+        ControllerKind::PidFtsmcRobust => "heavy",
         ControllerKind::Ctc => "ctc",
         ControllerKind::Smc => "smc",
     };
@@ -195,6 +200,7 @@ mod tests {
             seed,
             population: Some(4),
             sigma: 0.3,
+            robust: Default::default(),
         }
     }
 

@@ -61,8 +61,12 @@ pub fn tuned_toml(
         }
     }
     let text = format!(
-        "# Tuned by `auv tune --scenario {} --controller {kind} --budget {} --seed {}`\n# from {}.\n{doc}",
-        cfg.scenario.name, cfg.budget, cfg.seed, src.file
+        "# Tuned by `auv tune --scenario {} --controller {kind} --budget {} --seed {}{}`\n# from {}.\n{doc}",
+        cfg.scenario.name,
+        cfg.budget,
+        cfg.seed,
+        robust_flag(cfg),
+        src.file
     );
     let back = scenario::parse(&text, "tuned.toml", "tuned")
         .map_err(|e| anyhow::anyhow!("the tuned scenario does not load back: {e}"))?;
@@ -148,7 +152,7 @@ pub fn comparison_md(cfg: &TuneConfig, r: &TuneResult) -> String {
     format!(
         "# `auv tune`: {} ({}), {} s simulated\n\n\
          - objective `{}`: J = w_settle sum t_s + w_ise sum int e^2 dt + w_overshoot sum overshoot + w_chatter sum rms(dtau) (a run that diverges: J = inf)\n\
-         - CMA-ES, seed {}, {} runs ({} generations){}\n\n\
+         - CMA-ES, seed {}, {} runs ({} generations){}{}\n\n\
          | | J | settle term | ISE term | overshoot term | chatter term | run |\n|---|---|---|---|---|---|---|\n\
          | start | {} | {} | {} |\n| tuned | {} | {} | {} |\n\n\
          ## Gains\n\n{}\n## Sec. 8 measures (window {:?} s, band {})\n\n{}",
@@ -163,6 +167,11 @@ pub fn comparison_md(cfg: &TuneConfig, r: &TuneResult) -> String {
             .as_ref()
             .map(|w| format!(", stopped early: {w}"))
             .unwrap_or_default(),
+        match (cfg.robust.samples.len(), cfg.robust.quantile) {
+            (0, _) => String::new(),
+            (n, q) if q >= 1.0 => format!("\n- robust: each J is the worst of {n} seeded vehicles (mass, damping, added mass +-30 %, thruster time x0.5 to x2), and each run below is that worst one"),
+            (n, q) => format!("\n- robust: each J is the {}-th smallest of {n} seeded vehicles (quantile {q}; mass, damping, added mass +-30 %, thruster time x0.5 to x2), and each run below is that one", ((q * n as f64).ceil() as usize).clamp(1, n)),
+        },
         num(finite(r.start.total), "inf"),
         terms(&r.start),
         state(&r.start),
@@ -174,6 +183,31 @@ pub fn comparison_md(cfg: &TuneConfig, r: &TuneResult) -> String {
         cfg.scenario.metrics.settle_band,
         measures_table(&r.start, &r.tuned),
     )
+}
+
+/// The flags beyond scenario, controller, budget and seed that decide the result (so the
+/// command in the file makes the file again): `--duration`, `--population`, `--sigma`,
+/// `--per-axis`, `--objective`, `--robust N` and its quantile.
+fn robust_flag(cfg: &TuneConfig) -> String {
+    let mut f = format!(" --duration {}", cfg.scenario.duration_s);
+    if let Some(p) = cfg.population {
+        f += &format!(" --population {p}");
+    }
+    if cfg.sigma != 0.3 {
+        f += &format!(" --sigma {}", cfg.sigma);
+    }
+    if cfg.space.dims.len() > 2 * gain_names(cfg.kind).len() {
+        f += " --per-axis";
+    }
+    if cfg.weights != super::objective::Weights::default() {
+        f += &format!(" --objective {}", cfg.weights.describe());
+    }
+    match (cfg.robust.samples.len(), cfg.robust.quantile) {
+        (0, _) => {}
+        (n, q) if q >= 1.0 => f += &format!(" --robust {n}"),
+        (n, q) => f += &format!(" --robust {n} --robust-quantile {q}"),
+    }
+    f
 }
 
 fn finite(x: f64) -> Option<f64> {

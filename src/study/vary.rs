@@ -2,10 +2,12 @@
 //! sweep changes, over what range, and the samples (a grid, or a seeded random set).
 //!
 //! `=` sets the value; `*=` multiplies the scenario's own value (so
-//! `vehicle.linear_damping*=0.7..1.3` is +-30% on every coefficient, signs kept). A vector
+//! `vehicle.linear_damping*=0.7..1.3` is +-30% on every coefficient, signs kept;
+//! `vehicle.damping*=` scales the linear and the quadratic coefficients together). A vector
 //! key without an index changes every entry alike; `KEY[i]` one entry. The vehicle keys
 //! change the plant only: the controller keeps the scenario's model (the model is wrong,
-//! which is the question a sweep asks).
+//! which is the question a sweep asks). The actuator keys change the thrusters, which the
+//! controller knows (the lag-robust law compensates the lag it is told of).
 
 use auv_shared::scenario::Scenario;
 
@@ -17,9 +19,12 @@ pub const KEYS: &[(&str, usize)] = &[
     ("vehicle.z_g", 1),
     ("vehicle.inertia", 3),
     ("vehicle.added_mass", 6),
+    ("vehicle.damping", 12),
     ("vehicle.linear_damping", 6),
     ("vehicle.quadratic_damping", 6),
     ("actuator.tau_max", 6),
+    ("actuator.time_constant_s", 1),
+    ("actuator.time_scale", 1),
     ("disturbance.wrench", 6),
 ];
 
@@ -131,6 +136,24 @@ impl Vary {
 
     /// Apply `value` to `s` (every entry, or the indexed one).
     pub fn apply(&self, s: &mut Scenario, value: f64) -> Result<(), String> {
+        if self.base == "vehicle.damping" {
+            // Linear and quadratic alike: one factor for the whole of `D(nu)`.
+            if self.op == Op::Set || self.index.is_some() {
+                return Err(format!(
+                    "--vary {}: vehicle.damping is both damping vectors: scale it (`*=`), whole",
+                    self.text
+                ));
+            }
+            let v = &mut s.vehicle;
+            for d in v
+                .linear_damping
+                .iter_mut()
+                .chain(v.quadratic_damping.iter_mut())
+            {
+                *d *= value;
+            }
+            return Ok(());
+        }
         let v = &mut s.vehicle;
         let slots: &mut [f64] = match self.base {
             "vehicle.m" => std::slice::from_mut(&mut v.m),
@@ -142,6 +165,8 @@ impl Vary {
             "vehicle.linear_damping" => &mut v.linear_damping,
             "vehicle.quadratic_damping" => &mut v.quadratic_damping,
             "actuator.tau_max" => &mut s.actuator.tau_max,
+            "actuator.time_constant_s" => std::slice::from_mut(&mut s.actuator.time_constant_s),
+            "actuator.time_scale" => std::slice::from_mut(&mut s.actuator.time_scale),
             "disturbance.wrench" => match s.disturbance.wrench.as_mut() {
                 Some(w) => w,
                 None => {

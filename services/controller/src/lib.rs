@@ -2,6 +2,7 @@
 //!
 //! - [`pid_ftsmc`]: PID on a fixed-time sliding surface, the paper's controller (sheet sec. 5),
 //!   with per-axis clipping and conditional-integration anti-windup (sheet sec. 6).
+//! - [`pid_ftsmc_robust`]: the same law made to fly lagging thrusters (docs/pid-ftsmc-robust.md).
 //! - [`ctc`] and [`smc`]: the computed-torque and conventional SMC baselines (sheet sec. 7).
 //!
 //! Each tick is split into [`Controller::evaluate`] (no side effects: it can be re-run at
@@ -10,10 +11,13 @@
 
 pub mod ctc;
 pub mod pid_ftsmc;
+pub mod pid_ftsmc_robust;
 pub mod service;
 pub mod sig;
 pub mod smc;
+pub mod surface;
 pub mod terms;
+pub mod thrust_estimate;
 
 use auv_shared::actuator::Actuator;
 use auv_shared::model::{Model, Singularity};
@@ -23,6 +27,7 @@ use auv_shared::{State, Vector6};
 
 pub use ctc::Ctc;
 pub use pid_ftsmc::PidFtsmc;
+pub use pid_ftsmc_robust::PidFtsmcRobust;
 pub use smc::Smc;
 
 /// What one evaluation gives: the command and the telemetry behind it.
@@ -43,6 +48,23 @@ pub struct ControlOutput {
     pub u_r: Vector6,
     /// The integral `I_k` used in this evaluation (eq. 26; 0 for the baselines).
     pub i: Vector6,
+    /// The law's own states after this tick, where `I`, `u_r` and `s` do not say them all
+    /// (the lag-robust law; zero for the others): what a warm restart resumes.
+    pub law: LawState,
+}
+
+/// A law's states as plain numbers ([`ControlOutput::law`]; the command carries them).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LawState(pub [f64; LawState::LEN]);
+
+impl LawState {
+    pub const LEN: usize = auv_shared::messages::LAW_STATE_LEN;
+}
+
+impl Default for LawState {
+    fn default() -> Self {
+        LawState([0.0; Self::LEN])
+    }
 }
 
 /// Why no command could be computed.
@@ -81,6 +103,7 @@ pub trait Controller {
 #[derive(Clone, Debug)]
 pub enum AnyController {
     PidFtsmc(PidFtsmc),
+    PidFtsmcRobust(PidFtsmcRobust),
     Ctc(Ctc),
     Smc(Smc),
 }
@@ -96,6 +119,11 @@ impl AnyController {
                 actuator,
                 c.pid_ftsmc.clone().expect("validated"),
             )),
+            ControllerKind::PidFtsmcRobust => AnyController::PidFtsmcRobust(PidFtsmcRobust::new(
+                model,
+                actuator,
+                c.pid_ftsmc_robust.clone().expect("validated"),
+            )),
             ControllerKind::Ctc => {
                 AnyController::Ctc(Ctc::new(model, actuator, c.ctc.clone().expect("validated")))
             }
@@ -110,6 +138,7 @@ impl Controller for AnyController {
     fn evaluate(&self, x: &State, r: &RefSample) -> Result<ControlOutput, ControlError> {
         match self {
             AnyController::PidFtsmc(c) => c.evaluate(x, r),
+            AnyController::PidFtsmcRobust(c) => c.evaluate(x, r),
             AnyController::Ctc(c) => c.evaluate(x, r),
             AnyController::Smc(c) => c.evaluate(x, r),
         }
@@ -117,6 +146,7 @@ impl Controller for AnyController {
     fn commit(&mut self, out: &ControlOutput) {
         match self {
             AnyController::PidFtsmc(c) => c.commit(out),
+            AnyController::PidFtsmcRobust(c) => c.commit(out),
             AnyController::Ctc(c) => c.commit(out),
             AnyController::Smc(c) => c.commit(out),
         }
@@ -124,6 +154,7 @@ impl Controller for AnyController {
     fn skipped(&mut self) {
         match self {
             AnyController::PidFtsmc(c) => c.skipped(),
+            AnyController::PidFtsmcRobust(c) => c.skipped(),
             AnyController::Ctc(c) => c.skipped(),
             AnyController::Smc(c) => c.skipped(),
         }
@@ -131,6 +162,7 @@ impl Controller for AnyController {
     fn reset(&mut self) {
         match self {
             AnyController::PidFtsmc(c) => c.reset(),
+            AnyController::PidFtsmcRobust(c) => c.reset(),
             AnyController::Ctc(c) => c.reset(),
             AnyController::Smc(c) => c.reset(),
         }
@@ -138,6 +170,7 @@ impl Controller for AnyController {
     fn resume(&mut self, last: &ControlOutput) {
         match self {
             AnyController::PidFtsmc(c) => c.resume(last),
+            AnyController::PidFtsmcRobust(c) => c.resume(last),
             AnyController::Ctc(c) => c.resume(last),
             AnyController::Smc(c) => c.resume(last),
         }
@@ -148,13 +181,22 @@ impl Controller for AnyController {
 /// the box, or allocated to the Heavy's thrusters (`saturated` when either had to cut).
 pub(crate) fn finish(
     actuator: &Actuator,
+    out: ControlOutput,
+    tau_raw: Vector6,
+) -> Result<ControlOutput, ControlError> {
+    finish_with(out, tau_raw, |t| actuator.command(t))
+}
+
+/// [`finish`] with the actuator's cut chosen by the law.
+pub(crate) fn finish_with(
     mut out: ControlOutput,
     tau_raw: Vector6,
+    command: impl FnOnce(&Vector6) -> (Vector6, bool),
 ) -> Result<ControlOutput, ControlError> {
     if !tau_raw.iter().all(|v| v.is_finite()) {
         return Err(ControlError::NonFinite);
     }
-    let (tau, saturated) = actuator.command(&tau_raw);
+    let (tau, saturated) = command(&tau_raw);
     out.tau = tau;
     out.saturated = saturated;
     Ok(out)

@@ -20,7 +20,7 @@ use auv_shared::runtime::stop::StopFlag;
 use auv_shared::scenario::{RestartMode, Scenario};
 use auv_shared::{State, Vector6, DT};
 
-use crate::{AnyController, ControlOutput, Controller};
+use crate::{AnyController, ControlOutput, Controller, LawState};
 
 /// The evaluation a command was computed with (what a warm restart resumes from).
 pub fn output_of(c: &Command) -> ControlOutput {
@@ -32,6 +32,7 @@ pub fn output_of(c: &Command) -> ControlOutput {
         s_pid: Vector6::from(c.s_pid),
         u_r: Vector6::from(c.u_r),
         i: Vector6::from(c.i),
+        law: LawState(c.law),
     }
 }
 
@@ -116,6 +117,7 @@ pub fn run(
                             u_r: out.u_r.into(),
                             s: out.s.into(),
                             s_pid: out.s_pid.into(),
+                            law: out.law.0,
                             ..Default::default()
                         },
                         Telemetry {

@@ -1,6 +1,7 @@
 //! The control laws against what they are built to do, on the nominal model.
 
 use auv_controller::{Controller, Ctc, PidFtsmc, Smc};
+use auv_shared::actuator::model::ThrusterDynamics;
 use auv_shared::limits::ActuatorLimits;
 use auv_shared::model::kinematics::{jacobian, jacobian_dot};
 use auv_shared::model::{Model, VehicleParams};
@@ -197,7 +198,16 @@ fn fixed_time_bound_is_the_sheets() {
 fn pid_ftsmc_holds_its_integrators_when_the_allocation_saturates() {
     use auv_shared::actuator::model::Heavy;
     use auv_shared::actuator::Actuator;
-    let heavy = Heavy::new(51.48, 40.21, 0.1, 0.0, f64::INFINITY).unwrap();
+    let heavy = Heavy::new(
+        51.48,
+        40.21,
+        ThrusterDynamics::FirstOrder,
+        0.1,
+        1.0,
+        0.0,
+        f64::INFINITY,
+    )
+    .unwrap();
     let bound = heavy.allocator.bound();
     let mut c = PidFtsmc::new(
         model(),

@@ -11,6 +11,7 @@ pub mod service;
 
 pub use gate::{Applied, InputGate, Offer};
 
+use auv_shared::actuator::lag::Hidden;
 use auv_shared::actuator::{Actuator, Allocator, ThrusterLag, Vector8};
 use auv_shared::integrator::rk4;
 use auv_shared::limits::{ActuatorLimits, AdmittedTau, AdmittedWrench};
@@ -63,15 +64,19 @@ impl Plant {
     }
 
     /// A restarted plant: `x_k` as its predecessor last published it, and the thrusts it
-    /// was making.
-    pub fn resume(&mut self, x: State, k: u64, thrust: &Vector8) {
+    /// was making with the thrusters' hidden states (the T200 model's second and third).
+    pub fn resume(&mut self, x: State, k: u64, thrust: &Vector8, hidden: &Hidden) {
         self.x = x;
         self.k = k;
         if let Some((_, lag)) = &mut self.thrusters {
-            // A non-finite thrust (a corrupt resume) would stay NaN through the lag for
+            // A non-finite state (a corrupt resume) would stay NaN through the lag for
             // the rest of the run: the thrusters start from rest instead.
-            let finite = thrust.iter().all(|f| f.is_finite());
-            lag.set(&if finite { *thrust } else { Vector8::zeros() });
+            let finite = thrust.iter().chain(hidden.iter()).all(|f| f.is_finite());
+            if finite {
+                lag.set(thrust, hidden);
+            } else {
+                lag.set(&Vector8::zeros(), &[0.0; 16]);
+            }
         }
     }
 
@@ -88,6 +93,13 @@ impl Plant {
         self.limits
             .admit(&(allocator.b() * f))
             .unwrap_or(AdmittedTau::ZERO)
+    }
+
+    /// The thrusters' hidden states (zero for the box and the first-order lag).
+    pub fn thrust_hidden(&self) -> Hidden {
+        self.thrusters
+            .as_ref()
+            .map_or([0.0; 16], |(_, lag)| lag.hidden())
     }
 
     /// The thrusts of the Heavy's thrusters now (N); zero for the box.
@@ -161,8 +173,13 @@ mod tests {
         let s = load("heavy").unwrap();
         let model = Model::new(s.vehicle.clone()).unwrap();
         let mut p = Plant::new(model, s.actuator.actuator(), State::default());
-        p.resume(State::default(), 10, &Vector8::repeat(f64::NAN));
+        p.resume(State::default(), 10, &Vector8::repeat(f64::NAN), &[0.0; 16]);
         assert_eq!(p.thrust(), Vector8::zeros());
+        let mut hidden = [0.0; 16];
+        hidden[3] = f64::INFINITY;
+        p.resume(State::default(), 10, &Vector8::repeat(1.0), &hidden);
+        assert_eq!(p.thrust(), Vector8::zeros());
+        assert_eq!(p.thrust_hidden(), [0.0; 16]);
         let tau = ActuatorLimits::UNLIMITED
             .admit(&auv_shared::Vector6::new(20.0, 0.0, 0.0, 0.0, 0.0, 0.0))
             .unwrap();

@@ -108,6 +108,7 @@ impl PlantService {
         self.msg.eta_meas = m.eta.into();
         self.msg.nu_meas = m.nu.into();
         self.msg.thrust = self.plant.thrust().into();
+        self.msg.thrust_hidden = self.plant.thrust_hidden();
     }
 }
 
@@ -272,6 +273,7 @@ fn rejoin(
         State::new(Vector6::from(last.eta), Vector6::from(last.nu)),
         k,
         &Vector8::from(last.thrust),
+        &last.thrust_hidden,
     );
     plant.sensors.resume(&State::new(
         Vector6::from(last.eta_meas),

@@ -5,7 +5,8 @@
 //! - [`t200`]: the T200's thrust limits (Blue Robotics' performance data at 16 V).
 //! - [`allocate`]: from a commanded `tau` to eight thrusts within their limits, and what
 //!   happens when `tau` is not attainable.
-//! - [`lag`]: the thrusters' response: dead band, first-order lag, rate limit.
+//! - [`dynamics`]: one thruster's response, first-order or the T200's identified model.
+//! - [`lag`]: the thrusters' response: dead band, dynamics, rate limit.
 //! - [`model`]: the scenario's choice (`[actuator] model`), the box or the Heavy, as one
 //!   type that the controller and the plant share.
 //!
@@ -13,6 +14,7 @@
 //! so it runs on the 1 kHz tick path.
 
 pub mod allocate;
+pub mod dynamics;
 pub mod heavy;
 pub mod lag;
 pub mod model;
@@ -28,5 +30,6 @@ pub type Matrix6x8 = SMatrix<f64, 6, N_THRUSTERS>;
 pub type Matrix8x6 = SMatrix<f64, N_THRUSTERS, 6>;
 
 pub use allocate::{Allocation, Allocator};
+pub use dynamics::Dynamics;
 pub use lag::ThrusterLag;
 pub use model::Actuator;

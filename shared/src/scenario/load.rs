@@ -39,6 +39,10 @@ const BUILTIN: &[(&str, &str)] = &[
         "heavy-noisy",
         include_str!("../../../deploy/scenarios/heavy-noisy.toml"),
     ),
+    (
+        "heavy-slow",
+        include_str!("../../../deploy/scenarios/heavy-slow.toml"),
+    ),
 ];
 
 pub fn builtin_names() -> Vec<&'static str> {

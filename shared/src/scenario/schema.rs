@@ -3,7 +3,7 @@
 
 use serde::Deserialize;
 
-use crate::actuator::model::{Actuator, Heavy};
+use crate::actuator::model::{Actuator, Heavy, ThrusterDynamics};
 use crate::limits::ActuatorLimits;
 use crate::model::VehicleParams;
 
@@ -345,8 +345,14 @@ pub struct ActuatorSection {
     pub forward_max_n: f64,
     /// Heavy only: the most a T200 pushes in reverse (N, positive; 40.21 at 16 V).
     pub reverse_max_n: f64,
-    /// Heavy only: the thrust's first-order time constant (s; 0: instant).
+    /// Heavy only: how each thrust follows its command, `"first-order"` (the default) or
+    /// `"t200"` (the identified third-order model).
+    pub dynamics: ThrusterDynamics,
+    /// Heavy only, `first-order`: the thrust's time constant (s; 0: instant).
     pub time_constant_s: f64,
+    /// Heavy only, `t200`: the identified model's time axis stretched by this factor (2:
+    /// half as fast).
+    pub time_scale: f64,
     /// Heavy only: commands within +-deadband_n make no thrust (N).
     pub deadband_n: f64,
     /// Heavy only: the fastest a thrust changes (N/s); absent: no limit but the lag.
@@ -361,7 +367,9 @@ impl Default for ActuatorSection {
             tau_max: ActuatorLimits::DEFAULT_TAU_MAX,
             forward_max_n: crate::actuator::t200::F_FORWARD_MAX,
             reverse_max_n: crate::actuator::t200::F_REVERSE_MAX,
+            dynamics: ThrusterDynamics::FirstOrder,
             time_constant_s: crate::actuator::t200::TIME_CONSTANT_S,
+            time_scale: 1.0,
             deadband_n: 0.0,
             rate_max_n_per_s: None,
         }
@@ -384,7 +392,9 @@ impl ActuatorSection {
                 Heavy::new(
                     self.forward_max_n,
                     self.reverse_max_n,
+                    self.dynamics,
                     self.time_constant_s,
+                    self.time_scale,
                     self.deadband_n,
                     self.rate_max_n_per_s.unwrap_or(f64::INFINITY),
                 )
@@ -398,6 +408,8 @@ impl ActuatorSection {
 #[serde(rename_all = "kebab-case")]
 pub enum ControllerKind {
     PidFtsmc,
+    /// The lag-robust PID-FTSMC (docs/pid-ftsmc-robust.md).
+    PidFtsmcRobust,
     Ctc,
     Smc,
 }
@@ -406,6 +418,7 @@ impl ControllerKind {
     pub fn as_str(&self) -> &'static str {
         match self {
             ControllerKind::PidFtsmc => "pid-ftsmc",
+            ControllerKind::PidFtsmcRobust => "pid-ftsmc-robust",
             ControllerKind::Ctc => "ctc",
             ControllerKind::Smc => "smc",
         }
@@ -418,6 +431,7 @@ impl ControllerKind {
 pub struct ControllerSection {
     pub kind: ControllerKind,
     pub pid_ftsmc: Option<PidFtsmcGains>,
+    pub pid_ftsmc_robust: Option<PidFtsmcRobustGains>,
     pub ctc: Option<CtcGains>,
     pub smc: Option<SmcGains>,
 }
@@ -441,6 +455,44 @@ pub struct PidFtsmcGains {
     /// Floor of `|e|` in the `|e|^(gamma-1)` factor of eq. 23.
     #[serde(default = "default_eps")]
     pub eps: f64,
+}
+
+/// The lag-robust PID-FTSMC's gains (docs/pid-ftsmc-robust.md), 6-vectors in the order
+/// x y z phi theta psi; the names of the paper's law where the term is the paper's.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidFtsmcRobustGains {
+    /// `s_PID = kp s + ki I + s_dot` (eq. 15) and `s_dot = -kp s - ...` in the loop.
+    pub kp: [f64; 6],
+    pub ki: [f64; 6],
+    /// The surface `s = e_dot + k1 phi_alpha(e) + k2 phi_gamma(e)` (eq. R1).
+    pub k1: [f64; 6],
+    pub k2: [f64; 6],
+    /// The reaching term `u_r_dot = (k3 + a) sat(s_PID / phi)` (eq. R4).
+    pub k3: [f64; 6],
+    pub a: [f64; 6],
+    #[serde(default = "default_alpha")]
+    pub alpha: f64,
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    /// Half-width of the surface's linear-quadratic branch around `e = 0` (m, rad).
+    pub e0: [f64; 6],
+    /// Cap of the surface term `k1 phi_alpha + k2 phi_gamma` (m/s, rad/s): the fastest
+    /// closing speed the surface asks for far from the reference.
+    pub v_max: [f64; 6],
+    /// Boundary layer of the reaching law (`sat(s_PID / phi)`; m/s^2, rad/s^2 of `s_PID`).
+    pub phi: [f64; 6],
+    /// Bandwidth of the disturbance observer (rad/s; 0: none).
+    pub observer: [f64; 6],
+    /// Time constant of the filter on the measured `s_dot` (s; 0: the raw difference).
+    pub s_dot_filter_s: f64,
+    /// Lead through the thrusters' lag: `tau_c = tau_d + lead_s D[tau_d]` (s; 0: none).
+    /// Absent: the actuator's equivalent time constant (the first-order lag's, or 20 ms
+    /// times `time_scale` for the T200; 0 for the box).
+    #[serde(default)]
+    pub lead_s: Option<f64>,
+    /// Time constant of the filter of the lead's derivative `D` (s; > 0).
+    pub lead_filter_s: f64,
 }
 
 fn default_alpha() -> f64 {

@@ -15,7 +15,8 @@
 //! | `actuator.tau_max` | 0 < limit <= 1e6 N, N m |
 //! | `actuator.model` | `"box"` or `"heavy-t200"` (the Heavy: `evaluation = "tick"`, `limit = true`) |
 //! | `actuator.forward_max_n`, `reverse_max_n` | 0 < thrust <= 1e4 N |
-//! | `actuator.time_constant_s` / `deadband_n` / `rate_max_n_per_s` | 0 to 10 s / 0 to the smaller thrust limit / 0 < rate <= 1e9 N/s |
+//! | `actuator.dynamics` | `"first-order"` or `"t200"` |
+//! | `actuator.time_constant_s` / `time_scale` / `deadband_n` / `rate_max_n_per_s` | 0 to 10 s / 0 < scale <= 100 / 0 to the smaller thrust limit / 0 < rate <= 1e9 N/s |
 //! | `current.velocity`, `current.amplitude` | \|v\| <= 10 m/s per axis |
 //! | `current.period_s` | 1 to 1e6 s |
 //! | `sensors.*_noise_std`, `sensors.*_bias` | 0 <= std <= 100, \|bias\| <= 100 (m, rad, m/s, rad/s) |

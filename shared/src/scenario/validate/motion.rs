@@ -51,6 +51,12 @@ pub(super) fn actuator(a: &ActuatorSection, evaluation: Evaluation) -> Check {
         10.0,
         "0 <= time constant <= 10 s",
     )?;
+    positive(
+        "actuator.time_scale",
+        &[a.time_scale],
+        100.0,
+        "0 < time scale <= 100 (1: the T200 as identified)",
+    )?;
     within(
         "actuator.deadband_n",
         &[a.deadband_n],
@@ -67,6 +73,77 @@ pub(super) fn actuator(a: &ActuatorSection, evaluation: Evaluation) -> Check {
         )?;
     }
     Ok(())
+}
+
+/// The lag-robust law's gains: the paper's ranges, and positive widths and filters.
+fn robust(g: &crate::scenario::PidFtsmcRobustGains) -> Check {
+    for (k, v) in [
+        ("kp", &g.kp),
+        ("ki", &g.ki),
+        ("k1", &g.k1),
+        ("k2", &g.k2),
+        ("k3", &g.k3),
+        ("a", &g.a),
+    ] {
+        gains(&format!("controller.pid_ftsmc_robust.{k}"), v)?;
+    }
+    if !(g.alpha > 1.0 && g.alpha <= 10.0) {
+        return fail(
+            "controller.pid_ftsmc_robust.alpha",
+            format!("{}: expected 1 < alpha <= 10", g.alpha),
+        );
+    }
+    if !(g.gamma > 0.0 && g.gamma < 1.0) {
+        return fail(
+            "controller.pid_ftsmc_robust.gamma",
+            format!("{}: expected 0 < gamma < 1", g.gamma),
+        );
+    }
+    positive(
+        "controller.pid_ftsmc_robust.e0",
+        &g.e0,
+        100.0,
+        "0 < e0 <= 100 (m, rad)",
+    )?;
+    positive(
+        "controller.pid_ftsmc_robust.v_max",
+        &g.v_max,
+        1e3,
+        "0 < v_max <= 1e3 (m/s, rad/s)",
+    )?;
+    positive(
+        "controller.pid_ftsmc_robust.phi",
+        &g.phi,
+        1e6,
+        "0 < phi <= 1e6 (a boundary layer has a width)",
+    )?;
+    within(
+        "controller.pid_ftsmc_robust.observer",
+        &g.observer,
+        0.0,
+        500.0,
+        "0 <= observer bandwidth <= 500 rad/s (0: none; at most half the 1 kHz tick's Nyquist rate)",
+    )?;
+    within(
+        "controller.pid_ftsmc_robust.s_dot_filter_s",
+        &[g.s_dot_filter_s],
+        0.0,
+        10.0,
+        "0 <= time constant <= 10 s",
+    )?;
+    within(
+        "controller.pid_ftsmc_robust.lead_s",
+        &[g.lead_s.unwrap_or(0.0)],
+        0.0,
+        1.0,
+        "0 <= lead <= 1 s",
+    )?;
+    positive(
+        "controller.pid_ftsmc_robust.lead_filter_s",
+        &[g.lead_filter_s],
+        10.0,
+        "0 < time constant <= 10 s",
+    )
 }
 
 fn gains(key: &str, v: &[f64; 6]) -> Check {
@@ -105,6 +182,15 @@ pub(super) fn controller(c: &ControllerSection) -> Check {
                 );
             }
             positive("controller.pid_ftsmc.eps", &[g.eps], 1.0, "0 < eps <= 1")
+        }
+        ControllerKind::PidFtsmcRobust => {
+            let Some(g) = &c.pid_ftsmc_robust else {
+                return fail(
+                    "controller.pid_ftsmc_robust",
+                    "kind = \"pid-ftsmc-robust\" needs a [controller.pid_ftsmc_robust] section",
+                );
+            };
+            robust(g)
         }
         ControllerKind::Ctc => {
             let Some(g) = &c.ctc else {
