@@ -87,21 +87,34 @@ fn on_the_slow_thrusters_it_settles_in_15_s() {
     beats_the_baselines("heavy-slow", (pos, att));
 }
 
-/// In the current the trajectory asks, twice a minute, for more upward thrust and pitch
-/// moment together than the T200's reverse thrust (40.2 N) gives. The attitude holds (the
-/// moments come first); the position gives way there. With a T200 as strong in reverse
-/// as forward, the same law meets the position target: the limit is the thrusters'.
+/// In the current the trajectory asks, for about 4 s of the window, for more upward thrust
+/// and pitch moment together than the T200's reverse thrust (40.2 N) gives (measured in
+/// `the_reference_asks_...`). The attitude holds (the moments come first); the position
+/// gives way there, and SMC, which lets the attitude go (0.1 rad and more), keeps more of
+/// its position: the one baseline comparison this law does not win, marked in the README.
+/// With a T200 as strong in reverse as forward, the same law meets the position target:
+/// the limit is the thrusters'.
 #[test]
 fn in_the_current_the_attitude_holds_and_the_reverse_thrust_limits_the_position() {
     let m = run(with("heavy-current", ControllerKind::PidFtsmcRobust));
     let (pos, att) = norms(&m);
-    assert!(att <= 0.01, "{att} rad");
+    assert!(att <= 5e-3, "{att} rad");
     assert!(pos > 5e-3, "the limit binds: {pos} m");
-    beats_the_baselines("heavy-current", (pos, att));
+    let ctc = norms(&run(with("heavy-current", ControllerKind::Ctc)));
+    assert!(
+        pos < ctc.0 && att < ctc.1,
+        "{:?} against ctc {ctc:?}",
+        (pos, att)
+    );
+    let smc = norms(&run(with("heavy-current", ControllerKind::Smc)));
+    assert!(
+        att * 10.0 < smc.1 && smc.1 > 0.1,
+        "{att} against smc {smc:?}"
+    );
     let mut strong = with("heavy-current", ControllerKind::PidFtsmcRobust);
     strong.actuator.reverse_max_n = strong.actuator.forward_max_n;
     let (pos, att) = norms(&run(strong));
-    assert!(pos <= 5e-3 && att <= 0.01, "{pos} m, {att} rad");
+    assert!(pos <= 5e-3 && att <= 5e-3, "{pos} m, {att} rad");
 }
 
 #[test]

@@ -339,22 +339,21 @@ fn tune_takes_the_controller_asked_for_and_a_robust_objective() {
         tuned.controller.kind,
         auv_shared::scenario::ControllerKind::PidFtsmcRobust
     );
-    for bad in ["0", "1001", "-1", "x"] {
-        let out = output_in(
-            &d.join(format!("bad-{bad}")),
-            &[
-                "tune",
-                "--scenario",
-                "heavy",
-                "--robust",
-                bad,
-                "--budget",
-                "9",
-            ],
-        );
-        assert!(!out.status.success(), "--robust {bad} was taken");
+    for bad in [
+        &["--robust", "0"][..],
+        &["--robust", "1001"],
+        &["--robust", "x"],
+        &["--robust", "2", "--robust-quantile", "0"],
+        &["--robust", "2", "--robust-quantile", "1.5"],
+        &["--robust-quantile", "0.5"],
+    ] {
+        let mut args = vec!["tune", "--scenario", "heavy", "--budget", "9"];
+        args.extend(bad);
+        let out = output_in(&d.join("bad"), &args);
+        assert!(!out.status.success(), "{bad:?} was taken");
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains("--robust"), "{err}");
+        assert!(err.contains("--robust"), "{bad:?}: {err}");
+        assert!(!d.join("bad/tuned.toml").exists());
     }
     let _ = std::fs::remove_dir_all(&d);
 }

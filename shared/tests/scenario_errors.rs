@@ -625,12 +625,21 @@ fn the_robust_law_and_the_t200_dynamics_name_their_key() {
         GOOD.replace("kind = \"pid-ftsmc\"", "kind = \"pid-ftsmc-robust\"")
     );
     scenario::parse(&good, "x.toml", "x").unwrap();
+    // `key = value` in the robust section (added where it has none).
     let set = |key: &str, value: &str| {
         let mut done = false;
+        let mut inside = false;
         let s: Vec<String> = good
             .lines()
             .map(|l| {
-                if !done && l.split('=').next().map(str::trim) == Some(key) && l.contains('=') {
+                if l.starts_with('[') {
+                    inside = l == "[controller.pid_ftsmc_robust]";
+                }
+                if inside
+                    && !done
+                    && l.split('=').next().map(str::trim) == Some(key)
+                    && l.contains('=')
+                {
                     done = true;
                     format!("{key} = {value}")
                 } else {
@@ -663,21 +672,39 @@ fn the_robust_law_and_the_t200_dynamics_name_their_key() {
         ("gamma", "1.0"),
     ] {
         let src = set(key, value);
-        assert_rejected(
-            &src,
-            &format!("{key} ="),
-            &format!("controller.pid_ftsmc_robust.{key}"),
+        // The line of `key` in the robust section (the paper's section has a `kp` too).
+        let lines: Vec<&str> = src.lines().collect();
+        let header = lines
+            .iter()
+            .position(|l| *l == "[controller.pid_ftsmc_robust]")
+            .unwrap();
+        let line = header
+            + lines[header..]
+                .iter()
+                .position(|l| l.starts_with(&format!("{key} =")))
+                .unwrap()
+            + 1;
+        let (file, at, k, message) = err(&src);
+        assert_eq!(
+            (file.as_str(), at, k.as_str()),
+            (
+                "x.toml",
+                line,
+                format!("controller.pid_ftsmc_robust.{key}").as_str()
+            ),
+            "{message}"
         );
     }
     // An unknown key, a vector too short.
     let src = good.replace("phi = [1.0", "phii = [1.0");
     let (_, _, k, _) = err(&src);
     assert!(k.starts_with("controller.pid_ftsmc_robust"), "{k}");
-    assert_rejected(
-        &set("k3", "[1.0, 1.0]"),
-        "k3 =",
-        "controller.pid_ftsmc_robust.k3",
-    );
+    let (_, _, k, message) = err(&set("k3", "[1.0, 1.0]"));
+    assert_eq!(k, "controller.pid_ftsmc_robust.k3", "{message}");
+    // A section of another law is checked too: `--controller` may switch to it.
+    let bad_other = good.replacen("kp = [275.0", "kp = [-275.0", 1);
+    let (_, _, k, message) = err(&bad_other);
+    assert_eq!(k, "controller.pid_ftsmc.kp", "{message}");
     // Without its section, the law names it.
     let missing = GOOD.replace("kind = \"pid-ftsmc\"", "kind = \"pid-ftsmc-robust\"");
     let (_, _, k, message) = err(&missing);

@@ -168,19 +168,32 @@ mod tests {
         assert_ne!(a.step(&cmd), c.step(&cmd));
     }
 
+    /// The T200 model's impulse response dips below zero, so a command that switches
+    /// between the limits at the wrong moments drives the linear model past them (as
+    /// PID-FTSMC's bang-bang does on `heavy`); the thrust stops at the limit.
     #[test]
     fn the_t200_overshoots_no_limit() {
         let d = Dynamics::t200(1.0, 1e-3);
-        let mut free = ThrusterLag::with_dynamics(d, 0.0, f64::INFINITY, 1e-3);
-        let mut held = free.with_limits(-40.0, 50.0);
-        let (mut peak_free, mut peak_held) = (0.0f64, 0.0f64);
-        for _ in 0..300 {
-            peak_free = peak_free.max(free.step(&Vector8::repeat(50.0))[0]);
-            peak_held = peak_held.max(held.step(&Vector8::repeat(50.0))[0]);
+        let (lo, hi) = (-40.21, 51.48);
+        let mut overshot = false;
+        for half_period in 5..80 {
+            let mut free = ThrusterLag::with_dynamics(d, 0.0, f64::INFINITY, 1e-3);
+            let mut held = free.with_limits(lo, hi);
+            for k in 0..600 {
+                let u = if (k / half_period) % 2 == 0 { hi } else { lo };
+                let f = free.step(&Vector8::repeat(u))[0];
+                let g = held.step(&Vector8::repeat(u))[0];
+                overshot |= f > hi + 1e-6 || f < lo - 1e-6;
+                assert!(
+                    (lo..=hi).contains(&g),
+                    "half period {half_period} tick {k}: {g}"
+                );
+            }
         }
-        assert!(peak_free > 50.0, "the model overshoots: {peak_free}");
-        assert!(peak_held <= 50.0);
-        assert!((held.thrust()[0] - 50.0).abs() < 1e-6);
+        assert!(
+            overshot,
+            "some switching drives the linear model past a limit"
+        );
     }
 
     #[test]

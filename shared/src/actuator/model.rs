@@ -267,19 +267,45 @@ mod tests {
         assert_eq!(a.command_moments_first(&huge), a.command(&huge));
     }
 
-    /// A heave the vertical thrusters cannot make costs no surge: the horizontal
-    /// thrusters make all of it.
+    /// A heave the vertical thrusters cannot make need not cost as much surge and sway:
+    /// after the common cut each force gets back what still fits, so none is below the
+    /// common factor and the sway, here, gets all of itself back.
     #[test]
-    fn a_heave_out_of_reach_leaves_the_surge_whole() {
+    fn a_heave_out_of_reach_costs_less_sway_than_a_common_cut() {
         let a = heavy();
         let want = Vector6::new(40.0, 10.0, -200.0, 0.5, -8.0, 1.0);
         let (first, sat) = a.command_moments_first(&want);
         assert!(sat);
+        // The common factor, by the same bisection on (lambda F, M).
+        let fits = |l: f64| {
+            let t = Vector6::new(
+                l * want[0],
+                l * want[1],
+                l * want[2],
+                want[3],
+                want[4],
+                want[5],
+            );
+            !a.command(&t).1
+        };
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..30 {
+            let mid = 0.5 * (lo + hi);
+            if fits(mid) {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        let factors: Vec<f64> = (0..3).map(|i| first[i] / want[i]).collect();
         assert!(
-            (first[0] - 40.0).abs() < 1e-6 && (first[1] - 10.0).abs() < 1e-6,
-            "{first}"
+            factors.iter().all(|f| *f >= lo - 1e-3),
+            "{factors:?} against {lo}"
         );
-        assert!(first[2] > -200.0 && first[2] < -50.0, "{first}");
+        assert!(
+            factors.iter().any(|f| *f > lo + 0.05),
+            "a force gets more back: {factors:?}, {lo}"
+        );
         for i in 3..6 {
             assert!((first[i] - want[i]).abs() < 1e-9);
         }

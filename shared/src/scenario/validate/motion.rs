@@ -76,7 +76,7 @@ pub(super) fn actuator(a: &ActuatorSection, evaluation: Evaluation) -> Check {
 }
 
 /// The lag-robust law's gains: the paper's ranges, and positive widths and filters.
-fn robust(g: &crate::scenario::PidFtsmcRobustGains) -> Check {
+fn robust(g: &PidFtsmcRobustGains) -> Check {
     for (k, v) in [
         ("kp", &g.kp),
         ("ki", &g.ki),
@@ -150,69 +150,71 @@ fn gains(key: &str, v: &[f64; 6]) -> Check {
     within(key, v, 0.0, MAX_GAIN, "a gain 0 <= k <= 1e9")
 }
 
+/// The section `kind` names must be there, and every gains section that is there must be
+/// valid: `--controller` switches to another section after the file was loaded.
 pub(super) fn controller(c: &ControllerSection) -> Check {
+    let missing = |kind: &str, section: &str| {
+        fail(
+            "controller",
+            format!("kind = \"{kind}\" needs a [controller.{section}] section"),
+        )
+    };
     match c.kind {
-        ControllerKind::PidFtsmc => {
-            let Some(g) = &c.pid_ftsmc else {
-                return fail(
-                    "controller",
-                    "kind = \"pid-ftsmc\" needs a [controller.pid_ftsmc] section",
-                );
-            };
-            for (k, v) in [
-                ("kp", &g.kp),
-                ("ki", &g.ki),
-                ("k1", &g.k1),
-                ("k2", &g.k2),
-                ("k3", &g.k3),
-                ("a", &g.a),
-            ] {
-                gains(&format!("controller.pid_ftsmc.{k}"), v)?;
-            }
-            if !(g.alpha > 1.0 && g.alpha <= 10.0) {
-                return fail(
-                    "controller.pid_ftsmc.alpha",
-                    format!("{}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)", g.alpha),
-                );
-            }
-            if !(g.gamma > 0.0 && g.gamma < 1.0) {
-                return fail(
-                    "controller.pid_ftsmc.gamma",
-                    format!("{}: expected 0 < gamma < 1", g.gamma),
-                );
-            }
-            positive("controller.pid_ftsmc.eps", &[g.eps], 1.0, "0 < eps <= 1")
+        ControllerKind::PidFtsmc if c.pid_ftsmc.is_none() => {
+            return missing("pid-ftsmc", "pid_ftsmc")
         }
-        ControllerKind::PidFtsmcRobust => {
-            let Some(g) = &c.pid_ftsmc_robust else {
-                return fail(
-                    "controller.pid_ftsmc_robust",
-                    "kind = \"pid-ftsmc-robust\" needs a [controller.pid_ftsmc_robust] section",
-                );
-            };
-            robust(g)
+        ControllerKind::PidFtsmcRobust if c.pid_ftsmc_robust.is_none() => {
+            return fail(
+                "controller.pid_ftsmc_robust",
+                "kind = \"pid-ftsmc-robust\" needs a [controller.pid_ftsmc_robust] section",
+            )
         }
-        ControllerKind::Ctc => {
-            let Some(g) = &c.ctc else {
-                return fail(
-                    "controller",
-                    "kind = \"ctc\" needs a [controller.ctc] section",
-                );
-            };
-            gains("controller.ctc.kp", &g.kp)?;
-            gains("controller.ctc.kd", &g.kd)
-        }
-        ControllerKind::Smc => {
-            let Some(g) = &c.smc else {
-                return fail(
-                    "controller",
-                    "kind = \"smc\" needs a [controller.smc] section",
-                );
-            };
-            gains("controller.smc.lambda", &g.lambda)?;
-            gains("controller.smc.K", &g.k)
-        }
+        ControllerKind::Ctc if c.ctc.is_none() => return missing("ctc", "ctc"),
+        ControllerKind::Smc if c.smc.is_none() => return missing("smc", "smc"),
+        _ => {}
     }
+    if let Some(g) = &c.pid_ftsmc {
+        pid_ftsmc(g)?;
+    }
+    if let Some(g) = &c.pid_ftsmc_robust {
+        robust(g)?;
+    }
+    if let Some(g) = &c.ctc {
+        gains("controller.ctc.kp", &g.kp)?;
+        gains("controller.ctc.kd", &g.kd)?;
+    }
+    if let Some(g) = &c.smc {
+        gains("controller.smc.lambda", &g.lambda)?;
+        gains("controller.smc.K", &g.k)?;
+    }
+    Ok(())
+}
+
+/// The paper's gains (sheet sec. 5).
+fn pid_ftsmc(g: &PidFtsmcGains) -> Check {
+    for (k, v) in [
+        ("kp", &g.kp),
+        ("ki", &g.ki),
+        ("k1", &g.k1),
+        ("k2", &g.k2),
+        ("k3", &g.k3),
+        ("a", &g.a),
+    ] {
+        gains(&format!("controller.pid_ftsmc.{k}"), v)?;
+    }
+    if !(g.alpha > 1.0 && g.alpha <= 10.0) {
+        return fail(
+            "controller.pid_ftsmc.alpha",
+            format!("{}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)", g.alpha),
+        );
+    }
+    if !(g.gamma > 0.0 && g.gamma < 1.0) {
+        return fail(
+            "controller.pid_ftsmc.gamma",
+            format!("{}: expected 0 < gamma < 1", g.gamma),
+        );
+    }
+    positive("controller.pid_ftsmc.eps", &[g.eps], 1.0, "0 < eps <= 1")
 }
 
 pub(super) fn disturbance(d: &DisturbanceSection) -> Check {
