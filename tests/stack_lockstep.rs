@@ -10,7 +10,8 @@ fn sim_vs_lockstep(scenario: &str, duration: &str) {
 /// As [`sim_vs_lockstep`], with `extra` arguments given to both (`--controller X`).
 fn sim_vs_lockstep_with(scenario: &str, duration: &str, extra: &[&str]) {
     let tag = format!("{scenario}{}", extra.join("-"));
-    let v = vehicle(&format!("ls-{}", &tag[..tag.len().min(14)]));
+    // A vehicle name that is no other test's prefix (the leftover check matches prefixes).
+    let v = vehicle(&format!("ls{}-{scenario}", extra.len()));
     let (sim_dir, run_dir) = (tmp(&format!("sim-{tag}")), tmp(&format!("ls-{tag}")));
     let mut sim_args = vec!["sim", "--scenario", scenario, "--duration", duration];
     sim_args.extend(extra);
