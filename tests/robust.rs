@@ -203,3 +203,31 @@ fn the_reference_asks_more_than_the_thrusters_have_only_where_the_targets_miss()
     show("heavy, added mass x1.3", &added);
     assert!(demand(&scenario::load("paper").unwrap(), 10.0, 60.0).is_none());
 }
+
+/// Thrusters half or twice as fast as the law is told (the plant's only; the law's lead
+/// and thrust estimate keep the nominal model): on `heavy` (the T200, the range the gains
+/// were tuned over) the attitude holds within 0.02 rad; on `heavy-slow` (0.05 and 0.2 s for
+/// a law told 0.1 s) nothing diverges.
+/// `cargo test --release --test robust -- --nocapture thrusters_the_law` prints the numbers.
+#[test]
+fn thrusters_the_law_misjudges_by_two_either_way_still_hold_the_attitude() {
+    for name in ["heavy", "heavy-slow"] {
+        for scale in [0.5, 2.0] {
+            let s = with(name, ControllerKind::PidFtsmcRobust);
+            let mut plant = s.actuator.clone();
+            plant.time_scale *= scale;
+            plant.time_constant_s *= scale;
+            let mut sim = Simulation::with_plant(s.clone(), s.vehicle.clone(), plant).unwrap();
+            let out = sim.run(|_| {});
+            assert!(out.diverged.is_none(), "{name} x{scale}");
+            let (pos, att) = norms(&out.metrics);
+            println!(
+                "{name:<10} thrusters x{scale} of what the law is told: settled within {:.2} s, {pos:.2e} m, {att:.2e} rad",
+                settled_within(&out.metrics)
+            );
+            if name == "heavy" {
+                assert!(att <= 0.02, "{name} x{scale}: {att} rad");
+            }
+        }
+    }
+}
