@@ -43,27 +43,31 @@ fn main() {
     }
 }
 
-/// Each law's cost per tick on the inputs of one recorded run, and the whole run with it.
+/// Each law's cost per tick on the inputs of its own recorded run (the measured states and
+/// references it saw), and the whole run with it.
 fn controllers(name: &str, repeats: usize) {
-    let s = scenario::load(name).unwrap();
-    let reference = AnyReference::from_scenario(&s);
-    let mut inputs = Vec::new();
-    let mut sim = Simulation::new(s.clone()).unwrap();
-    sim.run(|row| {
-        inputs.push((
-            State::new(row.eta_meas, row.nu_meas),
-            reference.sample(row.t),
-        ))
-    });
     for kind in [ControllerKind::PidFtsmc, ControllerKind::PidFtsmcRobust] {
-        let mut s = s.clone();
+        let mut s = scenario::load(name).unwrap();
         s.controller.kind = kind;
+        let reference = AnyReference::from_scenario(&s);
+        let mut inputs = Vec::new();
+        let mut sim = Simulation::new(s.clone()).unwrap();
+        sim.run(|row| {
+            inputs.push((
+                State::new(row.eta_meas, row.nu_meas),
+                reference.sample(row.t),
+            ))
+        });
         let mut per_tick = Vec::new();
+        let mut saturated = 0;
         for _ in 0..repeats {
             let mut c = AnyController::from_scenario(&s, Model::new(s.vehicle.clone()).unwrap());
+            saturated = 0;
             let t0 = Instant::now();
             for (x, r) in &inputs {
-                std::hint::black_box(c.step(x, r).ok());
+                if let Ok(out) = std::hint::black_box(c.step(x, r)) {
+                    saturated += out.saturated as usize;
+                }
             }
             per_tick.push(t0.elapsed().as_secs_f64() / inputs.len() as f64 * 1e9);
         }
@@ -76,7 +80,7 @@ fn controllers(name: &str, repeats: usize) {
             rates.push(out.ticks_run as f64 / out.wall_s);
         }
         println!(
-            "{name:<13} {:<17}: controller median {:>6.0} ns/tick over {} ticks; whole run median {:>9.0} ticks/s ({} runs, {} s simulated each)",
+            "{name:<13} {:<17}: controller median {:>6.0} ns/tick over {} ticks ({saturated} saturated); whole run median {:>9.0} ticks/s ({} runs, {} s simulated each)",
             kind.as_str(),
             median(per_tick),
             inputs.len(),
