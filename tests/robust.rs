@@ -200,7 +200,7 @@ fn the_reference_asks_more_than_the_thrusters_have_only_where_the_targets_miss()
     for a in &mut added.vehicle.added_mass {
         *a *= 1.3;
     }
-    show("heavy, added mass x1.3", &added);
+    assert!(show("heavy, added mass x1.3", &added).unattainable_ticks > 0);
     assert!(demand(&scenario::load("paper").unwrap(), 10.0, 60.0).is_none());
 }
 
@@ -230,4 +230,55 @@ fn thrusters_the_law_misjudges_by_two_either_way_still_hold_the_attitude() {
             }
         }
     }
+}
+
+/// `heavy` with mass, damping and added mass at 0.7, 1 and 1.3 (27 points, the plant's
+/// only): nothing diverges, the attitude holds everywhere, and every point that does not
+/// settle within 15 s is one whose reference the thrusters cannot make.
+#[test]
+fn on_the_27_point_grid_every_miss_is_a_reference_the_thrusters_cannot_make() {
+    use auv::study::demand::demand;
+    let nominal = with("heavy", ControllerKind::PidFtsmcRobust);
+    let mut settled = 0;
+    for m in [0.7, 1.0, 1.3] {
+        for d in [0.7, 1.0, 1.3] {
+            for a in [0.7, 1.0, 1.3] {
+                let mut truth = nominal.clone();
+                let v = &mut truth.vehicle;
+                v.m *= m;
+                for c in v
+                    .linear_damping
+                    .iter_mut()
+                    .chain(v.quadratic_damping.iter_mut())
+                {
+                    *c *= d;
+                }
+                for c in &mut v.added_mass {
+                    *c *= a;
+                }
+                let mut sim =
+                    Simulation::with_plant_vehicle(nominal.clone(), truth.vehicle.clone()).unwrap();
+                let out = sim.run(|_| {});
+                assert!(
+                    out.diverged.is_none(),
+                    "m x{m}, damping x{d}, added mass x{a}"
+                );
+                let (_, att) = norms(&out.metrics);
+                assert!(
+                    att <= 0.02,
+                    "m x{m}, damping x{d}, added mass x{a}: {att} rad"
+                );
+                if settled_within(&out.metrics) <= 15.0 {
+                    settled += 1;
+                } else {
+                    let need = demand(&truth, 10.0, 60.0).unwrap();
+                    assert!(
+                        need.unattainable_ticks > 0,
+                        "m x{m}, damping x{d}, added mass x{a}: missed with a reference it can fly"
+                    );
+                }
+            }
+        }
+    }
+    assert!(settled >= 18, "{settled} of 27");
 }

@@ -669,6 +669,7 @@ fn the_robust_law_and_the_t200_dynamics_name_their_key() {
         ("lead_s", "2.0"),
         ("lead_s", "nan"),
         ("alpha", "1.0"),
+        ("alpha", "2.5"),
         ("gamma", "1.0"),
     ] {
         let src = set(key, value);
@@ -719,6 +720,11 @@ fn the_robust_law_and_the_t200_dynamics_name_their_key() {
         ),
         (
             format!("{heavy}time_scale = 0.0"),
+            "time_scale",
+            "actuator.time_scale",
+        ),
+        (
+            format!("{heavy}time_scale = 1e-9"),
             "time_scale",
             "actuator.time_scale",
         ),

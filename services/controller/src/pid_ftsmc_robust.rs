@@ -328,19 +328,32 @@ impl Controller for PidFtsmcRobust {
     fn skipped(&mut self) {
         self.state.s_prev = None;
         self.state.tau_d_prev = None;
+        // A held sample's prediction is one tick of the model: over a gap it is not.
+        self.state.hold = None;
     }
 
     /// The integrators to zero, the observer and the differences from scratch; the
     /// estimate of the thrusters stays (they still turn).
     fn reset(&mut self) {
+        let thrust = self.state.thrust;
+        let finite = thrust.iter().all(|x| x.iter().all(|v| v.is_finite()));
         self.state = RobustState {
-            thrust: self.state.thrust,
+            thrust: if finite {
+                thrust
+            } else {
+                AxisStates::default()
+            },
             ..RobustState::default()
         };
     }
 
-    /// The states after `last` was committed: exactly the dead process's.
+    /// The states after `last` was committed: exactly the dead process's. A non-finite
+    /// state (a corrupt command) would make every later tick fail: the law starts cold.
     fn resume(&mut self, last: &ControlOutput) {
-        self.commit(last);
+        if last.law.0.iter().all(|v| v.is_finite()) {
+            self.commit(last);
+        } else {
+            self.state = RobustState::default();
+        }
     }
 }

@@ -2,9 +2,11 @@
 //! the actuator's known dynamics (docs/pid-ftsmc-robust.md, eq. R6).
 //!
 //! The Heavy's eight thrusters share one linear response, so `B K(s) f = K(s) B f`: while
-//! the allocation does not saturate and no dead band cuts in, running `K` on each axis of
-//! the commanded `tau = B f` gives exactly the `tau` the vehicle integrates. The box has no
-//! dynamics: the estimate is the command.
+//! no dead band cuts in and no thruster is held at its limit (the T200 model can overshoot
+//! a command that switches at the wrong moments, and the thrust stops at the limit), running
+//! `K` on each axis of the commanded `tau = B f` gives exactly the `tau` the vehicle
+//! integrates; otherwise the difference is the observer's to find. The box has no dynamics:
+//! the estimate is the command.
 
 use auv_shared::actuator::{Actuator, Dynamics};
 use auv_shared::Vector6;

@@ -109,12 +109,39 @@ fn a_reset_keeps_the_thrusters_estimate() {
 fn a_gap_forgets_the_differences_only() {
     let (mut c, _, _) = warmed(&heavy(), 300);
     let before = c.state;
+    assert!(before.hold.is_some());
     c.skipped();
     assert!(c.state.s_prev.is_none() && c.state.tau_d_prev.is_none());
+    assert!(
+        c.state.hold.is_none(),
+        "a held sample is not predicted across a gap"
+    );
     assert_eq!(
         (c.state.i, c.state.u_r, c.state.z),
         (before.i, before.u_r, before.z)
     );
+}
+
+/// A corrupt resume (a NaN in the law's states) starts the law cold instead of failing
+/// every tick after it; a reset with a NaN thrust estimate starts the estimate at rest.
+#[test]
+fn a_non_finite_resume_starts_cold_and_the_law_goes_on() {
+    let s = heavy();
+    let (mut a, x, r) = warmed(&s, 300);
+    let mut last = a.step(&x, &r.sample(0.3)).unwrap();
+    last.law.0[50] = f64::NAN;
+    let mut b = law(&s);
+    b.resume(&last);
+    assert_eq!(b.state, RobustState::default());
+    assert!(b.step(&x, &r.sample(0.301)).is_ok());
+    a.state.thrust[2][1] = f64::INFINITY;
+    a.reset();
+    assert!(a
+        .state
+        .thrust
+        .iter()
+        .all(|t| t.iter().all(|v| v.is_finite())));
+    assert!(a.step(&x, &r.sample(0.302)).is_ok());
 }
 
 /// A scenario that asks for the law without its gains names the section.

@@ -122,13 +122,15 @@ impl Actuator {
 
     /// As [`command`](Self::command), but where the Heavy cannot make the whole wrench the
     /// moments come first: the forces are scaled by the largest `lambda` in [0, 1] (to
-    /// 1/4096 by bisection, 12 allocations) with which `(lambda F, M)` is attainable; then
+    /// 1/4096 by bisection) with which `(lambda F, M)` is attainable; then
     /// each force in turn (X, Y, Z) is given back as much as still fits, in `[lambda, 1]`
     /// (the Heavy's horizontal and vertical thrusters are separate sets: a heave the
     /// vertical ones cannot make need not cost surge and sway). Only when the moments alone
     /// are not attainable is the whole command cut in its direction. An attitude kept is a
     /// vehicle kept; a position lost for a moment comes back. The box clips each axis on
-    /// its own already. At most 48 allocations, on saturated ticks only.
+    /// its own already. At most 50 allocations (the whole, the moments alone, then four
+    /// bisections of 12), on saturated ticks only; a force that would fit whole is still
+    /// cut by up to 1/4096.
     pub fn command_moments_first(&self, tau_raw: &Vector6) -> (Vector6, bool) {
         let Actuator::Heavy(h) = self else {
             return self.command(tau_raw);

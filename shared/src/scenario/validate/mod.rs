@@ -16,13 +16,14 @@
 //! | `actuator.model` | `"box"` or `"heavy-t200"` (the Heavy: `evaluation = "tick"`, `limit = true`) |
 //! | `actuator.forward_max_n`, `reverse_max_n` | 0 < thrust <= 1e4 N |
 //! | `actuator.dynamics` | `"first-order"` or `"t200"` |
-//! | `actuator.time_constant_s` / `time_scale` / `deadband_n` / `rate_max_n_per_s` | 0 to 10 s / 0 < scale <= 100 / 0 to the smaller thrust limit / 0 < rate <= 1e9 N/s |
+//! | `actuator.time_constant_s` / `time_scale` / `deadband_n` / `rate_max_n_per_s` | 0 to 10 s / 0.1 <= scale <= 100 / 0 to the smaller thrust limit / 0 < rate <= 1e9 N/s |
 //! | `current.velocity`, `current.amplitude` | \|v\| <= 10 m/s per axis |
 //! | `current.period_s` | 1 to 1e6 s |
 //! | `sensors.*_noise_std`, `sensors.*_bias` | 0 <= std <= 100, \|bias\| <= 100 (m, rad, m/s, rad/s) |
 //! | `sensors.*_rate_hz` | 0.001 to 1000 Hz (rounded to whole ticks); noisy sensors need `evaluation = "tick"` |
 //! | `controller.*` gain vectors | 0 <= k <= 1e9 |
 //! | `controller.pid_ftsmc.alpha` / `gamma` / `eps` | 1 < alpha <= 10 / 0 < gamma < 1 / 0 < eps <= 1 |
+//! | `controller.pid_ftsmc_robust.*` | gains as above, 1 < alpha < 2, 0 < gamma < 1; `e0` 0 to 100, `v_max` 0 to 1e3, `phi` 0 to 1e6 (all > 0); `observer` 0 to 500 rad/s; `s_dot_filter_s` 0 to 10 s; `lead_s` 0 to 1 s; `lead_filter_s` 0 < t <= 10 s |
 //! | `disturbance.wrench` | \|w\| <= 1e6 N, N m |
 //! | `reference.eta`, `initial.eta` | \|x\|, \|y\|, \|z\| <= 1e4 m, \|phi\| <= pi, \|theta\| < pi/2 (T(phi, theta) is singular at +-90 deg), \|psi\| <= 2 pi |
 //! | `initial.nu` | \|u\|, \|v\|, \|w\| <= 100 m/s, \|p\|, \|q\|, \|r\| <= 100 rad/s |

@@ -51,11 +51,12 @@ pub(super) fn actuator(a: &ActuatorSection, evaluation: Evaluation) -> Check {
         10.0,
         "0 <= time constant <= 10 s",
     )?;
-    positive(
+    within(
         "actuator.time_scale",
         &[a.time_scale],
+        0.1,
         100.0,
-        "0 < time scale <= 100 (1: the T200 as identified)",
+        "0.1 <= time scale <= 100 (1: the T200 as identified)",
     )?;
     within(
         "actuator.deadband_n",
@@ -77,26 +78,21 @@ pub(super) fn actuator(a: &ActuatorSection, evaluation: Evaluation) -> Check {
 
 /// The lag-robust law's gains: the paper's ranges, and positive widths and filters.
 fn robust(g: &PidFtsmcRobustGains) -> Check {
-    for (k, v) in [
-        ("kp", &g.kp),
-        ("ki", &g.ki),
-        ("k1", &g.k1),
-        ("k2", &g.k2),
-        ("k3", &g.k3),
-        ("a", &g.a),
-    ] {
-        gains(&format!("controller.pid_ftsmc_robust.{k}"), v)?;
-    }
-    if !(g.alpha > 1.0 && g.alpha <= 10.0) {
+    fixed_time(
+        "controller.pid_ftsmc_robust",
+        [&g.kp, &g.ki, &g.k1, &g.k2, &g.k3, &g.a],
+        g.alpha,
+        g.gamma,
+    )?;
+    if g.alpha >= 2.0 {
+        // Inside e0 the branch's slope at 0 is (2 - alpha) e0^(alpha-1): negative from
+        // alpha = 2 on, which would push the error the wrong way (surface.rs).
         return fail(
             "controller.pid_ftsmc_robust.alpha",
-            format!("{}: expected 1 < alpha <= 10", g.alpha),
-        );
-    }
-    if !(g.gamma > 0.0 && g.gamma < 1.0) {
-        return fail(
-            "controller.pid_ftsmc_robust.gamma",
-            format!("{}: expected 0 < gamma < 1", g.gamma),
+            format!(
+                "{}: expected 1 < alpha < 2 (the surface's branch at e = 0 needs it)",
+                g.alpha
+            ),
         );
     }
     positive(
@@ -122,7 +118,7 @@ fn robust(g: &PidFtsmcRobustGains) -> Check {
         &g.observer,
         0.0,
         500.0,
-        "0 <= observer bandwidth <= 500 rad/s (0: none; at most half the 1 kHz tick's Nyquist rate)",
+        "0 <= observer bandwidth <= 500 rad/s (0: none; L dt <= 0.5 at the 1 kHz tick)",
     )?;
     within(
         "controller.pid_ftsmc_robust.s_dot_filter_s",
@@ -144,6 +140,27 @@ fn robust(g: &PidFtsmcRobustGains) -> Check {
         10.0,
         "0 < time constant <= 10 s",
     )
+}
+
+/// What both PID-FTSMC laws share: the gain vectors `kp ki k1 k2 k3 a` of `section`, and
+/// the surface's exponents.
+fn fixed_time(section: &str, v: [&[f64; 6]; 6], alpha: f64, gamma: f64) -> Check {
+    for (k, v) in ["kp", "ki", "k1", "k2", "k3", "a"].iter().zip(v) {
+        gains(&format!("{section}.{k}"), v)?;
+    }
+    if !(alpha > 1.0 && alpha <= 10.0) {
+        return fail(
+            &format!("{section}.alpha"),
+            format!("{alpha}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)"),
+        );
+    }
+    if !(gamma > 0.0 && gamma < 1.0) {
+        return fail(
+            &format!("{section}.gamma"),
+            format!("{gamma}: expected 0 < gamma < 1"),
+        );
+    }
+    Ok(())
 }
 
 fn gains(key: &str, v: &[f64; 6]) -> Check {
@@ -192,28 +209,12 @@ pub(super) fn controller(c: &ControllerSection) -> Check {
 
 /// The paper's gains (sheet sec. 5).
 fn pid_ftsmc(g: &PidFtsmcGains) -> Check {
-    for (k, v) in [
-        ("kp", &g.kp),
-        ("ki", &g.ki),
-        ("k1", &g.k1),
-        ("k2", &g.k2),
-        ("k3", &g.k3),
-        ("a", &g.a),
-    ] {
-        gains(&format!("controller.pid_ftsmc.{k}"), v)?;
-    }
-    if !(g.alpha > 1.0 && g.alpha <= 10.0) {
-        return fail(
-            "controller.pid_ftsmc.alpha",
-            format!("{}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)", g.alpha),
-        );
-    }
-    if !(g.gamma > 0.0 && g.gamma < 1.0) {
-        return fail(
-            "controller.pid_ftsmc.gamma",
-            format!("{}: expected 0 < gamma < 1", g.gamma),
-        );
-    }
+    fixed_time(
+        "controller.pid_ftsmc",
+        [&g.kp, &g.ki, &g.k1, &g.k2, &g.k3, &g.a],
+        g.alpha,
+        g.gamma,
+    )?;
     positive("controller.pid_ftsmc.eps", &[g.eps], 1.0, "0 < eps <= 1")
 }
 
