@@ -39,12 +39,6 @@ pub fn demand(s: &Scenario, from_s: f64, to_s: f64) -> Option<Demand> {
     let reference = AnyReference::from_scenario(s);
     let mut disturbance = AnyDisturbance::from_scenario(s);
     let current = Current::from_section(&s.current);
-    let unlimited = auv_shared::actuator::Allocator::new(
-        *heavy.allocator.b(),
-        auv_shared::actuator::Vector8::repeat(-1e9),
-        auv_shared::actuator::Vector8::repeat(1e9),
-    )
-    .ok()?;
     let mut d = Demand {
         unattainable_ticks: 0,
         ticks: 0,
@@ -75,7 +69,7 @@ pub fn demand(s: &Scenario, from_s: f64, to_s: f64) -> Option<Demand> {
         if a.scale < d.min_scale {
             (d.min_scale, d.min_scale_at_s) = (a.scale, t);
         }
-        let f = unlimited.allocate(&tau).f;
+        let f = heavy.allocator.least_norm(&tau);
         d.peak_forward_n = d.peak_forward_n.max(f.max());
         d.peak_reverse_n = d.peak_reverse_n.max(-f.min());
     }

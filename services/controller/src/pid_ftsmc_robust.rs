@@ -253,7 +253,8 @@ impl Controller for PidFtsmcRobust {
                 wrap(e)
             }
         });
-        let e_dot = t.j * x.nu - r.eta_dot;
+        let eta_dot = t.j * x.nu;
+        let e_dot = eta_dot - r.eta_dot;
         // R1: the capped non-singular fixed-time surface and its slope.
         let mut sig_dot = Vector6::zeros();
         let s = Vector6::from_fn(|i, _| {
@@ -299,20 +300,22 @@ impl Controller for PidFtsmcRobust {
                 }),
             )
         };
+        // `M nu_dot` as the model and the observer have it over the tick.
+        let m_nu_dot = tau_hat + d_hat - t.bias;
         let next = RobustState {
             i: i_next,
             u_r: u_r_next,
             s_prev: Some((s, s_dot)),
             tau_d_prev: Some((tau_d, lead)),
-            z: Some(z + (tau_hat + d_hat - t.bias) * DT),
+            z: Some(z + m_nu_dot * DT),
             thrust,
             hold: Some(Hold {
                 eta_meas: x_meas.eta,
                 nu_meas: x_meas.nu,
                 eta: x.eta,
                 nu: x.nu,
-                eta_dot: t.j * x.nu,
-                nu_dot: self.model.m_inv * (tau_hat + d_hat - t.bias),
+                eta_dot,
+                nu_dot: self.model.m_inv * m_nu_dot,
             }),
         };
         out.law = next.to_law();

@@ -181,6 +181,11 @@ impl Allocator {
         &self.b
     }
 
+    /// The thrusts of least norm that make `tau`, whatever the limits: `B^+ tau`.
+    pub fn least_norm(&self, tau: &Vector6) -> Vector8 {
+        self.b_pinv * tau
+    }
+
     pub fn lower(&self) -> &Vector8 {
         &self.lo
     }
