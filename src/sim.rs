@@ -270,5 +270,8 @@ pub fn summary(sim: &Simulation, outcome: &Outcome) -> RunSummary {
         complete: true,
         incomplete_reason: None,
         faults: None,
+        planned_ticks: None,
+        lost: Vec::new(),
+        repeated: 0,
     }
 }

@@ -226,6 +226,9 @@ pub mod heartbeat_status {
     pub const STATE_MISSING: u32 = 1 << 0;
     /// The real-time setup asked for (SCHED_FIFO, mlockall, affinity) was refused.
     pub const RT_DEGRADED: u32 = 1 << 1;
+    /// The recorder cannot write its files (a full disk, an I/O error): rows from then on
+    /// are lost. Set from the first failure to the end.
+    pub const WRITE_FAILED: u32 = 1 << 2;
 }
 
 /// Health from the loop itself, published from the tick (PX4's lesson).

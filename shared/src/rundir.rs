@@ -218,9 +218,15 @@ impl RunDir {
             what: format!("cannot write {name}"),
             source,
         };
-        f.write_all(bytes).map_err(io_err)?;
-        f.sync_data().map_err(io_err)?;
-        std::fs::rename(self.path.join(&tmp), self.path.join(name)).map_err(io_err)
+        let written = f
+            .write_all(bytes)
+            .and_then(|_| f.sync_data())
+            .and_then(|_| std::fs::rename(self.path.join(&tmp), self.path.join(name)));
+        if written.is_err() {
+            // A full disk leaves no half-written temporary file behind.
+            let _ = std::fs::remove_file(self.path.join(&tmp));
+        }
+        written.map_err(io_err)
     }
 }
 

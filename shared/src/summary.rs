@@ -102,6 +102,21 @@ pub struct RunSummary {
     /// The fault report of a run with faults (the entries of `faults.json`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub faults: Option<serde_json::Value>,
+    /// The ticks the run was to have (multi-process runs; the ticks to the divergence when
+    /// it diverged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planned_ticks: Option<u64>,
+    /// Ticks of the run with no row in `trajectory.csv`, as half-open ranges
+    /// `[from, to)`: what was lost, wherever it is (the middle of the run or its end).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lost: Vec<[u64; 2]>,
+    /// Rows of `trajectory.csv` whose tick was already there.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub repeated: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 fn yes() -> bool {
@@ -132,7 +147,27 @@ fn sci(v: Option<f64>) -> String {
     }
 }
 
+/// How a recorder's own account of a loss starts (a supervisor that reads the files
+/// replaces it with the tick ranges).
+pub const OWN_ACCOUNT: &str = "the recorder's own count: ";
+
 impl RunSummary {
+    /// Marked incomplete when the rows fall short of `planned` or `gaps` states were
+    /// missing (the recorder's own view, when no supervisor reads the files after it).
+    pub fn with_own_account(mut self, planned: u64, gaps: u64) -> Self {
+        if self.ticks < planned {
+            self.lost.push([self.ticks, planned]);
+        }
+        if self.ticks < planned || gaps > 0 {
+            self.complete = false;
+            self.incomplete_reason = Some(format!(
+                "{OWN_ACCOUNT}{} of {planned} ticks recorded, {gaps} states missing from the sequence",
+                self.ticks
+            ));
+        }
+        self
+    }
+
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a summary always serialises")
     }
@@ -152,7 +187,8 @@ impl RunSummary {
             self.wall_s,
             self.ticks_per_s
         );
-        if let Some(why) = &self.incomplete_reason {
+        if !self.complete {
+            let why = self.incomplete_reason.as_deref().unwrap_or("see summary.json");
             let _ = writeln!(s, "INCOMPLETE: {why}");
         }
         if let Some(t) = self.diverged_at_s {

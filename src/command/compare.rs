@@ -94,7 +94,13 @@ fn short(key: &str, v: Option<f64>) -> String {
 fn header_rows(summaries: &[&RunSummary]) -> Vec<(String, Vec<String>)> {
     let status = |s: &RunSummary| match (s.diverged_at_s, s.complete) {
         (Some(t), _) => format!("diverged {t:.3} s"),
+        (None, false) if !s.lost.is_empty() => format!(
+            "incomplete, {} ticks lost",
+            s.lost.iter().map(|[a, b]| b - a).sum::<u64>()
+        ),
         (None, false) => "incomplete".into(),
+        // A summary that names a loss is not whole, whatever else it says.
+        (None, true) if !s.lost.is_empty() => "incomplete".into(),
         (None, true) => "ok".into(),
     };
     let kind = |s: &RunSummary| {

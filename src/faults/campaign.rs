@@ -581,6 +581,7 @@ mod tests {
             clock: "realtime".into(),
             faults: vec![e],
             restarts: BTreeMap::new(),
+            ..Default::default()
         }
     }
 

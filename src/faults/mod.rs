@@ -57,7 +57,8 @@ pub struct FaultEntry {
     /// Per axis (x, y, z, phi, theta, psi), the largest |eta - eta_fault_free| from `at_s`
     /// to the recovery (or the end).
     pub peak_error: [f64; 6],
-    /// Ticks of `[at_s, end)` missing from trajectory.csv.
+    /// Ticks of `[at_s - 200 ms, end)` missing from trajectory.csv (a process killed at
+    /// `at_s` takes with it the rows it had not handed on yet).
     pub rows_lost: u64,
     /// Ticks of the fault's span (to recovery or end) with a command refused at the plant.
     pub refused: u64,
@@ -74,4 +75,10 @@ pub struct FaultReport {
     pub faults: Vec<FaultEntry>,
     /// Restarts per service.
     pub restarts: BTreeMap<String, u32>,
+    /// Every tick range of the run missing from `trajectory.csv` (`[from, to)`), whichever
+    /// fault it belongs to: the entries' `rows_lost` count the ones near each fault.
+    #[serde(default)]
+    pub lost: Vec<[u64; 2]>,
+    #[serde(default)]
+    pub lost_ticks: u64,
 }

@@ -148,6 +148,11 @@ pub fn fault_free(scenario: &Scenario) -> Result<Vec<[f64; 6]>> {
     Ok(eta)
 }
 
+/// A fault's `rows_lost` counts from this many ticks before it: what a killed process had
+/// not handed on (the recorder hands its rows to disk every 50 ms; the plant's history
+/// dies with it) is lost just before the fault, not after.
+pub const LOST_BEFORE_TICKS: u64 = 200;
+
 /// The numbers of the run that the rules need.
 #[derive(Clone, Copy, Debug)]
 pub struct Rules {
@@ -206,7 +211,7 @@ pub fn entry(o: &Observed, run: &Recording, fault_free: &[[f64; 6]], rules: &Rul
     let refused = (at..span_end)
         .filter(|&k| status(k) & bits::COMMAND_REJECTED != 0)
         .count() as u64;
-    let rows_lost = (at..n)
+    let rows_lost = (at.saturating_sub(LOST_BEFORE_TICKS)..n)
         .filter(|&k| !matches!(run.eta.get(k as usize), Some(Some(_))))
         .count() as u64;
 
@@ -566,17 +571,23 @@ mod tests {
         let s = scenario();
         let ff = fault_free(&s).unwrap();
         let dir = temp_dir("lost");
-        // 30 rows lost before the fault (not its), 120 after it.
+        // 30 rows lost long before the fault (not its), 25 just before it (the rows the
+        // killed process had not handed on: its), 120 after it.
         write_run(
             &dir,
             &ff,
-            |k, f| (!(500..530).contains(&k) && !(2000..2120).contains(&k)).then_some(f),
+            |k, f| {
+                (!(500..530).contains(&k)
+                    && !(1975..2000).contains(&k)
+                    && !(2000..2120).contains(&k))
+                .then_some(f)
+            },
             |_| 0,
         );
         let mut o = kill("recorder", Some(100.0));
         o.at_s = 2.0;
         let e = &analyse(&s, &dir, std::slice::from_ref(&o)).unwrap()[0];
-        assert_eq!(e.rows_lost, 120);
+        assert_eq!(e.rows_lost, 145);
         // Missing rows are not within band: recovered after the gap.
         assert_eq!(e.recovered_after_s.map(round3), Some(0.12));
         // The run cut short: every tick from the cut is lost.
@@ -731,6 +742,7 @@ mod tests {
                 },
             ],
             restarts: [("controller".to_string(), 1)].into(),
+            ..Default::default()
         };
         let t = table(&report);
         let lines: Vec<&str> = t.lines().collect();

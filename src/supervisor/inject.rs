@@ -111,60 +111,82 @@ impl FaultDriver {
     /// (`supervisor`: its exit; `heartbeat timeout`). Returns whether a fault of the
     /// schedule explains it (else it is noted as an unplanned death).
     pub fn death(&mut self, name: &str, pid: i32, how: String, by: &str, tick: u64) -> bool {
-        let cause = self.entries.iter_mut().rev().find(|e| {
-            e.obs.service == name
-                && e.obs.pid == Some(pid as u32)
-                && !e.died
-                && matches!(
-                    e.action,
-                    Some(
-                        FaultAction::Kill
-                            | FaultAction::Term
-                            | FaultAction::Stop
-                            | FaultAction::Hang
-                    )
-                )
-        });
-        match cause {
-            Some(e) => {
-                e.died = true;
+        let lethal = |a: Option<FaultAction>| {
+            matches!(
+                a,
+                Some(FaultAction::Kill | FaultAction::Term | FaultAction::Stop | FaultAction::Hang)
+            )
+        };
+        let live: Vec<usize> = (0..self.entries.len())
+            .filter(|&i| {
+                let e = &self.entries[i];
+                e.obs.service == name && e.obs.pid == Some(pid as u32) && !e.died
+            })
+            .collect();
+        // Of the faults that could have ended it, the one the way it ended names: SIGKILL
+        // a `kill`, SIGTERM a `term`, a heartbeat timeout a `stop` or `hang`; else the
+        // latest.
+        let named = |a: FaultAction| match a {
+            FaultAction::Kill => how.contains("SIGKILL") && by == "supervisor",
+            FaultAction::Term => by == "supervisor" && !how.contains("SIGKILL"),
+            FaultAction::Stop | FaultAction::Hang => by == "heartbeat timeout",
+            _ => false,
+        };
+        let cause = live
+            .iter()
+            .rev()
+            .copied()
+            .filter(|&i| lethal(self.entries[i].action))
+            .find(|&i| self.entries[i].action.is_some_and(named))
+            .or_else(|| {
+                live.iter()
+                    .rev()
+                    .copied()
+                    .find(|&i| lethal(self.entries[i].action))
+            });
+        let Some(cause) = cause else {
+            self.entries.push(Entry {
+                obs: Observed {
+                    service: name.to_string(),
+                    action: "died".into(),
+                    at_s: tick as f64 * DT,
+                    planned: false,
+                    pid: Some(pid as u32),
+                    detected_after_ms: Some(0.0),
+                    detected_by: Some(by.to_string()),
+                    exit: Some(how),
+                    ..Default::default()
+                },
+                action: None,
+                injected: Instant::now(),
+                until_tick: 0,
+                continued: true,
+                died: true,
+            });
+            return false;
+        };
+        // Every fault still acting on that process ends with it: each entry says how the
+        // process ended (and, at its restart, which one replaced it).
+        for i in live {
+            let e = &mut self.entries[i];
+            e.died = true;
+            e.obs.exit = Some(how.clone());
+            if i == cause {
                 e.obs.detected_after_ms = Some(e.injected.elapsed().as_secs_f64() * 1e3);
                 e.obs.detected_by = Some(by.to_string());
-                e.obs.exit = Some(how);
-                true
-            }
-            None => {
-                self.entries.push(Entry {
-                    obs: Observed {
-                        service: name.to_string(),
-                        action: "died".into(),
-                        at_s: tick as f64 * DT,
-                        planned: false,
-                        pid: Some(pid as u32),
-                        detected_after_ms: Some(0.0),
-                        detected_by: Some(by.to_string()),
-                        exit: Some(how),
-                        ..Default::default()
-                    },
-                    action: None,
-                    injected: Instant::now(),
-                    until_tick: 0,
-                    continued: true,
-                    died: true,
-                });
-                false
             }
         }
+        true
     }
 
     /// The process that replaces `old_pid` is `new_pid`.
     pub fn restarted(&mut self, name: &str, old_pid: i32, new_pid: i32) {
-        if let Some(e) = self
-            .entries
-            .iter_mut()
-            .rev()
-            .find(|e| e.obs.service == name && e.obs.pid == Some(old_pid as u32) && e.died)
-        {
+        for e in self.entries.iter_mut().filter(|e| {
+            e.obs.service == name
+                && e.obs.pid == Some(old_pid as u32)
+                && e.died
+                && e.obs.new_pid.is_none()
+        }) {
             e.obs.new_pid = Some(new_pid as u32);
         }
     }
@@ -204,12 +226,12 @@ impl FaultDriver {
             .filter(|e| e.obs.planned)
             .map(|e| {
                 let at = (e.obs.at_s / DT).round() as u64;
-                let lasted = e
-                    .obs
-                    .duration_s
-                    .unwrap_or(0.0)
-                    .max(e.obs.restarted_after_ms.unwrap_or(0.0) * 1e-3);
-                (at, at + (lasted / DT).round() as u64)
+                let restart = e.obs.restarted_after_ms.unwrap_or(0.0) * 1e-3 / DT;
+                // A fault with no end (`silent` for ever) owns the rest of the run.
+                let end = e
+                    .until_tick
+                    .max(at.saturating_add(restart.round() as u64));
+                (at, end)
             })
             .collect()
     }

@@ -7,6 +7,7 @@
 mod children;
 mod excuse;
 mod inject;
+mod ledger;
 mod monitor;
 mod restart;
 mod running;
@@ -86,6 +87,10 @@ enum Ending {
     },
     Interrupted,
     Timeout,
+    /// Realtime: the run's planned time is over (and 2 s more) with the plant behind.
+    Overrun {
+        plant_t_s: f64,
+    },
     /// The bridge could not start and the scenario requires it.
     BridgeFailed(String),
 }
@@ -574,7 +579,10 @@ fn shutdown(
                 s.runtime.command_timeout_ms * 1e-3 + 0.05,
             ));
         }
-        Ending::Interrupted | Ending::Timeout | Ending::BridgeFailed(_) => {}
+        Ending::Interrupted
+        | Ending::Timeout
+        | Ending::Overrun { .. }
+        | Ending::BridgeFailed(_) => {}
     }
     if let Ending::Hung { pid, .. } = ending {
         // A stopped process does not act on SIGTERM.
@@ -660,10 +668,12 @@ fn report(
     let written: Option<RunSummary> = std::fs::read_to_string(out.join("summary.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
+    let mut salvaged = false;
     let mut sum = match written {
         // Written whole by the recorder (which may still have been killed in teardown).
         Some(sum) if recorder_clean || sum.complete => sum,
         _ => {
+            salvaged = true;
             let why = match recorder.and_then(|k| k.exit) {
                 Some(Exit::Code(0)) | None => "the recorder wrote no summary".to_string(),
                 Some(e) => format!("the recorder {e}"),
@@ -681,30 +691,55 @@ fn report(
             }
         }
     }
-    // A recorder restart left the first part of the MCAP cut short: make it readable.
-    let before = out.join(auv_recorder::resume::MCAP_BEFORE);
-    if before.exists() {
-        match crate::command::recover::recover(&before, &before) {
+    // Each recorder restart left a part of the MCAP cut short: make each readable.
+    let parts: Vec<PathBuf> = (1..)
+        .map(|n| out.join(auv_recorder::resume::before_name(n)))
+        .take_while(|p| p.exists())
+        .collect();
+    for (i, before) in parts.iter().enumerate() {
+        match crate::command::recover::recover(before, before) {
             Ok((n, _)) => println!(
-                "the recorder restarted: {} holds the {n} messages before, recording.mcap those after",
-                before.display()
+                "the recorder restarted: {} holds the {n} messages of part {} of the recording, {} those after",
+                before.display(),
+                i + 1,
+                parts
+                    .get(i + 1)
+                    .map_or("recording.mcap".to_string(), |p| p.display().to_string())
             ),
             Err(e) => eprintln!("auv: {}: {e:#}", before.display()),
         }
     }
-    let faults = fault_report(plan, run);
+    // What the run holds, from the file itself: every tick once, or the loss named.
+    let expected = sum.diverged_at_s.map_or(planned_ticks, |t| {
+        ((t / auv_shared::DT).round() as u64 + 1).min(planned_ticks)
+    });
+    let ledger = ledger::scan(&out.join("trajectory.csv"), expected);
+    account(&mut sum, &ledger, expected, ending);
+    let faults = fault_report(plan, run, &ledger);
     if let Some(r) = &faults {
         sum.faults = serde_json::to_value(&r.faults).ok();
     }
+    // Written where possible; a full disk still gets the report on the terminal, and
+    // the run exits 3 (what is on disk is not the run's whole account).
+    let mut unwritten = false;
     match RunDir::reopen(out) {
         Ok(dir) => {
-            dir.write_atomic("summary.json", sum.to_json().as_bytes())?;
+            if let Err(e) = dir.write_atomic("summary.json", sum.to_json().as_bytes()) {
+                eprintln!("auv: {e}; the summary below is the only account of the run");
+                unwritten = true;
+            }
             if let Some(r) = &faults {
                 let json = serde_json::to_string_pretty(r).expect("a report serialises");
-                dir.write_atomic("faults.json", json.as_bytes())?;
+                if let Err(e) = dir.write_atomic("faults.json", json.as_bytes()) {
+                    eprintln!("auv: {e}");
+                    unwritten = true;
+                }
             }
         }
-        Err(e) => eprintln!("auv: summary.json not updated: {e}"),
+        Err(e) => {
+            eprintln!("auv: summary.json not updated: {e}");
+            unwritten = true;
+        }
     }
     print!("{}", sum.table());
     if let Some(r) = &faults {
@@ -722,13 +757,18 @@ fn report(
     match &sum.incomplete_reason {
         None => println!("wrote {}", out.display()),
         Some(why) => println!(
-            "wrote {} INCOMPLETE ({why}): {} of {planned_ticks} ticks on disk, summary.json rebuilt from them",
+            "wrote {} INCOMPLETE ({why}){}",
             out.display(),
-            sum.ticks
+            if salvaged {
+                "; summary.json rebuilt from the rows on disk"
+            } else {
+                ""
+            }
         ),
     }
     let no_command = input_warnings(&sum);
     match ending {
+        Ending::Completed if unwritten => Ok(ExitCode::from(EXIT_SERVICE_DIED)),
         Ending::Completed => {
             let unclean: Vec<&Child> = kids
                 .iter()
@@ -751,10 +791,16 @@ fn report(
                 eprintln!("auv: scenario {} diverged at t = {t:.3} s", sum.scenario);
                 return Ok(ExitCode::from(EXIT_DIVERGED));
             }
-            if sum.ticks < planned_ticks {
+            if !ledger.whole() {
                 eprintln!(
-                    "auv: the run ended early: {} of {planned_ticks} ticks recorded",
-                    sum.ticks
+                    "auv: the recording is not whole: {} of {expected} ticks missing from trajectory.csv ({}){}",
+                    ledger.lost_ticks(),
+                    ledger.describe(expected),
+                    if ledger.repeated > 0 {
+                        format!(", {} rows repeated", ledger.repeated)
+                    } else {
+                        String::new()
+                    }
                 );
                 return Ok(ExitCode::from(EXIT_SERVICE_DIED));
             }
@@ -792,8 +838,70 @@ fn report(
     }
 }
 
+/// The summary says exactly what the run did: `complete` only when the run ran to its
+/// end and every tick is in `trajectory.csv` once; else why not, the loss by tick range.
+fn account(sum: &mut RunSummary, ledger: &ledger::Ledger, expected: u64, ending: &Ending) {
+    sum.planned_ticks = Some(expected);
+    sum.lost = ledger.lost.clone();
+    sum.repeated = ledger.repeated;
+    let mut why: Vec<String> = Vec::new();
+    if let Some(cut) = cut_short(ending, expected) {
+        why.push(cut);
+    }
+    if !sum.complete {
+        if let Some(w) = sum.incomplete_reason.take() {
+            // The files' own account (below) replaces the recorder's count.
+            if !w.starts_with(auv_shared::summary::OWN_ACCOUNT) {
+                why.push(w);
+            }
+        }
+    }
+    if !ledger.lost.is_empty() {
+        why.push(format!(
+            "{} of {expected} ticks missing from trajectory.csv: {}",
+            ledger.lost_ticks(),
+            ledger.describe(expected)
+        ));
+    }
+    if ledger.repeated > 0 {
+        why.push(format!("{} rows of trajectory.csv repeated", ledger.repeated));
+    }
+    sum.complete = why.is_empty();
+    sum.incomplete_reason = (!why.is_empty()).then(|| why.join("; "));
+}
+
+/// How the run was cut short, if it was.
+fn cut_short(ending: &Ending, expected: u64) -> Option<String> {
+    match ending {
+        Ending::Completed => None,
+        Ending::Died {
+            name, exit, t_s, ..
+        } if *t_s * 1e3 >= expected as f64 => Some(format!(
+            "the {name} service {exit} at the end of the run (t = {t_s:.3} s)"
+        )),
+        Ending::Died {
+            name, exit, t_s, ..
+        } => Some(format!(
+            "the run was stopped at t = {t_s:.3} s: the {name} service {exit} and was not restarted"
+        )),
+        Ending::Hung { name, t_s, .. } => Some(format!(
+            "the run was stopped at t = {t_s:.3} s: the {name} service stopped ticking"
+        )),
+        Ending::Interrupted => Some("the run was interrupted (SIGINT or SIGTERM)".into()),
+        Ending::Timeout => Some("the run did not finish in time".into()),
+        Ending::Overrun { plant_t_s } => Some(format!(
+            "the run's planned time was over with the plant at t = {plant_t_s:.3} s"
+        )),
+        Ending::BridgeFailed(why) => Some(why.clone()),
+    }
+}
+
 /// `faults.json` of a run with faults (scheduled, or deaths nobody injected).
-fn fault_report(plan: &RunPlan, run: &RunEnd) -> Option<crate::faults::FaultReport> {
+fn fault_report(
+    plan: &RunPlan,
+    run: &RunEnd,
+    ledger: &ledger::Ledger,
+) -> Option<crate::faults::FaultReport> {
     let observed = run.driver.observed();
     if observed.is_empty() && plan.scenario.faults.is_empty() {
         return None;
@@ -821,6 +929,8 @@ fn fault_report(plan: &RunPlan, run: &RunEnd) -> Option<crate::faults::FaultRepo
         },
         faults,
         restarts: run.restarts.clone(),
+        lost: ledger.lost.clone(),
+        lost_ticks: ledger.lost_ticks(),
     })
 }
 
@@ -849,6 +959,10 @@ fn ending_status(ending: &Ending, started: bool) -> Result<ExitCode> {
         Ending::Interrupted => {
             eprintln!("auv: interrupted; the stack was stopped{what}");
             Ok(ExitCode::from(EXIT_INTERRUPTED))
+        }
+        Ending::Overrun { plant_t_s } => {
+            eprintln!("auv: the run's planned time is over, but the plant got only to t = {plant_t_s:.3} s; the stack was stopped");
+            Ok(ExitCode::from(EXIT_SERVICE_DIED))
         }
         Ending::Timeout if started => {
             bail!("the run did not finish in time; the stack was stopped")

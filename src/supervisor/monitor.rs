@@ -5,7 +5,8 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use auv_shared::messages::{
-    phase, plant_status, Command, Heartbeat, PlantState, ServiceKind, Telemetry,
+    heartbeat_status, phase, plant_status, Command, Heartbeat, PlantState, ServiceKind,
+    Telemetry,
 };
 use auv_shared::runtime::bus::Sub;
 use auv_shared::runtime::clock::now_ns;
@@ -31,6 +32,8 @@ pub struct Monitor {
     tty: bool,
     last_print: Instant,
     printed: bool,
+    /// The recorder's write failure has been said.
+    pub write_failed: bool,
 }
 
 impl Monitor {
@@ -54,6 +57,7 @@ impl Monitor {
             tty,
             last_print: Instant::now(),
             printed: false,
+            write_failed: false,
         }
     }
 
@@ -104,6 +108,17 @@ impl Monitor {
                     self.foreign += 1;
                     continue;
                 }
+            }
+            if hb.service == ServiceKind::Recorder as u32
+                && hb.status & heartbeat_status::WRITE_FAILED != 0
+                && !self.write_failed
+            {
+                self.write_failed = true;
+                self.finish_line();
+                eprintln!(
+                    "auv: the recorder cannot write the run's files (a full disk or an I/O error) after {} rows: the rows from there on are lost",
+                    hb.tick
+                );
             }
             if let Some(slot) = self.last.get_mut(hb.service as usize) {
                 // Heartbeats come from the loops themselves (a follower waiting for its

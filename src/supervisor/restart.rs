@@ -23,6 +23,8 @@ pub enum Refusal {
     Never,
     /// `max_restarts` within `window_s` used up.
     Exhausted { max: u32, window_s: f64 },
+    /// The run's planned time is over: there is nothing to rejoin.
+    RunOver,
 }
 
 impl std::fmt::Display for Refusal {
@@ -33,6 +35,7 @@ impl std::fmt::Display for Refusal {
                 f,
                 "its restart budget is used up ({max} restarts within {window_s} s)"
             ),
+            Refusal::RunOver => write!(f, "the run's planned time is over"),
         }
     }
 }

@@ -19,6 +19,10 @@ use super::{Child, Ending, Exit};
 /// No heartbeat for this long (realtime) and a service counts as hung.
 pub const HUNG_AFTER: Duration = Duration::from_secs(2);
 
+/// Realtime: this many ticks past the planned end with the plant still short of it, the
+/// run is over.
+const OVERRUN_TICKS: u64 = 2000;
+
 pub struct Running<'a> {
     pub kids: &'a mut Vec<Child>,
     pub mon: &'a mut Monitor,
@@ -74,11 +78,34 @@ impl Running<'_> {
                 }
                 let k = &self.kids[i];
                 let exit = k.exit.expect("polled");
-                if exit == Exit::Code(0) && (run_over || k.name == "bridge") {
-                    if k.name == "bridge" && !run_over {
-                        // A bridge that leaves by itself is restarted only under `always`.
-                        if let Ok(backoff) = self.restarts.grant("bridge", true, Instant::now()) {
-                            due.push((Instant::now() + backoff, i));
+                // Finished: the plant's last state is out, or (realtime) the run's planned
+                // time is over and the service left on its clock. What the run did not
+                // get to is named in the report, not taken for a death.
+                let time_over = self.clock == ClockMode::Realtime && tick >= self.ticks;
+                if exit == Exit::Code(0) && (run_over || time_over) {
+                    continue;
+                }
+                if exit == Exit::Code(0) && k.name == "bridge" {
+                    // A bridge that leaves by itself is restarted only under `always`; one
+                    // that a `term` fault ended has failed as far as the policy goes.
+                    let pid = k.pid;
+                    let injected =
+                        self.driver
+                            .death("bridge", pid, exit.to_string(), "supervisor", tick);
+                    let why = if injected { "as injected" } else { "by itself" };
+                    eprintln!(
+                        "auv: the Zenoh bridge (pid {pid}) {exit} at t = {:.3} s ({why})",
+                        self.t_s()
+                    );
+                    match self.restarts.grant("bridge", !injected, Instant::now()) {
+                        Ok(backoff) => due.push((Instant::now() + backoff, i)),
+                        Err(why) => {
+                            if why != Refusal::Never {
+                                eprintln!("auv: the bridge is not restarted: {why}");
+                            }
+                            eprintln!(
+                                "auv: remote monitoring is gone: the 1 kHz services go on without the bridge"
+                            );
                         }
                     }
                     continue;
@@ -94,10 +121,15 @@ impl Running<'_> {
                         self.t_s()
                     );
                 }
-                match self
-                    .restarts
-                    .grant(name, exit == Exit::Code(0), Instant::now())
-                {
+                // Past the run's planned end a restart has nothing to rejoin: the run
+                // ends here, and what is missing is named in the report.
+                let grant = if tick >= self.ticks {
+                    Err(Refusal::RunOver)
+                } else {
+                    self.restarts
+                        .grant(name, exit == Exit::Code(0), Instant::now())
+                };
+                match grant {
                     Ok(backoff) => due.push((Instant::now() + backoff, i)),
                     Err(why) if name == "bridge" => {
                         if why != Refusal::Never {
@@ -176,6 +208,17 @@ impl Running<'_> {
                         k.signal(libc::SIGKILL);
                     }
                 }
+            }
+            // Realtime has a clock: 2 s past the planned end, a plant that is still
+            // behind it (a `late` one) will not catch up. The run ends; the report names
+            // what it did not get to.
+            if self.clock == ClockMode::Realtime
+                && tick >= self.ticks + OVERRUN_TICKS
+                && !run_over
+            {
+                return Ending::Overrun {
+                    plant_t_s: self.mon.plant_tick() as f64 * 1e-3,
+                };
             }
             if now_ns() > hard_end {
                 return Ending::Timeout;

@@ -79,6 +79,9 @@ pub fn summary_from_disk(
         complete: false,
         incomplete_reason: Some(why),
         faults: None,
+        planned_ticks: None,
+        lost: Vec::new(),
+        repeated: 0,
     }
 }
 

@@ -2,6 +2,8 @@
 //! running in parallel never share shared memory), and readers of a run directory.
 #![allow(dead_code)]
 
+pub mod invariants;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};

@@ -2,7 +2,11 @@
 //! rows on disk are read back (metrics, input episodes), the files are cut after the last
 //! row both `trajectory.csv` and `status.csv` hold whole, and the states it missed come from
 //! the plant's publisher history (4 s). The cut-short `recording.mcap` is kept as
-//! [`MCAP_BEFORE`] (the supervisor recovers it); a new one starts at the rejoin.
+//! [`MCAP_BEFORE`] (then `-2`, `-3`, ... for later restarts; the supervisor recovers
+//! them). Its last chunk died with the process (about 0.5 s of rows the CSV files hold):
+//! the new `recording.mcap` starts with those rows, taken from the CSV files, at the
+//! tick of the last `/auv/status` the cut file still holds, so the parts together hold
+//! every row.
 
 use std::io::{BufRead, BufReader};
 
@@ -11,8 +15,10 @@ use auv_shared::input_faults::InputFaults;
 use auv_shared::metrics::MetricsAccumulator;
 use auv_shared::rundir::RunDir;
 use auv_shared::scenario::Scenario;
-use auv_shared::trajectory::parse_row;
+use auv_shared::trajectory::{parse_row, TrajectoryRow};
 use auv_shared::DT;
+
+use crate::assemble::StatusRow;
 
 /// Where the cut-short MCAP of the recorder that died goes.
 pub const MCAP_BEFORE: &str = "recording-before-restart.mcap";
@@ -27,6 +33,52 @@ pub struct OnDisk {
     pub metrics: MetricsAccumulator,
     pub inputs: InputFaults,
     pub diverged_at_s: Option<f64>,
+    /// The rows on disk from the tick the cut MCAP lacks, for the new one.
+    pub backfill: Vec<(TrajectoryRow, StatusRow)>,
+}
+
+/// The name the cut `recording.mcap` of the `n`-th restart gets (1: [`MCAP_BEFORE`]).
+pub fn before_name(n: u32) -> String {
+    if n <= 1 {
+        MCAP_BEFORE.to_string()
+    } else {
+        format!("recording-before-restart-{n}.mcap")
+    }
+}
+
+/// The first name of [`before_name`] not taken in `dir`.
+pub fn next_before_name(dir: &std::path::Path) -> String {
+    (1..)
+        .map(before_name)
+        .find(|n| !dir.join(n).exists())
+        .expect("a free name")
+}
+
+/// The largest MCAP read back at a restart (a longer run's cut file is not scanned: its
+/// rows all go again into the new file).
+const MAX_SCAN: u64 = 1 << 30;
+
+/// The tick from which the new MCAP must hold the rows: that of the last `/auv/status`
+/// message the cut file `path` still holds (its other messages of that tick may be cut:
+/// it is written again), or 0.
+pub fn mcap_resume_tick(path: &std::path::Path) -> u64 {
+    let mut bytes = Vec::new();
+    let read = std::fs::File::open(path)
+        .and_then(|f| std::io::Read::read_to_end(&mut std::io::Read::take(f, MAX_SCAN), &mut bytes));
+    if read.is_err() {
+        return 0;
+    }
+    let Ok(stream) = mcap::MessageStream::new(&bytes) else {
+        return 0;
+    };
+    let mut last = None;
+    for m in stream {
+        let Ok(m) = m else { break };
+        if m.channel.topic == "/auv/status" {
+            last = Some(m.log_time / 1_000_000);
+        }
+    }
+    last.unwrap_or(0)
 }
 
 /// Whole lines (with their newline) and the byte offset after each.
@@ -49,7 +101,8 @@ fn whole_lines(dir: &RunDir, name: &str) -> Result<Vec<(String, u64)>> {
     Ok(out)
 }
 
-pub fn read(dir: &RunDir, s: &Scenario) -> Result<OnDisk> {
+/// `backfill_from`: keep the rows from that tick for the new MCAP (None: no MCAP).
+pub fn read(dir: &RunDir, s: &Scenario, backfill_from: Option<u64>) -> Result<OnDisk> {
     let traj = whole_lines(dir, "trajectory.csv")?;
     let status = whole_lines(dir, "status.csv")?;
     let m = &s.metrics;
@@ -61,6 +114,7 @@ pub fn read(dir: &RunDir, s: &Scenario) -> Result<OnDisk> {
             .with_thrusters(auv_shared::trajectory::Extras::of(s).thrust),
         inputs: InputFaults::default(),
         diverged_at_s: None,
+        backfill: Vec::new(),
     };
     anyhow::ensure!(
         !traj.is_empty() && !status.is_empty(),
@@ -83,6 +137,20 @@ pub fn read(dir: &RunDir, s: &Scenario) -> Result<OnDisk> {
             .push(row.t, &(row.eta - row.eta_ref), &row.nu, &row.tau);
         d.metrics.push_thrust(row.t, &row.thrust);
         d.inputs.push(tick, st, DT);
+        if backfill_from.is_some_and(|from| tick >= from) {
+            let command_tick = f
+                .nth(2)
+                .and_then(|c| c.parse::<u64>().ok())
+                .unwrap_or(u64::MAX);
+            d.backfill.push((
+                row,
+                StatusRow {
+                    tick,
+                    input_status: st,
+                    command_tick,
+                },
+            ));
+        }
         d.rows = tick + 1;
         d.trajectory_len = *tend;
         d.status_len = *send;

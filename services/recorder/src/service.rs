@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use auv_shared::alloc_count;
 use auv_shared::messages::{phase, ServiceKind};
 use auv_shared::rundir::RunDir;
@@ -31,21 +31,29 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
     let on_disk = match join {
         Join::Start => None,
         Join::Rejoin => {
+            let mut mcap_from = None;
             if out_dir.path().join("recording.mcap").exists() {
-                out_dir.rename("recording.mcap", resume::MCAP_BEFORE)?;
+                let before = resume::next_before_name(out_dir.path());
+                out_dir.rename("recording.mcap", &before)?;
+                mcap_from = Some(resume::mcap_resume_tick(&out_dir.path().join(&before)));
             }
             // Killed before its files had a header: start them afresh.
-            resume::read(out_dir, scenario).ok()
+            resume::read(out_dir, scenario, mcap_from).ok()
         }
     };
-    let (spool, mcap) = writer::start(
+    let (spool, mcap, write_failure) = writer::start(
         out_dir,
         scenario.recording.wants("mcap"),
         auv_shared::trajectory::Extras::of(scenario),
-        on_disk.as_ref().map(|d| (d.trajectory_len, d.status_len)),
+        on_disk.as_ref().map(|d| writer::Resume {
+            trajectory_len: d.trajectory_len,
+            status_len: d.status_len,
+            backfill: &d.backfill,
+        }),
     )?;
     let core = ServiceCore::new(rt, ServiceKind::Recorder)?;
     let mut rec = Recorder::open(&core.bus, scenario, spool)?;
+    rec.write_failure = Some(std::sync::Arc::clone(&write_failure));
     if let Some(d) = on_disk {
         rec.go_on_from(d);
     }
@@ -100,9 +108,20 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
     heart.send(&stats, phase::FINAL);
     rec.publish_done(&mut stats);
 
-    rec.spool.finish().context("cannot write the recording")?;
+    // A write that failed loses what follows it, not what is in memory of the run: the
+    // summary still says what the run did, and what is missing.
+    let spooled = rec.spool.finish();
     let written = rec.rows;
-    mcap.finish()?;
+    let finished = mcap.finish();
+    let failed = match (&spooled, &finished, write_failure.what()) {
+        (_, _, Some(what)) => Some(format!(
+            "the recorder could not write its files from tick {}: {what}",
+            write_failure.from_tick().unwrap_or(0)
+        )),
+        (Err(e), _, None) => Some(format!("the recorder could not write its files: {e}")),
+        (_, Err(e), None) => Some(format!("the recorder could not finish recording.mcap: {e:#}")),
+        _ => None,
+    };
     let mut services = BTreeMap::new();
     for hb in rec.beats.iter().flatten() {
         let Some(kind) = ServiceKind::from_u32(hb.service) else {
@@ -111,6 +130,10 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
         services.insert(kind.name().to_string(), ServiceStats::from_heartbeat(hb));
     }
     let a = &rec.assembler;
+    // A diverged run ends at its divergence: the ticks to it are all there were.
+    let planned = a
+        .diverged_at_s
+        .map_or(start.ticks, |t| ((t / DT).round() as u64 + 1).min(start.ticks));
     let summary = RunSummary {
         scenario: scenario.name.clone(),
         controller: scenario.controller.kind.as_str().to_string(),
@@ -138,8 +161,24 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
         complete: true,
         incomplete_reason: None,
         faults: None,
+        planned_ticks: Some(planned),
+        lost: Vec::new(),
+        repeated: 0,
     };
+    // What this recorder can see of a loss (a supervisor reads the files themselves and
+    // names every range): rows short of the run, states missing in the sequence.
+    let mut summary = summary.with_own_account(planned, a.gaps);
+    if let Some(why) = &failed {
+        summary.complete = false;
+        summary.incomplete_reason = Some(match summary.incomplete_reason.take() {
+            Some(other) => format!("{why}; {other}"),
+            None => why.clone(),
+        });
+    }
     out_dir.write_atomic("summary.json", summary.to_json().as_bytes())?;
+    if let Some(why) = failed {
+        anyhow::bail!("{why}");
+    }
     if a.gaps > 0 {
         tracing::warn!(
             "recorder: {} plant states missing from the recording",

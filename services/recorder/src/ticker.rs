@@ -95,6 +95,8 @@ pub struct Recorder {
     pub rows: u64,
     last_progress: u64,
     last_flush_ns: u64,
+    /// The writer's first failure (read each tick: one atomic load).
+    pub write_failure: Option<std::sync::Arc<crate::writer::WriteFailure>>,
 }
 
 impl Recorder {
@@ -121,6 +123,7 @@ impl Recorder {
             rows: 0,
             last_progress: 0,
             last_flush_ns: now_ns(),
+            write_failure: None,
         })
     }
 
@@ -258,6 +261,13 @@ impl Ticker for Recorder {
         }
         ctx.stats.tick = self.rows;
         ctx.stats.gaps = self.gaps();
+        if self
+            .write_failure
+            .as_ref()
+            .is_some_and(|f| f.from_tick().is_some())
+        {
+            ctx.stats.status |= auv_shared::messages::heartbeat_status::WRITE_FAILED;
+        }
         if self.assembler.finished {
             Flow::Stop
         } else {

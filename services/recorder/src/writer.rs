@@ -27,6 +27,43 @@ pub enum Item {
 
 pub type Rows = Spool<Item>;
 
+/// The writer's first failure, seen by the tick loop without a lock: the tick of the
+/// first row it could not write (`u64::MAX`: none yet).
+#[derive(Debug)]
+pub struct WriteFailure {
+    from_tick: std::sync::atomic::AtomicU64,
+    what: Mutex<Option<String>>,
+}
+
+impl WriteFailure {
+    fn new() -> Self {
+        Self {
+            from_tick: std::sync::atomic::AtomicU64::new(u64::MAX),
+            what: Mutex::new(None),
+        }
+    }
+
+    /// The tick of the first row not written, if a write failed.
+    pub fn from_tick(&self) -> Option<u64> {
+        let t = self.from_tick.load(std::sync::atomic::Ordering::Relaxed);
+        (t != u64::MAX).then_some(t)
+    }
+
+    /// The error, once a write failed (the writer's thread, or after it ended).
+    pub fn what(&self) -> Option<String> {
+        self.what.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    fn fail(&self, tick: u64, e: &std::io::Error) {
+        let mut w = self.what.lock().unwrap_or_else(|p| p.into_inner());
+        if w.is_none() {
+            *w = Some(e.to_string());
+            self.from_tick
+                .store(tick, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
 /// `recording.mcap`, written by the writer thread and finished (its summary section)
 /// once the spool has ended. The tick loop never touches it: the lock is taken by the
 /// writer thread per batch and by [`Mcap::finish`] after the writer has stopped.
@@ -43,6 +80,15 @@ impl Mcap {
     }
 }
 
+/// Where a restarted recorder goes on from.
+pub struct Resume<'a> {
+    /// Byte lengths of the CSV files up to their last whole row.
+    pub trajectory_len: u64,
+    pub status_len: u64,
+    /// Rows on disk that the cut MCAP lacks: the new one starts with them.
+    pub backfill: &'a [(TrajectoryRow, StatusRow)],
+}
+
 /// Create the files in `out_dir` (`recording.mcap` only with `mcap`: the CSV files are
 /// always written, the supervisor's report reads them) and start the writer. `resume`:
 /// go on with the CSV files as they are up to these byte lengths (trajectory, status).
@@ -50,9 +96,10 @@ pub fn start(
     out_dir: &RunDir,
     mcap: bool,
     extras: Extras,
-    resume: Option<(u64, u64)>,
-) -> Result<(Rows, Mcap)> {
-    let (mut traj, mut status_out) = match resume {
+    resume: Option<Resume>,
+) -> Result<(Rows, Mcap, Arc<WriteFailure>)> {
+    let backfill = resume.as_ref().map_or(&[][..], |r| r.backfill);
+    let (mut traj, mut status_out) = match resume.map(|r| (r.trajectory_len, r.status_len)) {
         None => {
             let csv = out_dir.create("trajectory.csv")?;
             let status_csv = out_dir.create("status.csv")?;
@@ -72,17 +119,24 @@ pub fn start(
         }
     };
     let mcap = match mcap {
-        true => Some(
-            McapRecording::create_with_status(out_dir.create("recording.mcap")?)?
-                .with_extras(extras)?,
-        ),
+        true => {
+            let mut m = McapRecording::create_with_status(out_dir.create("recording.mcap")?)?
+                .with_extras(extras)?;
+            for (r, s) in backfill {
+                m.write_status(r, s)?;
+                m.write(r)?;
+            }
+            Some(m)
+        }
         false => None,
     };
     let mcap = Arc::new(Mutex::new(mcap));
     let mcap_w = Arc::clone(&mcap);
     // 32 batches of 1024 rows: in realtime a flush every 50 ms sends about 50 rows, so the
     // writer may fall 1.6 s behind before a batch has to be allocated.
-    let spool = Spool::start("recorder-writer", 1024, 32, move |items: &[Item]| {
+    let failure = Arc::new(WriteFailure::new());
+    let failed = Arc::clone(&failure);
+    let mut write = move |items: &[Item]| -> std::io::Result<()> {
         let mut fmt = ryu::Buffer::new();
         let rows = items.iter().filter_map(|i| match i {
             Item::Row(r, s) => Some((r, s)),
@@ -120,6 +174,22 @@ pub fn start(
             }
         }
         Ok(())
+    };
+    // The first failure is said at once (the tick loop flags it in its heartbeat, the
+    // supervisor names it); the spool goes on taking batches, so the tick never waits.
+    let spool = Spool::start("recorder-writer", 1024, 32, move |items: &[Item]| {
+        let r = write(items);
+        if let Err(e) = &r {
+            let tick = items
+                .iter()
+                .find_map(|i| match i {
+                    Item::Row(_, s) => Some(s.tick),
+                    Item::Health(_) => None,
+                })
+                .unwrap_or(0);
+            failed.fail(tick, e);
+        }
+        r
     })?;
-    Ok((spool, Mcap(mcap)))
+    Ok((spool, Mcap(mcap), failure))
 }

@@ -70,6 +70,15 @@ impl Injector {
         self.faults.is_empty()
     }
 
+    /// This process joined the run at tick `tick` (realtime: the clock's tick when its
+    /// loop started): hangs scheduled before it happened to its predecessor.
+    pub fn joined_at(mut self, tick: u64) -> Self {
+        if tick > 1 {
+            self.first = Some(tick);
+        }
+        self
+    }
+
     /// What acts on tick `k`. A hang is reported once, on the first tick it covers.
     #[inline]
     pub fn at(&mut self, k: u64) -> Active {
@@ -202,5 +211,33 @@ mod tests {
         // Other faults go on in a restarted process: they belong to the run.
         let mut nan = inj(&["controller:nan@1s+2s"], ServiceKind::Controller);
         assert!(nan.at(2500).nan);
+    }
+}
+
+#[cfg(test)]
+mod rejoin_tests {
+    use super::*;
+    use crate::faults::FaultSpec;
+
+    #[test]
+    fn a_process_that_joined_after_a_hang_does_not_hang_again_even_catching_up_from_0() {
+        let f = ["recorder:hang@1s"]
+            .iter()
+            .map(|s| s.parse::<FaultSpec>().unwrap().resolve(10.0).unwrap())
+            .collect::<Vec<_>>();
+        // Restarted at 2.94 s; its loop catches the rows up from tick 0.
+        let mut joined = Injector::for_service(&f, ServiceKind::Recorder).joined_at(2941);
+        assert!((0..5000).all(|k| joined.at(k).hang_until.is_none()));
+        // A fresh start (joined at 0) hangs at its tick.
+        let mut fresh = Injector::for_service(&f, ServiceKind::Recorder).joined_at(0);
+        assert!(fresh.at(0).hang_until.is_none());
+        assert_eq!(fresh.at(1000).hang_until, Some(u64::MAX));
+        // A later hang still acts on the process that joined before it.
+        let g = ["recorder:hang@4s+1s"]
+            .iter()
+            .map(|s| s.parse::<FaultSpec>().unwrap().resolve(10.0).unwrap())
+            .collect::<Vec<_>>();
+        let mut early = Injector::for_service(&g, ServiceKind::Recorder).joined_at(2941);
+        assert_eq!(early.at(4000).hang_until, Some(5000));
     }
 }

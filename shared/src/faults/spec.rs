@@ -193,8 +193,11 @@ impl std::str::FromStr for FaultSpec {
 impl std::fmt::Display for FaultSpec {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{}:{}@{}s", self.service, self.action.name(), self.at_s)?;
-        if let Some(d) = self.duration_s {
-            write!(f, "+{}ms", (d * 1e3 * 1e6).round() / 1e6)?;
+        match self.duration_s {
+            // Shown in full, 1e300 s would be 304 digits.
+            Some(d) if d >= 1e9 => write!(f, "+{d:e}s")?,
+            Some(d) => write!(f, "+{}ms", (d * 1e3 * 1e6).round() / 1e6)?,
+            None => {}
         }
         if let Some(l) = self.late_s {
             write!(f, ":{}us", (l * 1e6 * 1e3).round() / 1e3)?;
@@ -269,10 +272,17 @@ impl FaultSpec {
                 self.at_s
             ));
         }
-        let until_tick = match self.duration_s {
-            Some(d) => at_tick.saturating_add(((d / DT).round() as u64).max(1)),
-            None if self.action.duration_rule().is_some() => u64::MAX,
-            None => at_tick + 1,
+        // A duration past the end of the run lasts to the end (`+1e300s` is that, not a
+        // number to wrap tick arithmetic around).
+        let (until_tick, duration_s) = match self.duration_s {
+            Some(d) => {
+                let until = at_tick
+                    .saturating_add(((d / DT).round() as u64).max(1))
+                    .min(ticks);
+                (until, Some(d.min((until - at_tick) as f64 * DT)))
+            }
+            None if self.action.duration_rule().is_some() => (u64::MAX, None),
+            None => (at_tick + 1, None),
         };
         Ok(Fault {
             service: ServiceKind::from_name(&self.service).expect("checked"),
@@ -281,17 +291,47 @@ impl FaultSpec {
             until_tick,
             late_ns: self.late_s.map_or(0, |l| (l * 1e9).round() as u64),
             at_s: self.at_s,
-            duration_s: self.duration_s,
+            duration_s,
         })
     }
 }
 
 /// Every fault of a run, checked: the first one that does not fit is the error.
 pub fn resolve_all(specs: &[FaultSpec], duration_s: f64) -> Result<Vec<Fault>, String> {
-    specs
+    let faults = specs
         .iter()
         .map(|s| s.resolve(duration_s).map_err(|e| format!("fault {s}: {e}")))
-        .collect()
+        .collect::<Result<Vec<_>, _>>()?;
+    refuse_overlaps(specs, &faults)?;
+    Ok(faults)
+}
+
+/// Two lasting faults of one action on one service that overlap cannot both be honoured
+/// (the first `stop`'s SIGCONT would end the second; one `hang` or `late` hides the
+/// other): refused, naming both.
+fn refuse_overlaps(specs: &[FaultSpec], faults: &[Fault]) -> Result<(), String> {
+    for (i, a) in faults.iter().enumerate() {
+        if a.action.duration_rule().is_none() {
+            continue;
+        }
+        for (j, b) in faults.iter().enumerate().skip(i + 1) {
+            if a.service == b.service
+                && a.action == b.action
+                && a.at_tick < b.until_tick
+                && b.at_tick < a.until_tick
+            {
+                return Err(format!(
+                    "faults {} and {} overlap: two `{}` faults of the {} at once cannot both be \
+                     honoured (end the first before the second starts)",
+                    specs[i],
+                    specs[j],
+                    a.action.name(),
+                    a.service.name()
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -353,13 +393,45 @@ mod tests {
     }
 
     #[test]
+    fn a_duration_past_the_end_lasts_to_the_end() {
+        let f = p("controller:stop@1s+1e300s").unwrap().resolve(5.0).unwrap();
+        assert_eq!((f.at_tick, f.until_tick), (1000, 5000));
+        assert_eq!(f.duration_s, Some(4.0));
+        let f = p("controller:silent@1s+2s").unwrap().resolve(5.0).unwrap();
+        assert_eq!((f.until_tick, f.duration_s), (3000, Some(2.0)));
+    }
+
+    #[test]
+    fn overlapping_faults_of_one_action_and_service_are_refused() {
+        let specs = |v: &[&str]| v.iter().map(|s| p(s).unwrap()).collect::<Vec<_>>();
+        let e = resolve_all(
+            &specs(&["plant:stop@1s+500ms", "plant:stop@1.2s+1s"]),
+            5.0,
+        )
+        .unwrap_err();
+        assert!(e.contains("overlap") && e.contains("plant:stop@1.2s"), "{e}");
+        // One after the other, on two services, or two actions: fine.
+        for ok in [
+            &["plant:stop@1s+200ms", "plant:stop@1.2s+1s"][..],
+            &["plant:stop@1s+500ms", "controller:stop@1.2s+1s"],
+            &["controller:nan@1s+500ms", "controller:stuck@1.2s+1s"],
+            &["controller:kill@1s", "controller:kill@1s"],
+        ] {
+            assert!(resolve_all(&specs(ok), 5.0).is_ok(), "{ok:?}");
+        }
+        assert!(resolve_all(&specs(&["recorder:hang@1s", "recorder:hang@2s"]), 5.0).is_err());
+    }
+
+    #[test]
     fn a_spec_prints_as_it_parses() {
         for s in [
             "controller:late@4s+1s:1500us",
             "plant:stop@2.5s+300ms",
             "controller:kill@3s",
+            "controller:stop@1s+1e300s",
         ] {
             let f = p(s).unwrap();
+            assert!(f.to_string().len() < 40, "{f}");
             assert_eq!(p(&f.to_string()).unwrap(), f, "{s} -> {f}");
         }
     }

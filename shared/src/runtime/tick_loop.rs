@@ -179,7 +179,16 @@ impl<'a> TickLoop<'a> {
 
     /// The in-service faults this loop applies.
     pub fn with_faults(mut self, faults: Injector) -> Self {
-        self.faults = faults;
+        // Realtime: a hang whose tick has already passed on the clock when this loop
+        // starts was its predecessor's (the process the supervisor killed for it and
+        // restarted as this one), however the loop then catches up its ticks.
+        self.faults = match self.ctx.start.mode {
+            ClockMode::Realtime => {
+                let s = &self.ctx.start;
+                faults.joined_at(now_ns().saturating_sub(s.epoch_ns) / TICK_NS)
+            }
+            ClockMode::Lockstep => faults,
+        };
         self
     }
 
@@ -343,7 +352,8 @@ impl<'a> TickLoop<'a> {
         self.ctx.stats.tick = tick;
         let flow = ticker.tick(&mut self.ctx, tick);
         self.ctx.stats.ticks += 1;
-        self.heart.tick(self.ctx.stats);
+        let now = (self.ctx.start.mode == ClockMode::Realtime).then(now_ns);
+        self.heart.tick(self.ctx.stats, now);
         self.ctx.woke = None;
         self.ctx.overran = false;
         flow
