@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use auv_shared::alloc_count;
 use auv_shared::messages::{phase, ServiceKind};
 use auv_shared::rundir::RunDir;
@@ -74,6 +74,16 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
         ))
         .run(&mut rec);
     let wall_s = now_ns().saturating_sub(start.epoch_ns) as f64 * 1e-9;
+    if stop.is_term_fault() {
+        // A `term` fault under `auv run`: the rows so far to disk, and leave without
+        // saying "everything is recorded" (the plant would run on unrecorded) or writing
+        // a summary: the successor goes on from the files.
+        let spooled = rec.spool.finish();
+        let finished = mcap.finish();
+        heart.send(&stats, phase::FINAL);
+        spooled.context("cannot write the recording")?;
+        return finished;
+    }
 
     // Collect the final heartbeats (the services wait for our "done" to exit). When the
     // supervisor stops the run early it has stopped the others first: their final
