@@ -100,7 +100,32 @@ fn set(rng: &mut Rng, seconds: f64, lockstep: bool) -> Vec<F> {
                 && g.window.0 < f.window.1
                 && f.window.0 < g.window.1
         });
-        if !clash {
+        // Lockstep hides a restart of the disturbance under its own `stuck` only if the
+        // new process knew the stuck value, which no one hands it (the controller gets
+        // its last command back): not promised, not drawn.
+        let unpromised = lockstep
+            && f.key.0 == "disturbance"
+            && out.iter().chain(std::iter::once(&f)).any(|g| g.key.0 == "disturbance" && g.key.1 == "stuck")
+            && out.iter().chain(std::iter::once(&f)).any(|g| {
+                g.key.0 == "disturbance" && matches!(g.key.1.as_str(), "kill" | "term")
+            });
+        // Nor a plant killed while a restarted recorder catches up: the plant's history,
+        // the only copy of the rows the recorder has not yet taken (up to its 1024 ticks
+        // of lead), dies with it. The loss is named (the realtime draw holds it to that);
+        // lockstep does not hide it.
+        let lethal = |g: &F, who: &str| g.key.0 == who && matches!(g.key.1.as_str(), "kill" | "term");
+        let all: Vec<&F> = out.iter().chain(std::iter::once(&f)).collect();
+        let unpromised = unpromised
+            || (lockstep
+                && all.iter().any(|r| {
+                    lethal(r, "recorder")
+                        && all.iter().any(|p| {
+                            lethal(p, "plant")
+                                && p.window.0 >= r.window.0
+                                && p.window.0 < r.window.0 + 2000
+                        })
+                }));
+        if !clash && !unpromised {
             out.push(f);
         }
     }

@@ -107,6 +107,16 @@ impl FaultDriver {
         })
     }
 
+    /// Whether a `term` was sent to `name` (pid) and it has not been seen to end yet.
+    pub fn terminated(&self, name: &str, pid: i32) -> bool {
+        self.entries.iter().any(|e| {
+            e.obs.service == name
+                && e.obs.pid == Some(pid as u32)
+                && e.action == Some(FaultAction::Term)
+                && !e.died
+        })
+    }
+
     /// `name` (pid) is gone at run tick `tick`: `how` it ended, `by` whom it was seen
     /// (`supervisor`: its exit; `heartbeat timeout`). Returns whether a fault of the
     /// schedule explains it (else it is noted as an unplanned death).

@@ -82,7 +82,10 @@ impl Running<'_> {
                 // time is over and the service left on its clock. What the run did not
                 // get to is named in the report, not taken for a death.
                 let time_over = self.clock == ClockMode::Realtime && tick >= self.ticks;
-                if exit == Exit::Code(0) && (run_over || time_over) {
+                // A `term` makes a clean exit too: one sent to this process is its end,
+                // however far the plant has run meanwhile.
+                let termed = self.driver.terminated(k.name, k.pid);
+                if exit == Exit::Code(0) && (run_over || time_over) && !termed {
                     continue;
                 }
                 if exit == Exit::Code(0) && k.name == "bridge" {

@@ -63,6 +63,8 @@ pub fn run(
         {
             controller.resume(&output_of(&resume.command));
             last_tick = Some(resume.command.tick);
+            // A `stuck` fault that outlives its process goes on with the same value.
+            cmd_out.seed_last(resume.command);
         }
         // The plant connects to us and hands us its state at once.
         cmd_out.nudge();

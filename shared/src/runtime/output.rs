@@ -35,6 +35,12 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Output<T> {
         })
     }
 
+    /// Take `value` as the last one published (a restarted service's predecessor's, which
+    /// a `stuck` fault still acting republishes).
+    pub fn seed_last(&self, value: T) {
+        self.last.set(Some(value));
+    }
+
     /// Publish `value` (zero copy) and notify; a failed publish is counted in `stats`.
     /// The notification goes out either way (a waiting subscriber then sees nothing new
     /// and waits again).
