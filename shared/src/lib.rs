@@ -12,6 +12,8 @@
 pub mod actuator;
 pub mod alloc_count;
 pub mod faults;
+pub mod fmt;
+pub mod fs_bounded;
 pub mod input_faults;
 pub mod integrator;
 pub mod limits;
