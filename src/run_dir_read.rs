@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use auv_shared::fs_bounded::{lines_bounded, read_to_string_bounded, BoundedLines, CSV_LINE, SMALL};
 use auv_shared::summary::RunSummary;
 use auv_shared::trajectory::{parse_row, Extras, TrajectoryRow};
 
@@ -19,50 +20,54 @@ pub struct StatusTick {
     pub command_age: Option<u64>,
 }
 
-/// The summary of a run directory.
+/// The summary of a run directory (at most 1 MiB: a run's summary is a few KiB).
 pub fn read_summary(dir: &Path) -> Result<RunSummary> {
     let path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("{}: not a run directory", path.display()))?;
+    let text = read_to_string_bounded(&path, SMALL).map_err(|e| match e.io_kind() {
+        Some(_) => anyhow::anyhow!("{e}: not a run directory"),
+        None => anyhow::anyhow!("{e}"),
+    })?;
     serde_json::from_str(&text).with_context(|| format!("{}: not a run summary", path.display()))
 }
 
-/// Every row of `trajectory.csv`.
+/// Every row of `trajectory.csv`, read line by line (each at most [`CSV_LINE`] bytes).
 pub fn read_trajectory(dir: &Path) -> Result<Vec<TrajectoryRow>> {
     let path = dir.join("trajectory.csv");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
-    if text.lines().next().and_then(Extras::of_header).is_none() {
+    let mut lines = lines_bounded(&path, CSV_LINE)?;
+    let header = lines.next().transpose()?;
+    if header.as_ref().and_then(|h| Extras::of_header(&h.text)).is_none() {
         bail!("{}:1: not the trajectory header", path.display());
     }
-    parse_lines(&path, &text, "trajectory", parse_row)
+    parse_lines(&path, lines, "trajectory", parse_row)
 }
 
 /// `status.csv` if the run has one (`auv run`), else `None`.
 pub fn read_status(dir: &Path) -> Result<Option<Vec<StatusTick>>> {
     let path = dir.join("status.csv");
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(e).with_context(|| format!("{}", path.display())),
+    let mut lines = match lines_bounded(&path, CSV_LINE) {
+        Ok(l) => l,
+        Err(e) if e.io_kind() == Some(std::io::ErrorKind::NotFound) => return Ok(None),
+        Err(e) => return Err(e.into()),
     };
-    parse_lines(&path, &text, "status", parse_status).map(Some)
+    lines.next().transpose()?;
+    parse_lines(&path, lines, "status", parse_status).map(Some)
 }
 
 /// The data lines after the header. A recorder killed mid-write leaves a partial last line
 /// (no newline after it): the rows before it are still the run, so it is dropped.
 fn parse_lines<T>(
     path: &Path,
-    text: &str,
+    lines: BoundedLines,
     what: &str,
     parse: impl Fn(&str) -> Option<T>,
 ) -> Result<Vec<T>> {
-    let n = text.lines().count();
-    let mut out = Vec::with_capacity(n.saturating_sub(1));
-    for (i, line) in text.lines().enumerate().skip(1) {
-        match parse(line) {
+    let mut out = Vec::new();
+    for line in lines {
+        let line = line?;
+        match parse(&line.text) {
             Some(r) => out.push(r),
-            None if i + 1 == n && !text.ends_with('\n') => break,
-            None => bail!("{}:{}: not a {what} row", path.display(), i + 1),
+            None if !line.ended => break,
+            None => bail!("{}:{}: not a {what} row", path.display(), line.number),
         }
     }
     Ok(out)

@@ -395,7 +395,7 @@ fn sigint_on_tune_writes_the_best_so_far_marked_partial() {
         "{err}"
     );
     let toml = std::fs::read_to_string(out.join("tuned.toml")).unwrap();
-    assert!(toml.contains("partial"), "{toml}");
+    assert!(toml.contains("PARTIAL: interrupted after"), "{toml}");
     let history = std::fs::read_to_string(out.join("history.csv")).unwrap();
     assert!(history.lines().count() >= 2, "{history}");
 }
@@ -419,6 +419,10 @@ fn a_truncated_or_incomplete_run_is_plotted_with_a_warning_and_a_title_that_says
     assert_ok(&o);
     let err = stderr_of(&o);
     assert!(err.contains("INCOMPLETE: 2.0 of 5.0 s"), "{err}");
+    // Every figure's title says it.
+    let r = auv::plot::PlotRun::load(&run).unwrap();
+    let title = auv::plot::run::titled(std::slice::from_ref(&r), "Pose eta");
+    assert_eq!(title, "Pose eta  --  INCOMPLETE: 2.0 of 5.0 s");
     // Whole rows, but summary.json says the run was not complete.
     std::fs::write(&csv, &text).unwrap();
     let s = std::fs::read_to_string(run.join("summary.json")).unwrap();

@@ -143,9 +143,9 @@ fn parse(text: &str, header: &str, want: Option<&str>) -> Result<(String, [u8; 3
 }
 
 fn read(path: &Path) -> Result<String> {
-    let meta = std::fs::metadata(path).with_context(|| format!("key file {}", path.display()))?;
-    anyhow::ensure!(meta.len() <= 4096, "key file {}: too large", path.display());
-    std::fs::read_to_string(path).with_context(|| format!("key file {}", path.display()))
+    // Bounded as it is read (a device says its size is 0): a key is two short lines.
+    auv_shared::fs_bounded::read_to_string_bounded(path, 4096)
+        .map_err(|e| anyhow::anyhow!("key file {e}"))
 }
 
 /// A secret key file, for `want` if given. Refused if group or others may read it.

@@ -36,7 +36,8 @@ pub fn lock_exclusive(path: &Path) -> Result<File, LockError> {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
             let mut pid = String::new();
-            let _ = file.read_to_string(&mut pid);
+            // A pid is a few digits: never read more than a line of them.
+            let _ = (&mut file).take(64).read_to_string(&mut pid);
             let pid = match pid.trim() {
                 "" => "unknown".to_string(),
                 p => p.to_string(),

@@ -12,6 +12,7 @@ use auv_shared::summary::RunSummary;
 use serde::Serialize;
 
 use super::plan::StackVariant;
+use crate::run_dir_read::read_summary;
 
 /// The built-in `paper` scenario, the base of the FIFO variant's scenario file.
 const PAPER: &str = include_str!("../../deploy/scenarios/paper.toml");
@@ -99,11 +100,6 @@ fn run_auv(args: &[String], dir: &Path) -> Result<f64> {
     Ok(wall)
 }
 
-fn read_summary(dir: &Path) -> Result<RunSummary> {
-    let p = dir.join("summary.json");
-    let text = std::fs::read_to_string(&p).with_context(|| p.display().to_string())?;
-    serde_json::from_str(&text).with_context(|| p.display().to_string())
-}
 
 fn strings(a: &[&str]) -> Vec<String> {
     a.iter().map(|s| s.to_string()).collect()

@@ -10,15 +10,29 @@ use crate::cli::{ClockArg, ScenarioArgs};
 pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
     let mut s = scenario::load(&args.scenario)?;
     if let Some(d) = args.duration {
-        if let Err(why) = scenario::check_duration(d) {
-            anyhow::bail!("--duration {d}: key duration_s: {why}");
-        }
-        s.duration_s = d;
+        with_duration(&mut s, d)?;
     }
     if let Some(c) = args.controller {
         with_controller(&mut s, c)?;
     }
     Ok(s)
+}
+
+/// The scenario as the command line changed it, checked as the loader checks a file: an
+/// override cannot make what the file may not say (`--evaluation stage` on the Heavy's
+/// thrusters, a `--duration` that ends before a `[[fault]]`). The error names the flag.
+pub fn revalidated(s: &Scenario, flag: &str) -> Result<()> {
+    scenario::study::revalidate(s).map_err(|(key, why)| anyhow::anyhow!("{flag}: key {key}: {why}"))
+}
+
+/// Apply `--duration`.
+pub fn with_duration(s: &mut Scenario, d: f64) -> Result<()> {
+    let flag = format!("--duration {}", auv_shared::fmt::num(d));
+    if let Err(why) = scenario::check_duration(d) {
+        anyhow::bail!("{flag}: key duration_s: {why}");
+    }
+    s.duration_s = d;
+    revalidated(s, &flag)
 }
 
 /// Apply `--controller`: its gains section must be in the scenario.
@@ -40,7 +54,7 @@ pub fn with_controller(s: &mut Scenario, c: crate::cli::ControllerArg) -> Result
         );
         s.controller.kind = kind;
     }
-    Ok(())
+    revalidated(s, &format!("--controller {}", c.kind().as_str()))
 }
 
 /// Add `--fault` specs to the scenario's `[[fault]]` entries and check them all against
@@ -62,6 +76,7 @@ pub fn with_vehicle(mut s: Scenario, vehicle: &Option<String>) -> Result<Scenari
             "--vehicle {v:?}: expected 1-32 characters of [A-Za-z0-9_-]"
         );
         s.runtime.vehicle_id = v.clone();
+        revalidated(&s, &format!("--vehicle {v}"))?;
     }
     Ok(s)
 }

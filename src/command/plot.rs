@@ -28,6 +28,14 @@ pub fn run(args: PlotArgs) -> Result<ExitCode> {
         .collect::<Result<Vec<_>>>()?;
     plot::run::relabel(&mut runs);
     for r in &runs {
+        if let Some(note) = &r.incomplete {
+            eprintln!(
+                "auv: warning: {}: {note}: trajectory.csv has {} rows, summary.json counts {} ticks; the figures show only what is there",
+                r.dir.display(),
+                r.rows.len(),
+                r.summary.ticks
+            );
+        }
         if let Limits::Unknown(why) = &r.limits {
             eprintln!(
                 "auv: {}: the actuator limits of scenario {:?} are unknown ({why}); thrust.png shows none for it",

@@ -1,14 +1,24 @@
 //! `auv recover FILE`: a `recording.mcap` cut short (its writer killed: no summary, no
 //! footer, perhaps half a chunk) rewritten into a complete file that every reader opens,
 //! with every message that can still be read, in order.
+//!
+//! Refused: the recording of a live run (its directory's lock is held: the recorder still
+//! writes into the file, and a file renamed over it would be unlinked under the writer),
+//! a symbolic link where the result would go (a rename would replace the link with a
+//! file; as a run never writes through a link, neither does recover: give the target), and
+//! anything but a regular file of at most [`MAX_MCAP`]. A complete file (end magic, footer
+//! and summary) is left as it is.
 
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use auv_shared::fs_bounded::read_bounded;
+use auv_shared::lockfile::{lock_exclusive, LockError};
+use auv_shared::rundir::LOCK_FILE;
 use mcap::{Compression, WriteOptions};
 
 #[derive(Args, Debug)]
@@ -21,8 +31,31 @@ pub struct RecoverArgs {
     pub out: Option<PathBuf>,
 }
 
+/// The largest MCAP read (it is read whole into memory).
+pub const MAX_MCAP: u64 = 4 << 30;
+
 pub fn run(args: RecoverArgs) -> Result<ExitCode> {
     let out = args.out.clone().unwrap_or_else(|| args.file.clone());
+    refuse_symlink(&out)?;
+    match std::fs::metadata(&args.file) {
+        Ok(m) if !m.is_file() => bail!("{}: not a regular file", args.file.display()),
+        Ok(_) => {}
+        Err(e) => bail!("{}: {e}", args.file.display()),
+    }
+    // Held until the file is written: no run starts in the directory meanwhile.
+    let mut dirs = vec![dir_of(&args.file), dir_of(&out)];
+    dirs.dedup();
+    let _locks = dirs
+        .iter()
+        .map(|d| not_live(&args.file, d))
+        .collect::<Result<Vec<_>>>()?;
+    if is_complete(&args.file)? {
+        println!(
+            "{}: already complete (end magic, footer and summary): left untouched, nothing written",
+            args.file.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     let (messages, lost) = recover(&args.file, &out)?;
     match lost {
         Some(why) => println!(
@@ -30,7 +63,7 @@ pub fn run(args: RecoverArgs) -> Result<ExitCode> {
             out.display()
         ),
         None => println!(
-            "{}: complete already; rewrote {messages} messages into {}",
+            "{}: every message was readable, but the file had no summary; rewrote {messages} messages into {}",
             args.file.display(),
             out.display()
         ),
@@ -38,10 +71,57 @@ pub fn run(args: RecoverArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Refuse `path` if it is a symbolic link.
+fn refuse_symlink(path: &Path) -> Result<()> {
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
+        bail!(
+            "{}: a symbolic link; recover never writes through one (give the file it points to, or --out FILE)",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// The directory of `file` (`.` for a bare name).
+fn dir_of(file: &Path) -> &Path {
+    match file.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// Refuse `file` if `dir` is a run directory that a live process holds (the recorder
+/// writing there); otherwise hold that directory's lock (if it has one) for as long as
+/// the returned file lives.
+fn not_live(file: &Path, dir: &Path) -> Result<Option<std::fs::File>> {
+    let lock = dir.join(LOCK_FILE);
+    if std::fs::symlink_metadata(&lock).is_err() {
+        return Ok(None);
+    }
+    match lock_exclusive(&lock) {
+        Ok(f) => Ok(Some(f)),
+        Err(LockError::Held(pid)) => bail!(
+            "{}: the recording of a live run ({} is held by pid {pid}); recover it once that run has ended",
+            file.display(),
+            dir.display()
+        ),
+        Err(LockError::Symlink) => bail!("{}: a symbolic link", lock.display()),
+        Err(LockError::Io(e)) => bail!("cannot lock {}: {e}", lock.display()),
+    }
+}
+
+/// Whether `path` is a whole MCAP file: its end magic, a footer and a summary.
+fn is_complete(path: &Path) -> Result<bool> {
+    let bytes = read_bounded(path, MAX_MCAP)?;
+    Ok(bytes.starts_with(mcap::MAGIC)
+        && bytes.ends_with(mcap::MAGIC)
+        && matches!(mcap::read::Summary::read(&bytes), Ok(Some(_))))
+}
+
 /// Rewrite `input` into `out` (which may be `input`): the messages written, and why the
 /// rest could not be read (None: the file was whole).
-pub fn recover(input: &std::path::Path, out: &std::path::Path) -> Result<(u64, Option<String>)> {
-    let bytes = std::fs::read(input).with_context(|| format!("{}", input.display()))?;
+pub fn recover(input: &Path, out: &Path) -> Result<(u64, Option<String>)> {
+    let bytes = read_bounded(input, MAX_MCAP)?;
     if !bytes.starts_with(mcap::MAGIC) {
         bail!(
             "{}: not an MCAP file (no MCAP magic at its start)",

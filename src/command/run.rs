@@ -71,7 +71,7 @@ impl From<RestartArg> for auv_shared::scenario::Restart {
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
     let mut scenario = super::common::with_faults(scenario, &args.faults.faults)?;
-    super::sim::apply_record(&mut scenario, &args.record);
+    super::sim::apply_record(&mut scenario, &args.record)?;
     if !scenario.recording.wants("csv") {
         eprintln!("auv: note: auv run writes trajectory.csv and status.csv whatever the formats");
     }
@@ -84,7 +84,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .unwrap_or(scenario.supervision.max_no_command);
     anyhow::ensure!(
         max_no_command.is_finite() && (0.0..=1.0).contains(&max_no_command),
-        "--max-no-command {max_no_command}: a fraction from 0 to 1"
+        "--max-no-command {}: a fraction from 0 to 1",
+        auv_shared::fmt::num(max_no_command)
     );
     let out = output::OutDir::resolve(args.common.out.clone(), &scenario.name);
     let plan = supervisor::RunPlan {

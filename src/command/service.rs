@@ -31,7 +31,7 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         );
         scenario.runtime.start_timeout_s = w;
     }
-    super::sim::apply_record(&mut scenario, &args.record);
+    super::sim::apply_record(&mut scenario, &args.record)?;
     // One instance per service per vehicle: taken before anything else is opened.
     let _instance = InstanceLock::service(&scenario.runtime.vehicle_id, args.name.as_str())?;
     let result = start(

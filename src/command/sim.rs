@@ -56,10 +56,13 @@ impl RecordFormat {
 pub fn apply_record(
     scenario: &mut auv_shared::scenario::Scenario,
     record: &Option<Vec<RecordFormat>>,
-) {
+) -> anyhow::Result<()> {
     if let Some(r) = record {
         scenario.recording.formats = r.iter().map(|f| f.as_str().to_string()).collect();
+        let names: Vec<&str> = r.iter().map(|f| f.as_str()).collect();
+        super::common::revalidated(scenario, &format!("--record {}", names.join(",")))?;
     }
+    Ok(())
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,12 +78,14 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
         eprintln!("auv: note: in process, kill, term and stop leave no trace (a lockstep run with warm restarts gives the same numbers)");
     }
     if let Some(e) = args.evaluation {
-        scenario.evaluation = match e {
-            EvaluationArg::Tick => Evaluation::Tick,
-            EvaluationArg::Stage => Evaluation::Stage,
+        let (evaluation, name) = match e {
+            EvaluationArg::Tick => (Evaluation::Tick, "tick"),
+            EvaluationArg::Stage => (Evaluation::Stage, "stage"),
         };
+        scenario.evaluation = evaluation;
+        super::common::revalidated(&scenario, &format!("--evaluation {name}"))?;
     }
-    apply_record(&mut scenario, &args.record);
+    apply_record(&mut scenario, &args.record)?;
     let out = output::OutDir::resolve(args.common.out.clone(), &scenario.name);
     let extras = Extras::of(&scenario);
     let mut sim = sim::Simulation::new(scenario)?;

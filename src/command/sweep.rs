@@ -11,11 +11,13 @@ use clap::{Args, Subcommand};
 
 use crate::output;
 use crate::study::objective::Weights;
-use crate::study::pool::check_duration;
 use crate::study::shard::Shard;
 use crate::study::sweep::{merge, Part, Plan, Record, Spec, PART_FORMAT};
-use crate::study::vary::{Design, Vary};
-use crate::study::{outdir, pool, report};
+use crate::study::interrupt::{Interrupt, EXIT_INTERRUPTED};
+use crate::study::vary::{check_design, Design, Vary};
+use auv_shared::fmt::num;
+use auv_shared::fs_bounded::read_to_string_bounded;
+use crate::study::{estimate, outdir, pool, report};
 
 /// Everything a sweep (or a merge) may write.
 pub const FILES: [&str; 4] = ["part.json", "runs.csv", "report.md", "report.json"];
@@ -72,7 +74,17 @@ pub struct SweepRunArgs {
     /// Replace the files of an earlier sweep in `--out`.
     #[arg(long)]
     pub overwrite: bool,
+    /// Start a sweep of more than 10 000 runs (its count and estimated time are printed
+    /// first; without --yes such a sweep is refused).
+    #[arg(long)]
+    pub yes: bool,
 }
+
+/// The largest sweep that starts without `--yes`.
+pub const ASK_ABOVE: usize = 10_000;
+
+/// The largest `part.json` merged (a million runs is some 400 MB).
+const MAX_PART: u64 = 1 << 30;
 
 #[derive(Args, Debug)]
 pub struct MergeArgs {
@@ -99,8 +111,7 @@ fn run_sweep(a: SweepRunArgs) -> anyhow::Result<ExitCode> {
         super::common::with_controller(&mut scenario, c)?;
     }
     if let Some(d) = a.duration {
-        check_duration(d)?;
-        scenario.duration_s = d;
+        super::common::with_duration(&mut scenario, d)?;
     }
     let shard = match &a.shard {
         Some(s) => s.parse::<Shard>().map_err(anyhow::Error::msg)?,
@@ -131,20 +142,38 @@ fn run_sweep(a: SweepRunArgs) -> anyhow::Result<ExitCode> {
     };
     let weights = Weights::parse(&a.objective).map_err(anyhow::Error::msg)?;
     let threads = pool::pool(a.jobs)?;
+    // Said before anything runs (or every sample is checked, which for millions of
+    // samples takes a while itself): how many runs, and how long they should take.
+    let total = check_design(&vary, &design).map_err(anyhow::Error::msg)?;
+    let n = shard.samples(total).count();
+    let est = estimate::of_runs(&scenario, &weights, n, threads.current_num_threads());
+    eprintln!("auv: sweep: {n} runs of {} s: {est}", num(scenario.duration_s));
+    anyhow::ensure!(
+        n <= ASK_ABOVE || a.yes,
+        "sweep of {n} runs ({est}): more than {ASK_ABOVE}; pass --yes to start it"
+    );
     let plan = Plan::new(scenario, vary, design, weights).map_err(anyhow::Error::msg)?;
     let dir = a
         .out
         .clone()
         .unwrap_or_else(|| output::default_run_dir(&format!("sweep-{}", plan.spec.scenario)));
     let dir = outdir::claim(&dir, &FILES, a.overwrite)?;
-    let n = shard.samples(plan.spec.samples).count();
+    let stop = Interrupt::install()?;
     let bar = pool::progress(n as u64, "sweep");
     let t0 = Instant::now();
-    let records = plan.run(shard, &threads, || bar.inc(1));
+    let records = plan.run(shard, &threads, &stop, || bar.inc(1));
     bar.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
     let keys: Vec<String> = plan.vary.iter().map(Vary::key_and_op).collect();
-    write(&dir, &plan.spec, shard, &keys, &records)?;
+    let partial = (records.len() < n).then_some((records.len(), n));
+    write(&dir, &plan.spec, shard, partial, &keys, &records)?;
+    if let Some((done, n)) = partial {
+        eprintln!(
+            "auv: sweep: interrupted: the {done} of {n} runs done are in {} (part.json \"partial\": true, runs.csv; no report)",
+            dir.path().display()
+        );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
     let diverged = records.iter().filter(|r| r.diverged_at_s.is_some()).count();
     println!(
         "sweep {}: {n} runs (shard {shard}), {diverged} diverged",
@@ -159,11 +188,13 @@ fn run_sweep(a: SweepRunArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `part.json` and `runs.csv`; for the whole sweep also `report.md` and `report.json`.
+/// `part.json` and `runs.csv`; for the whole sweep also `report.md` and `report.json`,
+/// unless it is `partial` (`(done, total)`: interrupted), which part.json says.
 fn write(
     dir: &RunDir,
     spec: &Spec,
     shard: Shard,
+    partial: Option<(usize, usize)>,
     keys: &[String],
     records: &[Record],
 ) -> anyhow::Result<()> {
@@ -171,13 +202,16 @@ fn write(
         format: PART_FORMAT.into(),
         spec: spec.clone(),
         shard,
+        partial: partial.is_some(),
+        done: partial.map(|p| p.0),
+        total: partial.map(|p| p.1),
         records: records.to_vec(),
     };
     let mut json = serde_json::to_string(&part)?;
     json.push('\n');
     dir.write_atomic("part.json", json.as_bytes())?;
     dir.write_atomic("runs.csv", report::runs_csv(keys, records).as_bytes())?;
-    if shard == Shard::WHOLE {
+    if shard == Shard::WHOLE && partial.is_none() {
         let r = report::report(spec, keys, records);
         dir.write_atomic("report.md", report::markdown(&r).as_bytes())?;
         dir.write_atomic("report.json", report::json(&r).as_bytes())?;
@@ -189,8 +223,7 @@ fn run_merge(m: MergeArgs) -> anyhow::Result<ExitCode> {
     let mut parts = Vec::new();
     for d in &m.dirs {
         let path = d.join("part.json");
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let text = read_to_string_bounded(&path, MAX_PART)?;
         let part: Part = serde_json::from_str(&text)
             .map_err(|e| anyhow::anyhow!("{}: not a sweep part: {e}", path.display()))?;
         parts.push((d.display().to_string(), part));
@@ -208,7 +241,7 @@ fn run_merge(m: MergeArgs) -> anyhow::Result<ExitCode> {
         .clone()
         .unwrap_or_else(|| output::default_run_dir("sweep-merged"));
     let dir = outdir::claim(&dir, &FILES, m.overwrite)?;
-    write(&dir, &spec, Shard::WHOLE, &keys, &records)?;
+    write(&dir, &spec, Shard::WHOLE, None, &keys, &records)?;
     println!(
         "merged {} parts: {} runs of {}",
         m.dirs.len(),

@@ -10,8 +10,8 @@ use clap::Args;
 use crate::cli::ScenarioArgs;
 use crate::output;
 use crate::study::gains::GainSpace;
+use crate::study::interrupt::{Interrupt, EXIT_INTERRUPTED};
 use crate::study::objective::Weights;
-use crate::study::pool::check_duration;
 use crate::study::tune::{start_gains, tune, with_gains, TuneConfig};
 use crate::study::{outdir, pool, tuned};
 
@@ -58,8 +58,7 @@ pub struct TuneArgs {
 pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
     let (mut scenario, src) = study::load_with_source(&args.common.scenario)?;
     if let Some(d) = args.common.duration {
-        check_duration(d)?;
-        scenario.duration_s = d;
+        super::common::with_duration(&mut scenario, d)?;
     }
     // `--controller` (of the scenario arguments): the controller to tune (default: the
     // scenario's).
@@ -72,7 +71,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(
         args.sigma.is_finite() && args.sigma > 0.0 && args.sigma <= 1.0,
         "--sigma {}: expected 0 < sigma <= 1",
-        args.sigma
+        auv_shared::fmt::num(args.sigma)
     );
     if let Some(n) = args.robust {
         crate::study::robust::check_samples(n).map_err(anyhow::Error::msg)?;
@@ -106,7 +105,8 @@ pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
     let dir = outdir::claim(&dir, &FILES, args.common.overwrite)?;
     let bar = pool::progress(args.budget as u64, "tune");
     let t0 = Instant::now();
-    let result = tune(&cfg, start, &threads, |row| {
+    let stop = Interrupt::install()?;
+    let result = tune(&cfg, start, &threads, &stop, |row| {
         bar.set_position(row.evaluations as u64);
         bar.set_message(format!("best J = {:.4}", row.best_cost));
     })?;
@@ -127,6 +127,15 @@ pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
         result.start.total, result.tuned.total, result.evaluations
     );
     println!("wrote {}", dir.path().display());
+    if result.interrupted {
+        eprintln!(
+            "auv: tune: interrupted: the best of the {} of {} runs done is in {} (tuned.toml, marked PARTIAL in its description; history.csv, comparison.md)",
+            result.evaluations,
+            cfg.budget,
+            dir.path().display()
+        );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
     eprintln!(
         "auv: tune: {} runs of {} s simulated in {wall:.2} s on {} threads",
         result.evaluations,

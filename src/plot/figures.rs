@@ -8,7 +8,7 @@ use auv_shared::Vector6;
 use plotters::style::RGBColor;
 
 use super::grid::{draw, LegendEntry, Panel, Series};
-use super::run::{Limits, PlotRun};
+use super::run::{titled, Limits, PlotRun};
 use super::style::{run_colour, LIMIT, REFERENCE};
 
 const POSE: [(&str, &str); 6] = [
@@ -137,7 +137,7 @@ pub fn pose(runs: &[PlotRun], path: &Path) -> Result<()> {
     });
     draw(
         path,
-        "Pose eta against the reference eta_ref",
+        &titled(runs, "Pose eta against the reference eta_ref"),
         &legend(runs, true),
         &panels,
         t,
@@ -156,7 +156,7 @@ pub fn error(runs: &[PlotRun], path: &Path) -> Result<()> {
     });
     draw(
         path,
-        "Tracking error |eta - eta_ref| (log scale)",
+        &titled(runs, "Tracking error |eta - eta_ref| (log scale)"),
         &legend(runs, false),
         &panels,
         t,
@@ -173,7 +173,13 @@ pub fn velocity(runs: &[PlotRun], path: &Path) -> Result<()> {
         hlines: vec![],
         at_least: None,
     });
-    draw(path, "Body velocity nu", &legend(runs, false), &panels, t)
+    draw(
+        path,
+        &titled(runs, "Body velocity nu"),
+        &legend(runs, false),
+        &panels,
+        t,
+    )
 }
 
 /// The commanded thrust; the actuator box as dashed lines where the runs have one (one
@@ -209,7 +215,7 @@ pub fn thrust(runs: &[PlotRun], path: &Path) -> Result<()> {
     }
     draw(
         path,
-        "Control input tau (applied: after the actuator box, or B f of the thrusters)",
+        &titled(runs, "Control input tau (applied: after the actuator box, or B f of the thrusters)"),
         &legend,
         &panels,
         t,
@@ -228,7 +234,7 @@ pub fn disturbance(runs: &[PlotRun], path: &Path) -> Result<()> {
     });
     draw(
         path,
-        "Disturbance wrench d",
+        &titled(runs, "Disturbance wrench d"),
         &legend(runs, false),
         &panels,
         t,
@@ -287,7 +293,7 @@ pub fn thrusters(runs: &[PlotRun], path: &Path) -> Result<()> {
     });
     draw(
         path,
-        "Thrusts of the eight T200 (what they made, after allocation and lag)",
+        &titled(runs, "Thrusts of the eight T200 (what they made, after allocation and lag)"),
         &legend,
         &panels,
         t,

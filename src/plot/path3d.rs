@@ -9,7 +9,7 @@ use plotters::prelude::*;
 use super::figures::legend;
 use super::font::FAMILY;
 use super::grid::{err, header, tick};
-use super::run::PlotRun;
+use super::run::{titled, PlotRun};
 use super::style::{run_colour, GRID, REFERENCE, SIZE};
 
 /// Points per path: a 3-D line has no pixel columns to decimate to, and a few thousand
@@ -41,7 +41,7 @@ pub fn draw(runs: &[PlotRun], path: &Path) -> Result<()> {
     let (top, body) = root.split_vertically(58);
     header(
         &top,
-        "Path in space against the reference (NED, m)",
+        &titled(runs, "Path in space against the reference (NED, m)"),
         &legend(runs, true),
     )?;
     let all = || runs.iter().flat_map(|r| r.rows.iter());

@@ -32,6 +32,9 @@ pub struct PlotRun {
     /// `status.csv` of a multi-process run.
     pub status: Option<Vec<StatusTick>>,
     pub limits: Limits,
+    /// `INCOMPLETE: 2.0 of 5.0 s` when the rows fall short of the ticks summary.json
+    /// says the run made, or summary.json says the run is not complete.
+    pub incomplete: Option<String>,
 }
 
 impl PlotRun {
@@ -54,9 +57,11 @@ impl PlotRun {
             },
             Err(e) => Limits::Unknown(e.to_string()),
         };
+        let incomplete = incomplete(&summary, rows.len());
         Ok(Self {
             dir: dir.to_path_buf(),
             label: summary.scenario.clone(),
+            incomplete,
             summary,
             rows,
             status,
@@ -70,6 +75,41 @@ impl PlotRun {
             (Some(a), Some(b)) => (a.t, b.t),
             _ => (0.0, 0.0),
         }
+    }
+}
+
+/// `INCOMPLETE: 2.0 of 5.0 s` (and why, if summary.json says) for a run whose
+/// `trajectory.csv` holds fewer rows than the ticks its summary counts (a file cut short,
+/// a recorder that lost rows), or whose summary says it is not complete; `None` for a
+/// whole run. A run that diverged is whole: its summary counts the ticks it made.
+pub fn incomplete(summary: &RunSummary, rows: usize) -> Option<String> {
+    let cut = (rows as u64) < summary.ticks;
+    if !cut && summary.complete {
+        return None;
+    }
+    let have = rows as f64 * auv_shared::DT;
+    let mut note = format!("INCOMPLETE: {have:.1} of {:.1} s", summary.duration_s);
+    if !summary.complete {
+        let why = summary.incomplete_reason.as_deref().unwrap_or("complete: false");
+        note.push_str(&format!(" (summary.json: {why})"));
+    }
+    Some(note)
+}
+
+/// A figure's title, with the note of every incomplete run (so a figure of 2 s of a
+/// 5 s run says so where one looks first).
+pub fn titled(runs: &[PlotRun], title: &str) -> String {
+    let notes: Vec<String> = runs
+        .iter()
+        .filter_map(|r| r.incomplete.as_ref().map(|n| (r, n)))
+        .map(|(r, n)| match runs.len() {
+            1 => n.clone(),
+            _ => format!("{}: {n}", r.label),
+        })
+        .collect();
+    match notes.is_empty() {
+        true => title.to_string(),
+        false => format!("{title}  --  {}", notes.join("; ")),
     }
 }
 

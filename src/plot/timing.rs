@@ -12,7 +12,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::figures::t_span_of;
 use super::font::FAMILY;
 use super::grid::{err, header, panel, LegendEntry, Panel, Series};
-use super::run::PlotRun;
+use super::run::{titled, PlotRun};
 use super::style::{lighter, run_colour, GRID, SIZE};
 
 /// Ticks per bin of the counts (100 ms).
@@ -52,7 +52,7 @@ pub fn draw(runs: &[PlotRun], path: &Path) -> Result<()> {
     let t = t_span_of(&only);
     header(
         &top,
-        "Timing of the multi-process run (status.csv, summary.json)",
+        &titled(runs, "Timing of the multi-process run (status.csv, summary.json)"),
         &legend,
     )?;
     let cells = body.split_evenly((2, 2));

@@ -3,7 +3,9 @@
 //! arguments and write files; everything that decides a number is here, so tests reach it.
 
 pub mod demand;
+pub mod estimate;
 pub mod gains;
+pub mod interrupt;
 pub mod objective;
 pub mod outdir;
 pub mod pool;

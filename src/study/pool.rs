@@ -32,12 +32,3 @@ pub fn progress(len: u64, what: &str) -> ProgressBar {
     );
     bar
 }
-
-/// `--duration`, checked as `auv sim` checks it.
-pub fn check_duration(d: f64) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        d.is_finite() && d > 0.0 && d <= 1e6,
-        "--duration {d}: expected 0 < seconds <= 1e6"
-    );
-    Ok(())
-}

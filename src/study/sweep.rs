@@ -6,6 +6,7 @@ use auv_shared::scenario::{study, Scenario};
 use serde::{Deserialize, Serialize};
 
 use super::objective::{evaluate, Weights};
+use super::interrupt::Interrupt;
 use super::shard::Shard;
 use super::vary::{check_design, sample, Design, Vary};
 
@@ -22,6 +23,11 @@ pub struct Spec {
     pub samples: usize,
     /// The objective's weights, for the worst case.
     pub objective: String,
+    /// What the sweep is, whole: SHA-256 of the resolved scenario (every key, after the
+    /// command line's overrides) and of the `--vary` list. Two parts of one scenario name
+    /// whose `kp` was edited between them differ here. Empty in parts written before it.
+    #[serde(default)]
+    pub digest: String,
 }
 
 /// One run of the sweep.
@@ -44,7 +50,25 @@ pub struct Part {
     pub format: String,
     pub spec: Spec,
     pub shard: Shard,
+    /// Interrupted (SIGINT): `records` are the `done` of the shard's `total` runs that
+    /// finished. Never merged.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub partial: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub done: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub total: Option<usize>,
     pub records: Vec<Record>,
+}
+
+/// The digest of a sweep (see [`Spec::digest`]). The scenario's `Debug` form holds every
+/// key with every number in its round-trip form; it is this build's, so parts of two
+/// builds whose scenario type differs are refused too (their runs may differ as well).
+pub fn digest(scenario: &Scenario, vary: &[String], design: &Design) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    h.update(format!("{scenario:?}\n{vary:?}\n{design:?}").as_bytes());
+    hex::encode(&h.finalize()[..16])
 }
 
 pub const PART_FORMAT: &str = "auv-sweep-part/1";
@@ -83,6 +107,11 @@ impl Plan {
             },
             samples: total,
             objective: weights.describe(),
+            digest: digest(
+                &nominal,
+                &vary.iter().map(|v| v.text.clone()).collect::<Vec<_>>(),
+                &design,
+            ),
         };
         let plan = Plan {
             nominal,
@@ -122,24 +151,31 @@ impl Plan {
         Ok((varied, plant))
     }
 
-    /// Run the samples of `shard` on `pool`, `tick` after each; in sample order.
+    /// Run the samples of `shard` on `pool`, `tick` after each; in sample order. Once
+    /// `stop` is set no run starts (those under way finish): the records are then those
+    /// done, still in sample order.
     pub fn run(
         &self,
         shard: Shard,
         pool: &rayon::ThreadPool,
+        stop: &Interrupt,
         tick: impl Fn() + Sync,
     ) -> Vec<Record> {
         use rayon::prelude::*;
         let ks: Vec<usize> = shard.samples(self.spec.samples).collect();
-        pool.install(|| {
+        let done: Vec<Option<Record>> = pool.install(|| {
             ks.par_iter()
                 .map(|&k| {
+                    if stop.is_set() {
+                        return None;
+                    }
                     let r = self.run_one(k);
                     tick();
-                    r
+                    Some(r)
                 })
                 .collect()
-        })
+        });
+        done.into_iter().flatten().collect()
     }
 
     pub fn run_one(&self, k: usize) -> Record {
@@ -190,6 +226,21 @@ pub fn merge(parts: Vec<(String, Part)>) -> Result<(Spec, Vec<Record>), String> 
                 p.format
             ));
         }
+        if p.partial {
+            return Err(format!(
+                "{dir}: a partial part (interrupted after {} of {} runs): run shard {} again",
+                p.done.unwrap_or(p.records.len()),
+                p.total.map_or_else(|| "?".to_string(), |t| t.to_string()),
+                p.shard
+            ));
+        }
+        if p.spec.digest != spec.digest {
+            return Err(format!(
+                "{dir}: a part of another sweep than {first_dir}: digest {} there, {} here (the resolved scenario or the --vary list differ)",
+                show_digest(&spec.digest),
+                show_digest(&p.spec.digest)
+            ));
+        }
         if p.spec != spec {
             return Err(format!("{dir}: a part of another sweep than {first_dir} (scenario, keys, design or objective differ)"));
         }
@@ -223,6 +274,14 @@ pub fn merge(parts: Vec<(String, Part)>) -> Result<(Spec, Vec<Record>), String> 
     let mut records: Vec<Record> = parts.into_iter().flat_map(|(_, p)| p.records).collect();
     records.sort_by_key(|r| r.sample);
     Ok((spec, records))
+}
+
+fn show_digest(d: &str) -> &str {
+    if d.is_empty() {
+        "none (a part written before digests)"
+    } else {
+        d
+    }
 }
 
 #[cfg(test)]
@@ -264,10 +323,13 @@ mod tests {
                 format: PART_FORMAT.into(),
                 spec: p.spec.clone(),
                 shard,
-                records: p.run(shard, &pool, || {}),
+                partial: false,
+                done: None,
+                total: None,
+                records: p.run(shard, &pool, &Interrupt::never(), || {}),
             }
         };
-        let whole = p.run(Shard::WHOLE, &pool, || {});
+        let whole = p.run(Shard::WHOLE, &pool, &Interrupt::never(), || {});
         let (_, merged) = merge(vec![("a".into(), part(2, 2)), ("b".into(), part(1, 2))]).unwrap();
         assert_eq!(merged, whole);
         assert!(merge(vec![("a".into(), part(1, 2))])
@@ -277,5 +339,26 @@ mod tests {
         let mut other = part(2, 2);
         other.spec.duration_s = 9.0;
         assert!(merge(vec![("a".into(), part(1, 2)), ("b".into(), other)]).is_err());
+        let mut cut = part(2, 2);
+        cut.partial = true;
+        assert!(merge(vec![("a".into(), part(1, 2)), ("b".into(), cut)])
+            .unwrap_err()
+            .contains("partial"));
+    }
+
+    #[test]
+    fn the_digest_tells_apart_sweeps_of_one_name_and_an_edited_gain() {
+        let a = plan(&["vehicle.m=10..12:3"]).unwrap();
+        let same = plan(&["vehicle.m=10..12:3"]).unwrap();
+        assert_eq!(a.spec.digest, same.spec.digest);
+        assert_eq!(a.spec.digest.len(), 32);
+        let mut s = auv_shared::scenario::load("paper").unwrap();
+        s.duration_s = 0.5;
+        s.controller.pid_ftsmc.as_mut().unwrap().kp[0] += 1.0;
+        let vary = vec![Vary::parse("vehicle.m=10..12:3").unwrap()];
+        let edited = Plan::new(s, vary, Design::Grid, Weights::default()).unwrap();
+        assert_eq!(edited.spec.scenario, a.spec.scenario);
+        assert_ne!(edited.spec.digest, a.spec.digest);
+        assert_ne!(plan(&["vehicle.m=10..12:4"]).unwrap().spec.digest, a.spec.digest);
     }
 }

@@ -9,6 +9,7 @@
 use auv_shared::scenario::{ControllerKind, Scenario};
 use cmaes::{CMAESOptions, DVector, TerminationReason};
 
+use super::interrupt::Interrupt;
 use super::gains::{gains_of, set_gains, GainSpace};
 use super::objective::{Cost, Weights};
 use super::robust::worst;
@@ -54,6 +55,9 @@ pub struct TuneResult {
     pub evaluations: usize,
     /// Why CMA-ES stopped before the budget, if it did.
     pub stopped_early: Option<String>,
+    /// SIGINT ended the search between generations: the result is the best so far of
+    /// `evaluations` runs, not of the budget.
+    pub interrupted: bool,
 }
 
 /// The scenario with `kind`'s gains set to `v`.
@@ -75,6 +79,7 @@ pub fn tune(
     cfg: &TuneConfig,
     start_gains: Vec<[f64; 6]>,
     pool: &rayon::ThreadPool,
+    stop: &Interrupt,
     mut progress: impl FnMut(&HistoryRow),
 ) -> anyhow::Result<TuneResult> {
     let space = &cfg.space;
@@ -122,7 +127,17 @@ pub fn tune(
         .map_err(|e| anyhow::anyhow!("cannot start CMA-ES: {e:?}"))?;
     let mut stopped_early = None;
     let mut evaluations = 1;
+    let mut interrupted = false;
     loop {
+        // Between generations (a generation's runs are one parallel map).
+        if stop.is_set() {
+            interrupted = true;
+            stopped_early = Some(format!(
+                "interrupted (SIGINT) after {evaluations} of {} runs: PARTIAL, the best so far",
+                cfg.budget
+            ));
+            break;
+        }
         let done = pool.install(|| cmaes.next_parallel());
         evaluations += lambda;
         if let Some(ind) = cmaes.current_best_individual() {
@@ -164,6 +179,7 @@ pub fn tune(
         history,
         evaluations,
         stopped_early,
+        interrupted,
     })
 }
 
@@ -212,6 +228,7 @@ mod tests {
             &cfg,
             start.clone(),
             &super::super::pool::pool(Some(1)).unwrap(),
+            &Interrupt::never(),
             |_| {},
         )
         .unwrap();
@@ -219,6 +236,7 @@ mod tests {
             &cfg,
             start,
             &super::super::pool::pool(Some(2)).unwrap(),
+            &Interrupt::never(),
             |_| {},
         )
         .unwrap();
@@ -240,6 +258,7 @@ mod tests {
             &cfg,
             start,
             &super::super::pool::pool(Some(1)).unwrap(),
+            &Interrupt::never(),
             |_| {},
         )
         .unwrap_err();

@@ -24,8 +24,12 @@ pub fn tuned_toml(
         .map_err(|e| anyhow::anyhow!("{}: {e}", src.file))?;
     let name = format!("{}-tuned", cfg.scenario.name);
     doc["name"] = value(name.clone());
+    let partial = match r.interrupted {
+        true => format!("; PARTIAL: interrupted after {} of {} runs", r.evaluations, cfg.budget),
+        false => String::new(),
+    };
     doc["description"] = value(format!(
-        "{}; gains tuned by auv tune (seed {}, {} runs, objective {})",
+        "{}; gains tuned by auv tune (seed {}, {} runs, objective {}){partial}",
         cfg.scenario.description,
         cfg.seed,
         r.evaluations,

@@ -11,6 +11,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::messages::ServiceKind;
+use crate::fmt::num;
 use crate::DT;
 
 /// What a fault does.
@@ -192,12 +193,15 @@ impl std::str::FromStr for FaultSpec {
 
 impl std::fmt::Display for FaultSpec {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}:{}@{}s", self.service, self.action.name(), self.at_s)?;
+        // Numbers in the shortest form that reads back (`1e300s`, not 301 digits): this is
+        // how a fault is named in every message.
+        let at = num(self.at_s);
+        write!(f, "{}:{}@{at}s", self.service, self.action.name())?;
         if let Some(d) = self.duration_s {
-            write!(f, "+{}ms", (d * 1e3 * 1e6).round() / 1e6)?;
+            write!(f, "+{}ms", num((d * 1e3 * 1e6).round() / 1e6))?;
         }
         if let Some(l) = self.late_s {
-            write!(f, ":{}us", (l * 1e6 * 1e3).round() / 1e3)?;
+            write!(f, ":{}us", num((l * 1e6 * 1e3).round() / 1e3))?;
         }
         Ok(())
     }
@@ -229,7 +233,7 @@ impl FaultSpec {
         if !self.at_s.is_finite() || self.at_s < 0.0 {
             return Err(format!(
                 "the time {} s is not a time from the start",
-                self.at_s
+                num(self.at_s)
             ));
         }
         match (a.duration_rule(), self.duration_s) {
@@ -238,7 +242,7 @@ impl FaultSpec {
                 return Err(format!("`{}` needs a duration (+DURATION)", a.name()))
             }
             (_, Some(d)) if !(d.is_finite() && d >= DT) => {
-                return Err(format!("the duration {d} s is shorter than one tick"))
+                return Err(format!("the duration {} s is shorter than one tick", num(d)))
             }
             _ => {}
         }
@@ -248,7 +252,8 @@ impl FaultSpec {
             }
             (FaultAction::Late, Some(l)) if !(l.is_finite() && l > 0.0 && l <= 1.0) => {
                 return Err(format!(
-                    "the extra time {l} s per tick: expected 0 < ARG <= 1 s"
+                    "the extra time {} s per tick: expected 0 < ARG <= 1 s",
+                    num(l)
                 ))
             }
             (FaultAction::Late, _) => {}
@@ -265,8 +270,9 @@ impl FaultSpec {
         let at_tick = (self.at_s / DT).round() as u64;
         if at_tick >= ticks {
             return Err(format!(
-                "at {} s, past the end of the run ({duration_s} s)",
-                self.at_s
+                "at {} s, past the end of the run ({} s)",
+                num(self.at_s),
+                num(duration_s)
             ));
         }
         let until_tick = match self.duration_s {

@@ -89,11 +89,19 @@ impl Bus {
     pub fn new(vehicle_id: &str, service: &str) -> Result<Self> {
         set_log_level(LogLevel::Error);
         let name = Topics::node_name(vehicle_id, service);
+        // This user's own iceoryx2 (see `ipc_root`): another user's never stops ours.
+        super::ipc_root::ensure()?;
         let node = NodeBuilder::new()
+            .config(super::ipc_root::config())
             .name(&NodeName::new(&name).map_err(|e| anyhow::anyhow!("node name {name}: {e:?}"))?)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
-            .map_err(|e| anyhow::anyhow!("cannot create the iceoryx2 node {name}: {e}"))?;
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "cannot create the iceoryx2 node {name} (in {}): {e}",
+                    super::ipc_root::config().global.root_path()
+                )
+            })?;
         Ok(Self {
             node,
             topics: Topics::new(vehicle_id),
@@ -219,7 +227,7 @@ pub fn refresh<T: std::fmt::Debug + ZeroCopySend>(p: &Pub<T>) {
 pub fn cleanup_dead_nodes() -> usize {
     set_log_level(LogLevel::Error);
     let mut cleaned = 0;
-    let _ = Node::<Svc>::list(Config::global_config(), |state| {
+    let _ = Node::<Svc>::list(super::ipc_root::config(), |state| {
         if let NodeState::Dead(view) = state {
             if view.try_remove_stale_resources().is_ok() {
                 cleaned += 1;
@@ -234,7 +242,7 @@ pub fn cleanup_dead_nodes() -> usize {
 pub fn live_nodes(prefix: &str) -> Vec<(String, u32)> {
     use iceoryx2::node::NodeView;
     let mut out = Vec::new();
-    let _ = Node::<Svc>::list(Config::global_config(), |state| {
+    let _ = Node::<Svc>::list(super::ipc_root::config(), |state| {
         if let NodeState::Alive(view) = &state {
             if let Some(d) = view.details() {
                 let name = d.name().as_str().to_string();
@@ -251,7 +259,7 @@ pub fn live_nodes(prefix: &str) -> Vec<(String, u32)> {
 /// Services whose name starts with `prefix` (for the no-leftovers check).
 pub fn services_with_prefix(prefix: &str) -> Vec<String> {
     let mut out = Vec::new();
-    let _ = Svc::list(Config::global_config(), |d| {
+    let _ = Svc::list(super::ipc_root::config(), |d| {
         let name = d.static_details.name().as_str().to_string();
         if name.starts_with(prefix) {
             out.push(name);

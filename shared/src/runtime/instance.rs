@@ -32,26 +32,27 @@ pub fn lock_dir() -> PathBuf {
 }
 
 /// Create `dir` (0700) if needed; refuse one that is not a directory of ours, or that
-/// others may write.
-fn private_dir(dir: &Path) -> Result<()> {
+/// others may write. Also the iceoryx2 root of this user (`super::ipc_root`).
+pub(super) fn private_dir(dir: &Path) -> Result<()> {
     match std::fs::symlink_metadata(dir) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             std::fs::create_dir_all(dir)
-                .with_context(|| format!("cannot create the lock directory {}", dir.display()))?;
+                .with_context(|| format!("cannot create the directory {}", dir.display()))?;
             std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
                 .with_context(|| format!("cannot make {} private", dir.display()))?;
             private_dir(dir)
         }
-        Err(e) => Err(e).with_context(|| format!("lock directory {}", dir.display())),
+        Err(e) => Err(e).with_context(|| format!("directory {}", dir.display())),
         Ok(m) => {
             // SAFETY: geteuid cannot fail and touches no memory.
             let me = unsafe { libc::geteuid() };
             if !m.file_type().is_dir() || m.uid() != me || m.mode() & 0o022 != 0 {
                 bail!(
-                    "lock directory {} is not a private directory of this user (uid {me}; it is owned by uid {}, mode {:o}): remove it, or set AUV_LOCK_DIR",
+                    "{} is not a private directory of this user (uid {me}; it is owned by uid {}, mode {:o}): remove it{}",
                     dir.display(),
                     m.uid(),
-                    m.mode() & 0o7777
+                    m.mode() & 0o7777,
+                    if dir == lock_dir() { ", or set AUV_LOCK_DIR" } else { "" }
                 );
             }
             Ok(())

@@ -18,6 +18,7 @@ pub mod cpus;
 pub mod follower;
 pub mod handshake;
 pub mod heart;
+pub mod ipc_root;
 pub mod input;
 pub mod instance;
 pub mod names;

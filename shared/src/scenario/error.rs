@@ -11,6 +11,9 @@ pub enum ScenarioError {
         path: PathBuf,
         source: std::io::Error,
     },
+    /// Too large (more than 1 MiB: a device, a huge file), or not text.
+    #[error("scenario {}", one_line(&.0.to_string()))]
+    Read(crate::fs_bounded::BoundedError),
     /// `scenario deploy/scenarios/x.toml:12: key controller.pid_ftsmc.kp: invalid length 5, expected 6`.
     /// Made with [`ScenarioError::invalid`], so it is one line whatever the file holds.
     #[error("scenario {file}:{line}: key {key}: {message}")]

@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use super::error::ScenarioError;
+use crate::fs_bounded::{read_to_string_bounded, BoundedErrorKind, SMALL};
 use super::schema::Scenario;
 use super::validate::validate;
 
@@ -63,9 +64,13 @@ pub struct Source {
 pub fn source(name_or_path: &str) -> Result<Source, ScenarioError> {
     let path = Path::new(name_or_path);
     if path.is_file() || name_or_path.ends_with(".toml") {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            path: path.to_path_buf(),
-            source,
+        // Bounded: a device or a huge file given as a scenario is an error, not memory.
+        let text = read_to_string_bounded(path, SMALL).map_err(|e| match e.kind {
+            BoundedErrorKind::Io(source) => ScenarioError::Io {
+                path: path.to_path_buf(),
+                source,
+            },
+            _ => ScenarioError::Read(e),
         })?;
         let stem = path
             .file_stem()

@@ -4,6 +4,8 @@
 //! Every comparison is written so that NaN fails it (`!(lo <= x && x <= hi)`): TOML
 //! accepts `nan` and `inf` literals.
 
+use crate::fmt::num;
+
 pub(super) type Check = Result<(), (String, String)>;
 
 pub(super) fn fail(key: &str, message: impl Into<String>) -> Check {
@@ -14,10 +16,10 @@ pub(super) fn fail(key: &str, message: impl Into<String>) -> Check {
 pub(super) fn within(key: &str, v: &[f64], lo: f64, hi: f64, what: &str) -> Check {
     for (i, x) in v.iter().enumerate() {
         if !x.is_finite() {
-            return fail(key, entry(v, i, format!("{x} is not a finite number")));
+            return fail(key, entry(v, i, format!("{} is not a finite number", num(*x))));
         }
         if !(lo <= *x && *x <= hi) {
-            return fail(key, entry(v, i, format!("{x}: expected {what}")));
+            return fail(key, entry(v, i, format!("{}: expected {what}", num(*x))));
         }
     }
     Ok(())
@@ -27,7 +29,7 @@ pub(super) fn within(key: &str, v: &[f64], lo: f64, hi: f64, what: &str) -> Chec
 pub(super) fn positive(key: &str, v: &[f64], hi: f64, what: &str) -> Check {
     within(key, v, 0.0, hi, what)?;
     match v.iter().position(|x| *x <= 0.0) {
-        Some(i) => fail(key, entry(v, i, format!("{}: expected {what}", v[i]))),
+        Some(i) => fail(key, entry(v, i, format!("{}: expected {what}", num(v[i])))),
         None => Ok(()),
     }
 }

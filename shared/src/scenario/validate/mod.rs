@@ -73,7 +73,8 @@ pub fn check_duration(seconds: f64) -> Result<(), String> {
         String::new()
     };
     Err(format!(
-        "{seconds} s{why}: expected {DT} <= duration <= {MAX_DURATION_S:e} s"
+        "{} s{why}: expected {DT} <= duration <= {MAX_DURATION_S:e} s",
+        crate::fmt::num(seconds)
     ))
 }
 

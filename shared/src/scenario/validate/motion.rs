@@ -4,6 +4,7 @@
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use super::check::{fail, positive, within, Check};
+use crate::fmt::num;
 use crate::model::kinematics::GIMBAL_EPS;
 use crate::scenario::schema::*;
 
@@ -91,7 +92,7 @@ fn robust(g: &PidFtsmcRobustGains) -> Check {
             "controller.pid_ftsmc_robust.alpha",
             format!(
                 "{}: expected 1 < alpha < 2 (the surface's branch at e = 0 needs it)",
-                g.alpha
+                num(g.alpha)
             ),
         );
     }
@@ -151,13 +152,13 @@ fn fixed_time(section: &str, v: [&[f64; 6]; 6], alpha: f64, gamma: f64) -> Check
     if !(alpha > 1.0 && alpha <= 10.0) {
         return fail(
             &format!("{section}.alpha"),
-            format!("{alpha}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)"),
+            format!("{}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)", num(alpha)),
         );
     }
     if !(gamma > 0.0 && gamma < 1.0) {
         return fail(
             &format!("{section}.gamma"),
-            format!("{gamma}: expected 0 < gamma < 1"),
+            format!("{}: expected 0 < gamma < 1", num(gamma)),
         );
     }
     Ok(())
@@ -251,18 +252,19 @@ fn pose(key: &str, eta: &[f64; 6]) -> Check {
     )?;
     let [phi, theta, psi] = [eta[3], eta[4], eta[5]];
     if !(phi.abs() <= PI) {
-        return fail(key, format!("entry 3 (phi) {phi}: expected |phi| <= pi"));
+        return fail(key, format!("entry 3 (phi) {}: expected |phi| <= pi", num(phi)));
     }
     if !(theta.abs() < FRAC_PI_2 && theta.cos() >= GIMBAL_EPS) {
         return fail(
             key,
             format!(
-                "entry 4 (theta) {theta}: expected |theta| < pi/2; T(phi, theta) (eq. 4) does not exist at +-90 deg"
+                "entry 4 (theta) {}: expected |theta| < pi/2; T(phi, theta) (eq. 4) does not exist at +-90 deg",
+                num(theta)
             ),
         );
     }
     if !(psi.abs() <= TAU) {
-        return fail(key, format!("entry 5 (psi) {psi}: expected |psi| <= 2 pi"));
+        return fail(key, format!("entry 5 (psi) {}: expected |psi| <= 2 pi", num(psi)));
     }
     Ok(())
 }
@@ -295,7 +297,11 @@ pub(super) fn metrics(m: &MetricsSection) -> Check {
     if !(0.0 <= w0 && w0 < w1 && w1 <= 1e6) {
         return fail(
             "metrics.window_s",
-            format!("[{w0}, {w1}]: expected [start, end] with 0 <= start < end <= 1e6 s"),
+            format!(
+                "[{}, {}]: expected [start, end] with 0 <= start < end <= 1e6 s",
+                num(w0),
+                num(w1)
+            ),
         );
     }
     positive(

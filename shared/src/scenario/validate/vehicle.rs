@@ -54,7 +54,7 @@ fn mass(v: &VehicleParams) -> Check {
             "vehicle.z_g",
             format!(
                 "M_RB is not positive definite: I_x and I_y must exceed m z_g^2 = {}",
-                v.m * v.z_g * v.z_g
+                crate::fmt::num(v.m * v.z_g * v.z_g)
             ),
         );
     }

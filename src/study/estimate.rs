@@ -1,0 +1,45 @@
+//! How long a study will take, said before it starts: measured here and now, on this
+//! machine as loaded as it is, from short runs of the study's own scenario (the cost of a
+//! run is close to linear in its duration: one step of the model and the law per tick).
+
+use std::time::{Duration, Instant};
+
+use auv_shared::scenario::Scenario;
+
+use super::objective::{evaluate, Weights};
+
+/// The simulated seconds of the measured run (or the scenario's duration, if shorter).
+const MEASURED_S: f64 = 1.0;
+
+/// The wall time of one run of `s`, measured from the fastest of three runs of at most
+/// [`MEASURED_S`] and scaled to its duration.
+pub fn per_run(s: &Scenario, w: &Weights) -> (Duration, f64, Duration) {
+    let mut short = s.clone();
+    short.duration_s = s.duration_s.min(MEASURED_S);
+    // A fault past the short run's end would refuse it; the faults cost nothing to time.
+    short.faults.clear();
+    let measured = (0..3)
+        .map(|_| {
+            let t0 = Instant::now();
+            let _ = evaluate(short.clone(), None, w);
+            t0.elapsed()
+        })
+        .min()
+        .unwrap_or_default();
+    let scale = s.duration_s / short.duration_s;
+    (measured.mul_f64(scale), short.duration_s, measured)
+}
+
+/// "estimated 5h 20m on 2 threads (a 1 s run took 4.1 ms here)": `n` runs of `s`.
+pub fn of_runs(s: &Scenario, w: &Weights, n: usize, threads: usize) -> String {
+    let (one, short_s, measured) = per_run(s, w);
+    let total = one.as_secs_f64() * n as f64 / threads.max(1) as f64;
+    // Whole seconds (humantime would print nanoseconds); a day of years is still a number.
+    let total = Duration::from_secs_f64(total.clamp(0.0, 1e15).ceil());
+    format!(
+        "estimated {} on {threads} threads (a {} s run took {:.1} ms here)",
+        humantime::format_duration(total),
+        auv_shared::fmt::num(short_s),
+        measured.as_secs_f64() * 1e3
+    )
+}
