@@ -409,15 +409,18 @@ fn a_truncated_or_incomplete_run_is_plotted_with_a_warning_and_a_title_that_says
     let text = std::fs::read_to_string(&csv).unwrap();
     let cut: Vec<&str> = text.lines().take(2001).collect();
     std::fs::write(&csv, cut.join("\n") + "\n").unwrap();
-    let o = auv()
-        .arg("plot")
-        .arg(&run)
-        .arg("--out")
-        .arg(d.join("png"))
-        .output()
-        .unwrap();
-    assert_ok(&o);
-    let err = stderr_of(&o);
+    let plot = |png: &str| {
+        let o = auv()
+            .arg("plot")
+            .arg(&run)
+            .arg("--out")
+            .arg(d.join(png))
+            .output()
+            .unwrap();
+        assert_ok(&o);
+        stderr_of(&o)
+    };
+    let err = plot("png");
     assert!(err.contains("INCOMPLETE: 2.0 of 5.0 s"), "{err}");
     // Every figure's title says it.
     let r = auv::plot::PlotRun::load(&run).unwrap();
@@ -429,14 +432,51 @@ fn a_truncated_or_incomplete_run_is_plotted_with_a_warning_and_a_title_that_says
     let mut v: serde_json::Value = serde_json::from_str(&s).unwrap();
     v["complete"] = serde_json::Value::Bool(false);
     std::fs::write(run.join("summary.json"), v.to_string()).unwrap();
-    let o = auv()
-        .arg("plot")
-        .arg(&run)
-        .arg("--out")
-        .arg(d.join("png2"))
-        .output()
-        .unwrap();
+    let err = plot("png2");
+    assert!(
+        err.contains("INCOMPLETE: 5.0 of 5.0 s (summary.json: complete: false)"),
+        "{err}"
+    );
+}
+
+/// Run as root only (it adds a user): after root ran a vehicle, another local user runs
+/// one too. iceoryx2's shared root (`/tmp/iceoryx2/`, root's, mode 0750) used to make
+/// every node creation of that user fail (`NodeCreationFailure::InternalError`).
+#[test]
+fn another_user_runs_a_vehicle_after_root_did() {
+    // SAFETY: geteuid cannot fail.
+    if unsafe { libc::geteuid() } != 0 || !Path::new("/usr/sbin/runuser").exists() {
+        eprintln!("skipped: needs root and runuser");
+        return;
+    }
+    let user = "auvtest";
+    let _ = std::process::Command::new("useradd")
+        .args(["--system", "--no-create-home", "--shell", "/usr/sbin/nologin", user])
+        .output();
+    let d = tmp("inputs-multiuser");
+    std::fs::create_dir_all(&d).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let run = |who: Option<&str>, out: &str| {
+        let bin = env!("CARGO_BIN_EXE_auv");
+        let v = common::vehicle(out);
+        let args = [
+            "run", "--clock", "lockstep", "--no-bridge", "--no-pm-qos", "--duration", "0.5",
+            "--vehicle", &v, "--out",
+        ];
+        let mut c = match who {
+            Some(u) => {
+                let mut c = std::process::Command::new("runuser");
+                c.args(["-u", u, "--", bin]);
+                c
+            }
+            None => std::process::Command::new(bin),
+        };
+        c.args(args).arg(d.join(out)).env("AUV_LOG", "warn");
+        c.output().unwrap()
+    };
+    assert_ok(&run(None, "root"));
+    let o = run(Some(user), "user");
     assert_ok(&o);
-    let err = stderr_of(&o);
-    assert!(err.contains("INCOMPLETE"), "{err}");
+    assert!(d.join("user").join("summary.json").exists());
 }

@@ -147,12 +147,13 @@ fn run_sweep(a: SweepRunArgs) -> anyhow::Result<ExitCode> {
     let total = check_design(&vary, &design).map_err(anyhow::Error::msg)?;
     let n = shard.samples(total).count();
     let est = estimate::of_runs(&scenario, &weights, n, threads.current_num_threads());
-    eprintln!("auv: sweep: {n} runs of {} s: {est}", num(scenario.duration_s));
+    let size = format!("{n} runs of {} s", num(scenario.duration_s));
     anyhow::ensure!(
         n <= ASK_ABOVE || a.yes,
-        "sweep of {n} runs ({est}): more than {ASK_ABOVE}; pass --yes to start it"
+        "sweep of {size}, {est}: more than {ASK_ABOVE} runs; pass --yes to start it"
     );
     let plan = Plan::new(scenario, vary, design, weights).map_err(anyhow::Error::msg)?;
+    eprintln!("auv: sweep: {size}, {est}");
     let dir = a
         .out
         .clone()

@@ -34,11 +34,13 @@ pub fn per_run(s: &Scenario, w: &Weights) -> (Duration, f64, Duration) {
 pub fn of_runs(s: &Scenario, w: &Weights, n: usize, threads: usize) -> String {
     let (one, short_s, measured) = per_run(s, w);
     let total = one.as_secs_f64() * n as f64 / threads.max(1) as f64;
-    // Whole seconds (humantime would print nanoseconds); a day of years is still a number.
-    let total = Duration::from_secs_f64(total.clamp(0.0, 1e15).ceil());
+    let total = match total {
+        t if t < 60.0 => format!("{t:.1} s"),
+        // Whole seconds (humantime would print nanoseconds).
+        t => humantime::format_duration(Duration::from_secs_f64(t.min(1e15).ceil())).to_string(),
+    };
     format!(
-        "estimated {} on {threads} threads (a {} s run took {:.1} ms here)",
-        humantime::format_duration(total),
+        "estimated {total} on {threads} threads (a {} s run took {:.1} ms here)",
         auv_shared::fmt::num(short_s),
         measured.as_secs_f64() * 1e3
     )

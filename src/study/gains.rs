@@ -164,7 +164,9 @@ impl GainSpace {
                 .unwrap_or_else(|| default_bounds(kind, gain));
             if !(low.is_finite() && high.is_finite() && 0.0 < low && low < high) {
                 return Err(format!(
-                    "study.tune.bounds.{gain}: [{low}, {high}]: expected 0 < low < high (the search is log-scaled)"
+                    "study.tune.bounds.{gain}: [{}, {}]: expected 0 < low < high (the search is log-scaled)",
+                    auv_shared::fmt::num(low),
+                    auv_shared::fmt::num(high)
                 ));
             }
             for axes in &groups {

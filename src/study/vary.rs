@@ -114,7 +114,9 @@ impl Vary {
         let (low, high) = (num(lo)?, num(hi)?);
         if low >= high {
             return Err(err(&format!(
-                "the range {low}..{high} is empty or reversed: expected LOW < HIGH"
+                "the range {}..{} is empty or reversed: expected LOW < HIGH",
+                auv_shared::fmt::num(low),
+                auv_shared::fmt::num(high)
             )));
         }
         Ok(Vary {

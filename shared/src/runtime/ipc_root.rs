@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use anyhow::{Context, Result};
-use iceoryx2::prelude::Config;
+use iceoryx2::prelude::{Config, SemanticString};
 use iceoryx2_bb_system_types::file_name::FileName;
 use iceoryx2_bb_system_types::path::Path as IoxPath;
 
@@ -49,6 +49,8 @@ fn config_of(uid: u32) -> Result<Config> {
 pub fn config() -> &'static Config {
     static CONFIG: OnceLock<Config> = OnceLock::new();
     CONFIG.get_or_init(|| {
+        // iceoryx2 warns on stderr when it finds no config file of its own (the usual case).
+        iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
         config_of(euid()).unwrap_or_else(|e| {
             // A uid always makes a valid path and file name; this cannot happen.
             tracing::warn!("{e:#}: iceoryx2's defaults used");
