@@ -1,6 +1,8 @@
 //! How long a study will take, said before it starts: measured here and now, on this
-//! machine as loaded as it is, from short runs of the study's own scenario (the cost of a
-//! run is close to linear in its duration: one step of the model and the law per tick).
+//! machine as loaded as it is, from one run of the study's own scenario at its own
+//! duration (the cost per tick is not constant: a 1 s paper run makes 750 000 ticks/s, a
+//! 20 s one 110 000, so a short run scaled up would promise a quarter of the time).
+//! Runs longer than [`MEASURED_S`] are measured at that length and scaled: a lower bound.
 
 use std::time::{Duration, Instant};
 
@@ -8,24 +10,19 @@ use auv_shared::scenario::Scenario;
 
 use super::objective::{evaluate, Weights};
 
-/// The simulated seconds of the measured run (or the scenario's duration, if shorter).
-const MEASURED_S: f64 = 1.0;
+/// The longest run measured (s of simulated time).
+const MEASURED_S: f64 = 60.0;
 
-/// The wall time of one run of `s`, measured from the fastest of three runs of at most
-/// [`MEASURED_S`] and scaled to its duration.
+/// The wall time of one run of `s`: one run of at most [`MEASURED_S`], scaled to its
+/// duration; and the length and wall time of the run measured.
 pub fn per_run(s: &Scenario, w: &Weights) -> (Duration, f64, Duration) {
     let mut short = s.clone();
     short.duration_s = s.duration_s.min(MEASURED_S);
     // A fault past the short run's end would refuse it; the faults cost nothing to time.
     short.faults.clear();
-    let measured = (0..3)
-        .map(|_| {
-            let t0 = Instant::now();
-            let _ = evaluate(short.clone(), None, w);
-            t0.elapsed()
-        })
-        .min()
-        .unwrap_or_default();
+    let t0 = Instant::now();
+    let _ = evaluate(short.clone(), None, w);
+    let measured = t0.elapsed();
     let scale = s.duration_s / short.duration_s;
     (measured.mul_f64(scale), short.duration_s, measured)
 }

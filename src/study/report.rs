@@ -308,6 +308,7 @@ mod tests {
             seed: None,
             samples: 5,
             objective: "x".into(),
+            digest: String::new(),
         }
     }
 
