@@ -242,16 +242,19 @@ fn shards_of_two_different_sweeps_are_not_merged() {
         );
         assert_ok(&o);
     };
+    let merge = |one: &str, two: &str, out: &str| {
+        auv()
+            .args(["sweep", "merge"])
+            .arg(d.join(one))
+            .arg(d.join(two))
+            .arg("--out")
+            .arg(d.join(out))
+            .output()
+            .unwrap()
+    };
     shard(&a, "1/2", "a1");
     shard(&b, "2/2", "b2");
-    let o = auv()
-        .args(["sweep", "merge"])
-        .arg(d.join("a1"))
-        .arg(d.join("b2"))
-        .arg("--out")
-        .arg(d.join("merged"))
-        .output()
-        .unwrap();
+    let o = merge("a1", "b2", "merged");
     let err = stderr_of(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
@@ -261,15 +264,7 @@ fn shards_of_two_different_sweeps_are_not_merged() {
     assert!(!d.join("merged").join("report.md").exists());
     // The same file's shards still merge.
     shard(&a, "2/2", "a2");
-    let o = auv()
-        .args(["sweep", "merge"])
-        .arg(d.join("a1"))
-        .arg(d.join("a2"))
-        .arg("--out")
-        .arg(d.join("merged-ok"))
-        .output()
-        .unwrap();
-    assert_ok(&o);
+    assert_ok(&merge("a1", "a2", "merged-ok"));
 }
 
 #[test]
