@@ -466,9 +466,11 @@ fn free_port() -> std::io::Result<u16> {
 /// `DIR/faults.json`, or why not.
 pub fn read_report(dir: &Path) -> Result<FaultReport, String> {
     let path = dir.join("faults.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => "the run wrote none".to_string(),
-        _ => format!("{}: {e}", path.display()),
+    let text = auv_shared::fs_bounded::read_to_string_bounded(&path, 64 << 20).map_err(|e| {
+        match e.io_kind() {
+            Some(std::io::ErrorKind::NotFound) => "the run wrote none".to_string(),
+            _ => e.to_string(),
+        }
     })?;
     serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
 }
@@ -476,7 +478,7 @@ pub fn read_report(dir: &Path) -> Result<FaultReport, String> {
 /// The line of a log that says why a run failed (at most 160 characters): its last
 /// `auv: ` or `error: ` line, else its last non-empty one.
 fn last_line(path: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(path).ok()?;
+    let text = auv_shared::fs_bounded::read_to_string_bounded(path, 64 << 20).ok()?;
     let lines = || text.lines().rev().map(str::trim).filter(|l| !l.is_empty());
     let line = lines()
         .find(|l| l.starts_with("auv: ") || l.starts_with("error: "))

@@ -40,7 +40,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use auv_shared::faults::FaultAction;
 use auv_shared::messages::input_status as bits;
 use auv_shared::scenario::Scenario;
@@ -86,8 +86,9 @@ impl Recording {
         let n = ticks as usize;
         let mut eta = vec![None; n];
         let path = dir.join("trajectory.csv");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("{}: cannot read", path.display()))?;
+        // A run's CSV: hours of rows are a few hundred MB; a device or a forged file is not.
+        let text = auv_shared::fs_bounded::read_to_string_bounded(&path, RUN_CSV_MAX)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
         for_rows(&path, &text, |line| {
             let row = parse_row(line)?;
             let k = tick_of(row.t)?;
@@ -98,7 +99,7 @@ impl Recording {
         })?;
         let mut status = vec![None; n];
         let path = dir.join("status.csv");
-        match std::fs::read_to_string(&path) {
+        match auv_shared::fs_bounded::read_to_string_bounded(&path, RUN_CSV_MAX) {
             Ok(text) => for_rows(&path, &text, |line| {
                 let mut f = line.split(',');
                 let k: usize = f.next()?.parse().ok()?;
@@ -109,8 +110,8 @@ impl Recording {
                 }
                 Some(())
             })?,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => return Err(anyhow::anyhow!("{}: cannot read: {e}", path.display())),
+            Err(e) if e.io_kind() == Some(std::io::ErrorKind::NotFound) => {}
+            Err(e) => return Err(anyhow::anyhow!("{e}")),
         }
         Ok(Self { eta, status })
     }
@@ -147,6 +148,9 @@ pub fn fault_free(scenario: &Scenario) -> Result<Vec<[f64; 6]>> {
     sim.run(|row| eta.push(std::array::from_fn(|i| row.eta[i])));
     Ok(eta)
 }
+
+/// The largest run CSV the report reads.
+const RUN_CSV_MAX: u64 = 4 << 30;
 
 /// A fault's `rows_lost` counts from this many ticks before it: what a killed process had
 /// not handed on (the recorder hands its rows to disk every 50 ms; the plant's history

@@ -665,8 +665,11 @@ fn report(
     }
     let recorder = kids.iter().find(|k| k.name == "recorder");
     let recorder_clean = recorder.is_some_and(|k| k.exit == Some(Exit::Code(0)));
-    let written: Option<RunSummary> = std::fs::read_to_string(out.join("summary.json"))
-        .ok()
+    let written: Option<RunSummary> = auv_shared::fs_bounded::read_to_string_bounded(
+        &out.join("summary.json"),
+        auv_shared::fs_bounded::SMALL,
+    )
+    .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
     let mut salvaged = false;
     let mut sum = match written {
