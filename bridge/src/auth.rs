@@ -7,10 +7,15 @@
 //! replayed as `state`, or one vehicle's sample under another's key); key expressions
 //! cannot hold a NUL, so the split is unambiguous.
 //!
-//! Replay rule (per monitor, per key expression): within one run of the bridge (`run_id`,
-//! its start time) `(tick, timestamp_ns)` must increase strictly; a sample of an earlier
-//! run than the latest seen (in a sample or a signed `info` reply) is refused; a later run
-//! starts afresh. A copy of a real sample is therefore refused, and so is any older one.
+//! An answer to a monitor's challenge (an `info` reply to a query with a nonce, see
+//! [`crate::fresh`]) is signed over `"auv-challenge-v1\0" || key expression || "\0" ||
+//! nonce || body`: another context, so no sample's signature answers a challenge, and the
+//! nonce, so no recorded answer does.
+//!
+//! Replay rule (per monitor): a sample is shown only if it is of the run the vehicle has
+//! proven live by answering our nonce ([`crate::fresh::Proof`]), and, per key expression,
+//! `(tick, timestamp_ns)` increases strictly within that run. A copy of a real sample is
+//! therefore refused, and so is any older one, and any sample of another run.
 
 use std::collections::HashMap;
 
@@ -19,8 +24,10 @@ use ed25519_dalek::{Signature, Signer as _};
 pub use ed25519_dalek::{SigningKey, VerifyingKey};
 
 use crate::envelope::{decode_parts, DecodeError, Envelope, KEY_ID_LEN, TRAILER_LEN};
+use crate::fresh::{Nonce, Proof};
 
 const CONTEXT: &[u8] = b"auv-envelope-v2\0";
+const CHALLENGE_CONTEXT: &[u8] = b"auv-challenge-v1\0";
 
 pub fn key_id(key: &VerifyingKey) -> [u8; KEY_ID_LEN] {
     let mut id = [0u8; KEY_ID_LEN];
@@ -32,12 +39,25 @@ pub fn key_id_hex(key: &VerifyingKey) -> String {
     hex::encode(key_id(key))
 }
 
-/// The signed message in `scratch` (reused: no allocation once it is big enough).
-fn message<'a>(scratch: &'a mut Vec<u8>, key_expr: &str, body: &[u8]) -> &'a [u8] {
+/// The signed message in `scratch` (reused: no allocation once it is big enough): of a
+/// sample, or with a nonce of an answer to a challenge.
+fn message<'a>(
+    scratch: &'a mut Vec<u8>,
+    key_expr: &str,
+    nonce: Option<&Nonce>,
+    body: &[u8],
+) -> &'a [u8] {
     scratch.clear();
-    scratch.extend_from_slice(CONTEXT);
+    scratch.extend_from_slice(if nonce.is_some() {
+        CHALLENGE_CONTEXT
+    } else {
+        CONTEXT
+    });
     scratch.extend_from_slice(key_expr.as_bytes());
     scratch.push(0);
+    if let Some(n) = nonce {
+        scratch.extend_from_slice(n);
+    }
     scratch.extend_from_slice(body);
     scratch
 }
@@ -67,18 +87,31 @@ impl Signer {
     /// Sign `bytes` (one envelope body) as published under `key_expr`: appends the
     /// trailer. No allocation if `bytes` has room for [`TRAILER_LEN`] more.
     pub fn sign(&mut self, key_expr: &str, bytes: &mut Vec<u8>) {
-        let sig = self.key.sign(message(&mut self.scratch, key_expr, bytes));
+        self.sign_with(key_expr, None, bytes)
+    }
+
+    fn sign_with(&mut self, key_expr: &str, nonce: Option<&Nonce>, bytes: &mut Vec<u8>) {
+        let sig = self.key.sign(message(&mut self.scratch, key_expr, nonce, bytes));
         bytes.extend_from_slice(&self.id);
         bytes.extend_from_slice(&sig.to_bytes());
     }
 
     /// Encode and sign one envelope into a new buffer of exactly the right size.
     pub fn seal(&mut self, key_expr: &str, env: &Envelope) -> Vec<u8> {
+        self.seal_with(key_expr, None, env)
+    }
+
+    /// Encode and sign an answer to the challenge `nonce` (see the module doc).
+    pub fn seal_challenge(&mut self, key_expr: &str, nonce: &Nonce, env: &Envelope) -> Vec<u8> {
+        self.seal_with(key_expr, Some(nonce), env)
+    }
+
+    fn seal_with(&mut self, key_expr: &str, nonce: Option<&Nonce>, env: &Envelope) -> Vec<u8> {
         let mut body = Vec::new();
         crate::envelope::encode_into(env, &mut body);
         let mut out = Vec::with_capacity(body.len() + TRAILER_LEN);
         out.extend_from_slice(&body);
-        self.sign(key_expr, &mut out);
+        self.sign_with(key_expr, nonce, &mut out);
         out
     }
 }
@@ -98,6 +131,8 @@ pub enum Rejection {
     WrongVehicle(String),
     #[error("replayed or out of order: {0}")]
     Replayed(String),
+    #[error("not proven live: {0}")]
+    Unproven(String),
 }
 
 impl Rejection {
@@ -109,6 +144,7 @@ impl Rejection {
             Rejection::BadSignature => "bad signature",
             Rejection::WrongVehicle(_) => "wrong vehicle",
             Rejection::Replayed(_) => "replayed",
+            Rejection::Unproven(_) => "unproven",
         }
     }
 }
@@ -120,6 +156,7 @@ pub struct Verifier {
     id: [u8; KEY_ID_LEN],
     scratch: Vec<u8>,
     fresh: Freshness,
+    proof: Proof,
 }
 
 impl Verifier {
@@ -130,6 +167,7 @@ impl Verifier {
             key,
             scratch: Vec::with_capacity(1024),
             fresh: Freshness::default(),
+            proof: Proof::default(),
         }
     }
 
@@ -140,6 +178,15 @@ impl Verifier {
     /// Signature, key and vehicle only (no replay rule): what `info` replies and a
     /// listing need.
     pub fn authentic(&mut self, key_expr: &str, bytes: &[u8]) -> Result<Envelope, Rejection> {
+        self.authentic_with(key_expr, None, bytes)
+    }
+
+    fn authentic_with(
+        &mut self,
+        key_expr: &str,
+        nonce: Option<&Nonce>,
+        bytes: &[u8],
+    ) -> Result<Envelope, Rejection> {
         let p = decode_parts(bytes).map_err(Rejection::Decode)?;
         let Some((id, sig)) = p.trailer else {
             return Err(Rejection::Unsigned);
@@ -149,7 +196,7 @@ impl Verifier {
         }
         let sig = Signature::from_slice(sig).map_err(|_| Rejection::BadSignature)?;
         self.key
-            .verify_strict(message(&mut self.scratch, key_expr, p.body), &sig)
+            .verify_strict(message(&mut self.scratch, key_expr, nonce, p.body), &sig)
             .map_err(|_| Rejection::BadSignature)?;
         if p.env.vehicle_id != self.vehicle
             || crate::keys::vehicle_of(key_expr) != Some(self.vehicle.as_str())
@@ -159,22 +206,35 @@ impl Verifier {
         Ok(p.env)
     }
 
-    /// A sample: authentic and fresh.
+    /// A sample: authentic, of the run proven live, and in order.
     pub fn verify(&mut self, key_expr: &str, bytes: &[u8]) -> Result<Envelope, Rejection> {
         let env = self.authentic(key_expr, bytes)?;
+        self.proof.admits(&env, std::time::Instant::now())?;
         self.fresh.check(key_expr, &env)?;
         Ok(env)
     }
 
-    /// A signed `info` reply: authentic, of this run or a later one (it moves the run on).
-    pub fn verify_info(&mut self, key_expr: &str, bytes: &[u8]) -> Result<Envelope, Rejection> {
-        let env = self.authentic(key_expr, bytes)?;
-        self.fresh.run(env.run_id)?;
+    /// An answer to our challenge `nonce`, sent at `sent_at`: authentic over the nonce.
+    /// It proves its run live (see [`crate::fresh`]).
+    pub fn verify_answer(
+        &mut self,
+        key_expr: &str,
+        nonce: &Nonce,
+        sent_at: std::time::Instant,
+        bytes: &[u8],
+    ) -> Result<Envelope, Rejection> {
+        let env = self.authentic_with(key_expr, Some(nonce), bytes)?;
+        self.proof.answered(&env, sent_at);
         Ok(env)
+    }
+
+    /// Whether the vehicle has answered a challenge recently enough to show its samples.
+    pub fn is_fresh(&self) -> bool {
+        self.proof.is_fresh(std::time::Instant::now())
     }
 }
 
-/// The replay rule's memory (see the module doc).
+/// The order rule's memory (see the module doc): per key, the latest sample of the run.
 #[derive(Default)]
 pub struct Freshness {
     run: u64,
@@ -182,22 +242,12 @@ pub struct Freshness {
 }
 
 impl Freshness {
-    fn run(&mut self, run: u64) -> Result<(), Rejection> {
-        if run < self.run {
-            return Err(Rejection::Replayed(format!(
-                "run {run}, earlier than the run {} seen",
-                self.run
-            )));
-        }
-        if run > self.run {
-            self.run = run;
+    /// `env` is of the run proven live: another run than the last starts afresh.
+    pub fn check(&mut self, key_expr: &str, env: &Envelope) -> Result<(), Rejection> {
+        if env.run_id != self.run {
+            self.run = env.run_id;
             self.last.clear();
         }
-        Ok(())
-    }
-
-    pub fn check(&mut self, key_expr: &str, env: &Envelope) -> Result<(), Rejection> {
-        self.run(env.run_id)?;
         let now = (env.tick, env.timestamp_ns);
         match self.last.get_mut(key_expr) {
             Some(last) if now <= *last => Err(Rejection::Replayed(format!(
@@ -244,11 +294,23 @@ mod tests {
 
     const STATE: &str = "auv/rov1/state";
 
+    const INFO: &str = "auv/rov1/info";
+
+    /// The vehicle answers the verifier's challenge for run `run` at vehicle time `ts`.
+    fn prove(v: &mut Verifier, s: &mut Signer, run: u64, ts: u64) {
+        let n = crate::fresh::nonce();
+        let answer = s.seal_challenge(INFO, &n, &env(0, ts, run));
+        v.verify_answer(INFO, &n, std::time::Instant::now(), &answer)
+            .unwrap();
+    }
+
     #[test]
     fn a_good_sample_verifies_and_its_copy_is_a_replay() {
         let mut s = Signer::new(key(1));
         let mut v = Verifier::new("rov1", s.public());
         let b = s.seal(STATE, &env(20, 100, 1));
+        assert_eq!(v.verify(STATE, &b).unwrap_err().kind(), "unproven");
+        prove(&mut v, &mut s, 1, 100);
         assert_eq!(v.verify(STATE, &b).unwrap(), env(20, 100, 1));
         assert_eq!(v.verify(STATE, &b).unwrap_err().kind(), "replayed");
         let older = s.seal(STATE, &env(19, 99, 1));
@@ -262,18 +324,47 @@ mod tests {
     }
 
     #[test]
-    fn a_new_run_starts_afresh_and_an_old_run_is_refused() {
+    fn only_the_run_proven_live_is_shown() {
         let mut s = Signer::new(key(1));
         let mut v = Verifier::new("rov1", s.public());
         let old = s.seal(STATE, &env(500, 500, 1));
-        assert!(v.verify(STATE, &old).is_ok());
-        assert!(v.verify(STATE, &s.seal(STATE, &env(0, 1, 2))).is_ok());
+        prove(&mut v, &mut s, 2, 1);
         assert_eq!(v.verify(STATE, &old).unwrap_err().kind(), "replayed");
-        // A signed info of a later run moves the floor too.
-        let info = "auv/rov1/info";
-        assert!(v.verify_info(info, &s.seal(info, &env(0, 0, 3))).is_ok());
-        let run2 = s.seal(STATE, &env(20, 2, 2));
-        assert_eq!(v.verify(STATE, &run2).unwrap_err().kind(), "replayed");
+        assert!(v.verify(STATE, &s.seal(STATE, &env(0, 1, 2))).is_ok());
+        // A later run, not yet proven, is not shown either; once proven it starts afresh.
+        let run3 = s.seal(STATE, &env(0, 2, 3));
+        assert_eq!(v.verify(STATE, &run3).unwrap_err().kind(), "replayed");
+        prove(&mut v, &mut s, 3, 2);
+        assert!(v.verify(STATE, &run3).is_ok());
+        assert!(v.is_fresh());
+    }
+
+    #[test]
+    fn an_answer_verifies_only_for_its_own_nonce_and_context() {
+        let mut s = Signer::new(key(1));
+        let mut v = Verifier::new("rov1", s.public());
+        let (n, other) = (crate::fresh::nonce(), crate::fresh::nonce());
+        let now = std::time::Instant::now();
+        let answer = s.seal_challenge(INFO, &n, &env(0, 1, 1));
+        assert_eq!(
+            v.verify_answer(INFO, &other, now, &answer).unwrap_err(),
+            Rejection::BadSignature,
+            "a recorded answer to another nonce"
+        );
+        let plain = s.seal(INFO, &env(0, 1, 1));
+        assert_eq!(
+            v.verify_answer(INFO, &n, now, &plain).unwrap_err(),
+            Rejection::BadSignature,
+            "an info reply signed without the nonce"
+        );
+        assert_eq!(
+            v.authentic(INFO, &answer).unwrap_err(),
+            Rejection::BadSignature,
+            "an answer is not a sample"
+        );
+        assert!(!v.is_fresh());
+        assert!(v.verify_answer(INFO, &n, now, &answer).is_ok());
+        assert!(v.is_fresh());
     }
 
     #[test]
@@ -334,6 +425,7 @@ mod tests {
             "wrong vehicle"
         );
         // Nothing of that moved the replay state: the good one is still fresh.
+        prove(&mut v, &mut s, 1, 100);
         assert!(v.verify(STATE, &good).is_ok());
     }
 

@@ -2,6 +2,8 @@
 //!
 //! - [`envelope`]: the versioned wire format (serde + bincode 2, signature trailer).
 //! - [`auth`]: Ed25519 signing (bridge) and verification with the replay rule (monitor).
+//! - [`fresh`]: the monitor's challenge, which proves a vehicle live (not a recording);
+//!   [`challenge`]: its queries.
 //! - [`keyfile`]: the key files of `auv keygen`.
 //! - [`options`]: the bridge's options, checked before anything starts.
 //! - [`keys`]: the Zenoh key expressions, `auv/<vehicle_id>/...`.
@@ -16,7 +18,9 @@
 //! subscriber, and its one queryable only answers with static run information.
 
 pub mod auth;
+pub mod challenge;
 pub mod envelope;
+pub mod fresh;
 pub mod keyfile;
 pub mod keys;
 pub mod monitor;

@@ -5,7 +5,10 @@
 //! With a trusted key (`--trust`), every sample, roster and `info` reply must carry a good
 //! signature of that key over its key expression and pass the replay rule
 //! ([`crate::auth`]); aliveness is then taken from the signed roster only, since anyone can
-//! declare a liveliness token.
+//! declare a liveliness token. Nothing is shown until the vehicle has answered our
+//! challenge, and only samples of the run it proved live while it keeps answering
+//! ([`crate::fresh`]): a recording played back is never shown, and a vehicle that stops
+//! answering turns stale ([`Event::Fresh`]).
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::io::Write;
@@ -22,6 +25,7 @@ use zenoh::sample::{Sample, SampleKind};
 use zenoh::Wait;
 
 use crate::auth::{Rejection, Verifier};
+use crate::challenge::Challenger;
 use crate::envelope::{decode, DecodeError, Envelope, Info, Payload};
 use crate::keys;
 use crate::zerr;
@@ -36,6 +40,12 @@ pub enum Event {
         vehicle: String,
         service: String,
         alive: bool,
+    },
+    /// A verified feed's vehicle proved live (answered our challenge) or turned stale
+    /// (stopped answering): with aliveness wanted only.
+    Fresh {
+        vehicle: String,
+        fresh: bool,
     },
 }
 
@@ -94,8 +104,11 @@ pub struct Feed {
     alive: Option<Sub>,
     /// The signed roster, when aliveness is wanted and `sub` does not already carry it.
     roster: Option<Sub>,
-    /// The replies to the `info` query made at the start (with a verifier only).
-    info: Option<FifoChannelHandler<Reply>>,
+    /// The challenges of a verified feed, and whether it was last said to be fresh.
+    challenger: Option<Challenger>,
+    said_fresh: bool,
+    /// The latest info delivered (a verified feed's answers repeat it every second).
+    last_info: Option<Info>,
     /// With [`Feed::with_info`]: the `info` queries made when a vehicle's service came
     /// alive, per vehicle, and whether their replies are events.
     info_queries: Vec<(String, FifoChannelHandler<Reply>)>,
@@ -137,7 +150,7 @@ impl Feed {
         let covers_roster = KeyExpr::try_from(topic_key.as_str())
             .map_err(zerr)?
             .intersects(&KeyExpr::try_from(roster_key.as_str()).map_err(zerr)?);
-        let (mut alive_sub, mut roster, mut info) = (None, None, None);
+        let (mut alive_sub, mut roster, mut challenger) = (None, None, None);
         if verifier.is_some() {
             if alive && !covers_roster {
                 roster = Some(
@@ -147,13 +160,7 @@ impl Feed {
                         .map_err(zerr)?,
                 );
             }
-            info = session
-                .get(keys::info(vehicle))
-                .target(QueryTarget::All)
-                .consolidation(ConsolidationMode::None)
-                .timeout(Duration::from_secs(5))
-                .wait()
-                .ok();
+            challenger = Some(Challenger::new(session.clone(), keys::info(vehicle)));
         } else if alive {
             alive_sub = Some(
                 session
@@ -170,7 +177,9 @@ impl Feed {
             sub,
             alive: alive_sub,
             roster,
-            info,
+            challenger,
+            said_fresh: false,
+            last_info: None,
             info_queries: Vec::new(),
             emit_info: false,
             vehicle: vehicle.to_string(),
@@ -194,7 +203,11 @@ impl Feed {
     }
 
     fn ask_info(&mut self, vehicle: &str) {
-        if !self.emit_info || self.info_queries.iter().any(|(v, _)| v == vehicle) {
+        // A verified feed has its info from the answers to its challenges.
+        if !self.emit_info
+            || self.verifier.is_some()
+            || self.info_queries.iter().any(|(v, _)| v == vehicle)
+        {
             return;
         }
         if let Ok(r) = self
@@ -334,19 +347,8 @@ impl Feed {
         for s in rosters {
             let _ = self.admit(&s);
         }
+        self.poll_challenges();
         let mut replies = Vec::new();
-        if let Some(info) = &self.info {
-            loop {
-                match info.try_recv() {
-                    Ok(Some(r)) => replies.push(r),
-                    Ok(None) => break,
-                    Err(_) => {
-                        self.info = None;
-                        break;
-                    }
-                }
-            }
-        }
         let mut i = 0;
         while i < self.info_queries.len() {
             loop {
@@ -367,13 +369,10 @@ impl Feed {
             let Ok(s) = r.result() else { continue };
             let key = s.key_expr().as_str().to_string();
             let bytes = s.payload().to_bytes();
-            let checked = match &mut self.verifier {
-                Some(v) => v.verify_info(&key, &bytes),
-                None => match decode(&bytes) {
-                    Ok(env) if keys::vehicle_of(&key) == Some(env.vehicle_id.as_str()) => Ok(env),
-                    Ok(env) => Err(Rejection::WrongVehicle(env.vehicle_id)),
-                    Err(e) => Err(Rejection::Decode(e)),
-                },
+            let checked = match decode(&bytes) {
+                Ok(env) if keys::vehicle_of(&key) == Some(env.vehicle_id.as_str()) => Ok(env),
+                Ok(env) => Err(Rejection::WrongVehicle(env.vehicle_id)),
+                Err(e) => Err(Rejection::Decode(e)),
             };
             match checked {
                 Ok(env) if self.emit_info && matches!(env.payload, Payload::Info(_)) => {
@@ -383,6 +382,51 @@ impl Feed {
                 Err(e) => self.reject(&key, e.kind(), &format!("info reply: {e}")),
             }
         }
+    }
+
+    /// A verified feed: renew the challenge, check its answers, say when the vehicle
+    /// proved live or turned stale, and deliver its info when it changed.
+    fn poll_challenges(&mut self) {
+        let (Some(c), Some(_)) = (&mut self.challenger, &self.verifier) else {
+            return;
+        };
+        let answers = c.poll(Instant::now());
+        for a in answers {
+            let Some(v) = &mut self.verifier else { return };
+            match v.verify_answer(&a.key, &a.nonce, a.sent_at, &a.bytes) {
+                Ok(env) => {
+                    if let Payload::Info(i) = &env.payload {
+                        if self.emit_info && self.last_info.as_ref() != Some(i) {
+                            self.last_info = Some(i.clone());
+                            self.pending.push_back(Event::Sample { key: a.key, env });
+                        }
+                    }
+                }
+                Err(e) => self.reject(&a.key, e.kind(), &format!("answer to our challenge: {e}")),
+            }
+        }
+        let fresh = self.verifier.as_ref().is_some_and(Verifier::is_fresh);
+        if fresh != self.said_fresh {
+            self.said_fresh = fresh;
+            if !fresh {
+                tracing::warn!(
+                    "monitor: {} has not answered our challenge for {} s: stale, nothing shown until it does",
+                    self.vehicle,
+                    crate::fresh::FRESH_FOR.as_secs()
+                );
+            }
+            if self.want_alive {
+                self.pending.push_back(Event::Fresh {
+                    vehicle: self.vehicle.clone(),
+                    fresh,
+                });
+            }
+        }
+    }
+
+    /// Whether a verified feed's vehicle is proven live now (always false unverified).
+    pub fn fresh(&self) -> bool {
+        self.said_fresh
     }
 
     /// The next event, or `None` after `wait`.
@@ -438,8 +482,9 @@ fn info_of(env: Envelope) -> Option<Info> {
 const ROSTER_FRESH_NS: u64 = 10_000_000_000;
 
 /// The vehicles that can be seen, with their live services and info. Without a trust
-/// store: every vehicle with a liveliness token, as it says. With one: only vehicles whose
-/// signed roster or info reply verifies with a trusted key (the rest counted in `ignored`).
+/// store: every vehicle with a liveliness token, as it says. With one: only vehicles that
+/// answer our challenge (an info reply signed over our nonce) with a trusted key, their
+/// services from a signed roster of the run that answered (the rest counted in `ignored`).
 pub fn list_vehicles(
     session: &zenoh::Session,
     wait: Duration,
@@ -487,29 +532,35 @@ pub fn list_vehicles(
         .declare_subscriber("auv/*/roster")
         .wait()
         .map_err(zerr)?;
-    // Every reply, not one per key: a forger's reply must not displace the vehicle's.
+    // Every reply, not one per key: a forger's reply must not displace the vehicle's. With
+    // our nonce, so only a live vehicle can answer (crate::fresh).
+    let nonce = crate::fresh::nonce();
+    let asked = Instant::now();
     let replies = session
-        .get("auv/*/info")
+        .get(crate::fresh::selector("auv/*/info", &nonce))
         .target(QueryTarget::All)
         .consolidation(ConsolidationMode::None)
         .timeout(wait)
         .wait()
         .map_err(zerr)?;
     let mut verifiers: BTreeMap<String, Verifier> = BTreeMap::new();
-    let mut check = |key: &str, bytes: &[u8]| -> Option<(String, Envelope)> {
+    let mut check = |key: &str, bytes: &[u8], answer: bool| -> Option<(String, Envelope)> {
         let v = keys::vehicle_of(key)?.to_string();
         if !verifiers.contains_key(&v) {
             verifiers.insert(v.clone(), trust.verifier(&v).ok()?);
         }
-        let env = verifiers.get_mut(&v)?.authentic(key, bytes).ok()?;
-        Some((v, env))
+        let verifier = verifiers.get_mut(&v)?;
+        let env = match answer {
+            true => verifier.verify_answer(key, &nonce, asked, bytes),
+            false => verifier.authentic(key, bytes),
+        };
+        Some((v, env.ok()?))
     };
-    // A replayed (but authentic) reply of an earlier run must not displace the current
-    // one: per vehicle the newest run wins.
+    // Per vehicle the run that answered our nonce (the newest if two did).
     let mut newest: BTreeMap<String, (u64, u64)> = BTreeMap::new();
     while let Ok(r) = replies.recv() {
         let Ok(s) = r.result() else { continue };
-        match check(s.key_expr().as_str(), &s.payload().to_bytes()) {
+        match check(s.key_expr().as_str(), &s.payload().to_bytes(), true) {
             Some((v, env)) => {
                 let at = (env.run_id, env.timestamp_ns);
                 if newest.get(&v).is_none_or(|n| at > *n) {
@@ -527,7 +578,7 @@ pub fn list_vehicles(
         .duration_since(SystemTime::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64);
     while let Ok(Some(s)) = rosters.recv_timeout(until.saturating_duration_since(Instant::now())) {
-        match check(s.key_expr().as_str(), &s.payload().to_bytes()) {
+        match check(s.key_expr().as_str(), &s.payload().to_bytes(), false) {
             Some((
                 v,
                 Envelope {
@@ -537,7 +588,7 @@ pub fn list_vehicles(
                     ..
                 },
             )) if now_ns.abs_diff(timestamp_ns) <= ROSTER_FRESH_NS
-                && newest.get(&v).is_none_or(|(r, _)| run_id >= *r) =>
+                && newest.get(&v).is_some_and(|(r, _)| run_id == *r) =>
             {
                 out.entry(v).or_default().alive = alive.into_iter().collect()
             }
@@ -575,6 +626,9 @@ pub fn json_lines(feed: &mut Feed, n: u64, timeout: Duration, out: &mut impl Wri
                     "{}",
                     serde_json::json!({ "alive": service, "event": if alive { "put" } else { "delete" } })
                 )?;
+            }
+            Some(Event::Fresh { vehicle, fresh }) => {
+                writeln!(out, "{}", serde_json::json!({ "fresh": fresh, "vehicle": vehicle }))?;
             }
             None => {}
         }

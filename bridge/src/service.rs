@@ -6,7 +6,8 @@
 //! signs them (see [`crate::auth`]) and puts them with `CongestionControl::Block`: a
 //! network stall blocks only that thread. Liveliness tokens follow the iceoryx2 node list
 //! (a dead process's node is reported dead at once), and final heartbeats; the same set is
-//! published signed as `auv/<id>/roster`, on every change and at 1 Hz.
+//! published signed as `auv/<id>/roster`, on every change and at 1 Hz. The `info`
+//! queryable answers a monitor's challenge (a nonce) signed over it ([`crate::fresh`]).
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -483,7 +484,16 @@ impl ZenohSide {
                     timestamp_ns: unix_ns(),
                     payload,
                 };
-                let body = signer.seal(&info_key, &env);
+                // A monitor's challenge: the answer is signed over its nonce too, which
+                // proves this run live to it (crate::fresh).
+                let nonce = q
+                    .parameters()
+                    .get(crate::fresh::NONCE_PARAM)
+                    .and_then(crate::fresh::parse_nonce);
+                let body = match nonce {
+                    Some(n) => signer.seal_challenge(&info_key, &n, &env),
+                    None => signer.seal(&info_key, &env),
+                };
                 let _ = q.reply(info_key.clone(), body).wait();
             })
             .wait()

@@ -20,6 +20,15 @@ use crate::monitor::{Event, Feed};
 const DOF: [&str; 6] = ["x", "y", "z", "phi", "theta", "psi"];
 const HISTORY_S: f64 = 20.0;
 
+/// What the title says of authenticity.
+#[derive(Clone, Copy)]
+enum Verified {
+    No,
+    /// Signed, and the vehicle answers our challenge.
+    Live,
+    Stale,
+}
+
 #[derive(Default)]
 struct View {
     tick: u64,
@@ -39,6 +48,8 @@ impl View {
             Event::Alive { service, alive, .. } => {
                 self.alive.insert(service, alive);
             }
+            // The title says it (Feed::fresh); nothing else is shown while stale.
+            Event::Fresh { .. } => {}
             Event::Sample { env, .. } => {
                 self.samples += 1;
                 match env.payload {
@@ -81,7 +92,7 @@ impl View {
         }
     }
 
-    fn draw(&self, f: &mut Frame, vehicle: &str, bad: u64, verified: bool) {
+    fn draw(&self, f: &mut Frame, vehicle: &str, bad: u64, verified: Verified) {
         let [top, mid, bottom] = Layout::vertical([
             Constraint::Length(9),
             Constraint::Length(8),
@@ -102,7 +113,11 @@ impl View {
             self.tick as f64 * 1e-3,
             self.samples,
             bad,
-            if verified { "signed" } else { "NOT VERIFIED" }
+            match verified {
+                Verified::Live => "signed, live",
+                Verified::Stale => "STALE: the vehicle does not answer",
+                Verified::No => "NOT VERIFIED",
+            }
         );
         f.render_widget(
             Table::new(
@@ -221,7 +236,12 @@ pub fn run(mut feed: Feed, vehicle: &str) -> Result<()> {
             }
             if last_draw.elapsed() >= Duration::from_millis(100) {
                 last_draw = Instant::now();
-                let (bad, verified) = (feed.bad, feed.verifying());
+                let verified = match (feed.verifying(), feed.fresh()) {
+                    (false, _) => Verified::No,
+                    (true, true) => Verified::Live,
+                    (true, false) => Verified::Stale,
+                };
+                let bad = feed.bad;
                 terminal.draw(|f| view.draw(f, vehicle, bad, verified))?;
             }
             if event::poll(Duration::ZERO)? {

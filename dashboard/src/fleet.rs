@@ -29,6 +29,9 @@ pub struct Vehicle {
     pub stale_states: u64,
     /// The plant sent its last state.
     pub ended: bool,
+    /// A verified vehicle: whether it answers our challenge (false: stale, its samples
+    /// are not shown); none unverified.
+    pub fresh: Option<bool>,
     /// This machine's wall clock (Unix ns) at the first and latest event of the vehicle.
     pub first_seen_ns: u64,
     pub last_seen_ns: u64,
@@ -72,6 +75,7 @@ impl Fleet {
                 Payload::Health { service, .. } => (&env.vehicle_id, Some(service)),
                 _ => (&env.vehicle_id, None),
             },
+            Event::Fresh { vehicle, .. } => (vehicle, None),
         };
         let known = self.vehicles.get(id.as_str());
         let over = match (known, service) {
@@ -101,6 +105,10 @@ impl Fleet {
                 service,
                 alive,
             } => (vehicle, (service, *alive)),
+            Event::Fresh { vehicle, fresh } => {
+                self.vehicle(vehicle, now_ns).fresh = Some(*fresh);
+                return Applied::Changed;
+            }
             Event::Sample { env, .. } => {
                 let v = self.vehicle(&env.vehicle_id, now_ns);
                 v.samples += 1;

@@ -7,6 +7,8 @@
 //! Frames (JSON text):
 //! - `{"type":"sample","key":K,"env":ENVELOPE}`: a sample, as `auv monitor --json` has it;
 //! - `{"type":"alive","vehicle":V,"service":S,"alive":B}`;
+//! - `{"type":"fresh","vehicle":V,"fresh":B}`: a verified vehicle answers our challenge, or
+//!   turned stale ([`auv_bridge::fresh`]);
 //! - `{"type":"status","zenoh":B,"bad":N,"rejected":{KIND:N}}` every 500 ms;
 //! - `{"type":"snapshot","fleet":FLEET,...status}` ([`crate::fleet`]) on connect and after
 //!   a page lost frames;
@@ -122,6 +124,9 @@ fn pump(
                         alive,
                     } => send(
                         json!({"type": "alive", "vehicle": vehicle, "service": service, "alive": alive}),
+                    ),
+                    Event::Fresh { vehicle, fresh } => send(
+                        json!({"type": "fresh", "vehicle": vehicle, "fresh": fresh}),
                     ),
                     Event::Sample { key, env } => {
                         if matches!(env.payload, auv_bridge::envelope::Payload::Roster { .. }) {
