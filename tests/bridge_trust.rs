@@ -333,7 +333,13 @@ fn a_trusting_monitor_shows_nothing_forged() {
     let mut last = None;
     let mut states = 0;
     let mut alive = std::collections::BTreeSet::new();
+    let mut proven = false;
     for l in &lines {
+        if l["fresh"] == true {
+            proven = true;
+            continue;
+        }
+        assert!(proven, "shown before the vehicle answered our challenge: {l}");
         if let Some(s) = l["alive"].as_str() {
             assert_ne!(s, "ghost", "a forged service shown alive");
             if l["event"] == "put" {

@@ -259,3 +259,97 @@ async fn the_page_shows_the_vehicle_live_and_a_restarted_controller() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// One forged health sample with NaN fields (`null` in the frame) for the vehicle the page
+/// shows in detail, and a state with a NaN: the page goes on, and another vehicle's card
+/// goes on counting its ticks.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_null_field_stops_no_vehicle_from_updating() {
+    if !browser_present() {
+        return;
+    }
+    use auv_bridge::envelope::{encode, Envelope, Payload, FORMAT_VERSION};
+    use auv_bridge::zenoh::Wait;
+    let (port, http, dir) = (free_port(), free_port(), tmp("dnull"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let env = |vehicle: &str, tick: u64, payload: Payload| {
+        encode(&Envelope {
+            format_version: FORMAT_VERSION,
+            vehicle_id: vehicle.into(),
+            run_id: 1,
+            tick,
+            timestamp_ns: tick,
+            payload,
+        })
+    };
+    let state = |eta0: f64| Payload::State {
+        eta: [eta0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        nu: [0.0; 6],
+        status: 0,
+        input_status: 0,
+        source_ns: 0,
+    };
+    // "a" sorts first: the vehicle the page selects, whose health table is drawn.
+    let (a, b) = (vehicle("a-nan"), vehicle("b-live"));
+    let peer = auv_bridge::zenoh::open(
+        auv_bridge::zconfig::bridge(None, Some(&endpoint(port))).unwrap(),
+    )
+    .wait()
+    .unwrap();
+    let _dash = page::dashboard(http, &["--connect", &endpoint(port)], &dir.join("dash.log"));
+    let (_driver, c) = webdriver(&dir.join("chromium")).await;
+    c.goto(&format!("http://127.0.0.1:{http}/")).await.unwrap();
+    let put = |vehicle: &str, topic: &str, bytes: Vec<u8>| {
+        let _ = peer.put(format!("auv/{vehicle}/{topic}"), bytes).wait();
+    };
+    let mut tick = 0;
+    // Both vehicles on the page first.
+    loop {
+        tick += 1;
+        put(&a, "state", env(&a, tick, state(0.0)));
+        put(&b, "state", env(&b, tick, state(0.0)));
+        let card = c.execute(CARD, vec![json!(b)]).await.unwrap();
+        if !card.is_null() && card["tick"].as_u64() > Some(0) {
+            break;
+        }
+        assert!(tick < 600, "the page never showed {b}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let nan = Payload::Health {
+        service: "plant".into(),
+        phase: 2,
+        status: 0,
+        ticks: 1,
+        deadline_misses: 0,
+        lateness_p50_us: f64::NAN,
+        lateness_p99_us: f64::NAN,
+        lateness_max_us: f64::INFINITY,
+        tick_rate_hz: f64::NAN,
+    };
+    put(&a, "health/plant", env(&a, tick, nan));
+    put(&a, "state", env(&a, tick + 1, state(f64::NAN)));
+    let sent = tick + 1;
+    // b goes on: its card counts past every tick sent before the NaN.
+    for _ in 0..40 {
+        tick += 1;
+        put(&b, "state", env(&b, tick, state(0.0)));
+        tokio::time::sleep(Duration::from_millis(25)).await;
+    }
+    let last = tick;
+    card_until(&c, &b, "the other vehicle's ticks after the NaN", |card| {
+        card["tick"].as_u64() == Some(last)
+    })
+    .await;
+    // The NaN's vehicle still drawn, its missing numbers shown as "?".
+    let row = c
+        .execute(
+            "const r = document.querySelector('#services tr[data-service=\"plant\"]'); return r && r.textContent",
+            vec![],
+        )
+        .await
+        .unwrap();
+    assert!(row.as_str().is_some_and(|t| t.contains("? Hz")), "{row}");
+    assert!(sent > 0);
+    c.close().await.unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}

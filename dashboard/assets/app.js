@@ -32,37 +32,49 @@ function vehicle(id) {
   return fleet[id];
 }
 
+// What arrives may have any shape (without --trust, anyone can put anything): a number
+// that is null (NaN or infinity on the wire), missing or not a number is "missing", and
+// never stops the render loop.
+function num(x) { return typeof x === "number" && Number.isFinite(x) ? x : null; }
+function at(a, i) { return Array.isArray(a) ? num(a[i]) : null; }
+function fixed(x, d) { const n = num(x); return n === null ? "?" : n.toFixed(d); }
+function count(x) { const n = num(x); return n === null ? "?" : String(n); }
+
 function push(arr, v) { arr.push(v); if (arr.length > MAX_POINTS) arr.splice(0, arr.length - MAX_POINTS); }
 
-function rate(id) { const i = fleet[id] && fleet[id].info; return (i && i.tick_rate_hz) || 1000; }
+function rate(id) { const i = fleet[id] && fleet[id].info; return (i && num(i.tick_rate_hz)) || 1000; }
 
 function onSample(m) {
   const env = m.env, id = env.vehicle_id, kind = Object.keys(env.payload)[0], p = env.payload[kind];
-  const v = vehicle(id), s = series(id), t = env.tick / rate(id);
+  if (typeof id !== "string" || !p || typeof p !== "object") return;
+  const v = vehicle(id), s = series(id), tick = num(env.tick) || 0, t = tick / rate(id);
   lastFrame[id] = Date.now();
   v.samples++;
   if (kind === "state") {
-    if (env.tick < s.lastTick) { delete data[id]; return onSample(m); } // a new run
-    s.lastTick = env.tick;
-    v.tick = env.tick;
+    if (tick < s.lastTick) { delete data[id]; return onSample(m); } // a new run
+    s.lastTick = tick;
+    v.tick = tick;
     if (p.status & 1) v.ended = true;
     if (p.input_status & 2) v.failsafe_states++;
     if (p.input_status & 1) v.stale_states++;
     push(s.st.t, t);
     for (let i = 0; i < 6; i++) {
-      push(s.st.eta[i], p.eta[i]);
+      push(s.st.eta[i], at(p.eta, i));
       push(s.st.ref[i], s.ref ? s.ref[i] : null);
     }
   } else if (kind === "telemetry") {
-    s.ref = p.eta_ref;
-    s.saturated = p.saturated;
+    s.ref = Array.isArray(p.eta_ref) ? DOF.map((_, i) => at(p.eta_ref, i)) : null;
+    s.saturated = p.saturated === true;
     push(s.te.t, t);
-    for (let i = 0; i < 6; i++) push(s.te.e[i], Math.max(Math.abs(p.e[i]), 1e-9));
-    push(s.epos, Math.hypot(p.e[0], p.e[1], p.e[2]));
-    push(s.eatt, Math.hypot(p.e[3], p.e[4], p.e[5]));
+    const e = DOF.map((_, i) => at(p.e, i));
+    for (let i = 0; i < 6; i++) push(s.te.e[i], e[i] === null ? null : Math.max(Math.abs(e[i]), 1e-9));
+    const norm = (a) => (a.some((x) => x === null) ? null : Math.hypot(...a));
+    const ep = norm(e.slice(0, 3)), ea = norm(e.slice(3));
+    if (ep !== null) push(s.epos, ep);
+    if (ea !== null) push(s.eatt, ea);
   } else if (kind === "command") {
     push(s.cm.t, t);
-    for (let i = 0; i < 6; i++) push(s.cm.tau[i], p.tau[i]);
+    for (let i = 0; i < 6; i++) push(s.cm.tau[i], at(p.tau, i));
   } else if (kind === "health") {
     v.health[p.service] = env; dirtyList = true;
   } else if (kind === "info") {
@@ -75,6 +87,8 @@ function onFrame(m) {
   frames++;
   switch (m.type) {
     case "snapshot":
+      // The snapshot is the whole fleet: a vehicle it no longer has was forgotten.
+      for (const id of Object.keys(fleet)) if (!(id in m.fleet.vehicles)) forget(id);
       for (const [id, v] of Object.entries(m.fleet.vehicles)) {
         const old = fleet[id];
         fleet[id] = v;
@@ -85,8 +99,17 @@ function onFrame(m) {
     case "status": zenohUp = m.zenoh; bad = m.bad; dirtyList = true; break;
     case "client": drops = m.drops; dirtyList = true; break;
     case "alive": vehicle(m.vehicle).alive[m.service] = m.alive; lastFrame[m.vehicle] = Date.now(); dirtyList = true; break;
+    case "fresh": vehicle(m.vehicle).fresh = m.fresh; dirtyList = true; break;
+    case "evicted": forget(m.vehicle); break;
     case "sample": onSample(m); break;
   }
+}
+
+function forget(id) {
+  delete fleet[id]; delete data[id]; delete lastFrame[id];
+  document.querySelector(`#vehicles [data-vehicle="${CSS.escape(id)}"]`)?.remove();
+  if (selected === id) selected = null;
+  dirtyList = true; dirtyPlots = true;
 }
 
 function connect() {
@@ -100,7 +123,7 @@ function fmtTime(ns) { return ns ? new Date(ns / 1e6).toLocaleTimeString() : "?"
 
 function isGone(id) {
   const v = fleet[id];
-  return !Object.values(v.alive).some(Boolean) || Date.now() - (lastFrame[id] || 0) > GONE_MS;
+  return v.fresh === false || !Object.values(v.alive || {}).some(Boolean) || Date.now() - (lastFrame[id] || 0) > GONE_MS;
 }
 
 function el(tag, attrs, text) {
@@ -117,26 +140,35 @@ function renderList() {
   if (!selected || !fleet[selected]) select(ids[0]);
   box.querySelector(".empty")?.remove();
   for (const id of ids) {
-    const v = fleet[id];
-    let card = box.querySelector(`[data-vehicle="${CSS.escape(id)}"]`);
-    if (!card) {
-      card = el("div", { class: "vehicle", "data-vehicle": id });
-      card.append(el("div", { class: "id" }, id), el("div", { class: "scenario" }),
-        el("div", {}, ""), el("div", { class: "services" }), el("div", { class: "since" }));
-      card.children[2].append("t = ", el("span", { class: "tick" }, "0"), " ticks");
-      card.onclick = () => select(id);
-      box.append(card);
-    }
-    card.classList.toggle("gone", isGone(id));
-    card.classList.toggle("selected", id === selected);
-    card.querySelector(".scenario").textContent = v.info ? `scenario ${v.info.scenario}` : "scenario ?";
-    card.querySelector(".tick").textContent = String(v.tick);
-    const since = v.info && v.info.start_time_unix_ns;
-    card.querySelector(".since").textContent = since ? `up since ${fmtTime(since)}` : `seen since ${fmtTime(v.first_seen_ns)}`;
-    const svcs = card.querySelector(".services");
-    const names = Object.keys(v.alive).sort();
-    svcs.replaceChildren(...names.map((n) => el("span", { class: "svc " + (v.alive[n] ? "alive" : "dead"), "data-service": n }, n)));
+    // One vehicle's odd data costs that vehicle's card, not the others'.
+    try { renderCard(box, id); } catch (err) { console.error(`vehicle ${id}:`, err); }
   }
+  renderTop();
+}
+
+function renderCard(box, id) {
+  const v = fleet[id];
+  let card = box.querySelector(`[data-vehicle="${CSS.escape(id)}"]`);
+  if (!card) {
+    card = el("div", { class: "vehicle", "data-vehicle": id });
+    card.append(el("div", { class: "id" }, id), el("div", { class: "scenario" }),
+      el("div", {}, ""), el("div", { class: "services" }), el("div", { class: "since" }));
+    card.children[2].append("t = ", el("span", { class: "tick" }, "0"), " ticks");
+    card.onclick = () => select(id);
+    box.append(card);
+  }
+  card.classList.toggle("gone", isGone(id));
+  card.classList.toggle("selected", id === selected);
+  card.querySelector(".scenario").textContent = (v.info ? `scenario ${v.info.scenario}` : "scenario ?") + (v.fresh === false ? " (STALE: not answering)" : "");
+  card.querySelector(".tick").textContent = count(v.tick);
+  const since = v.info && num(v.info.start_time_unix_ns);
+  card.querySelector(".since").textContent = since ? `up since ${fmtTime(since)}` : `seen since ${fmtTime(num(v.first_seen_ns))}`;
+  const svcs = card.querySelector(".services");
+  const names = Object.keys(v.alive || {}).sort();
+  svcs.replaceChildren(...names.map((n) => el("span", { class: "svc " + (v.alive[n] ? "alive" : "dead"), "data-service": n }, n)));
+}
+
+function renderTop() {
   const link = document.getElementById("link");
   link.textContent = linkUp ? "page: live" : "page: reconnecting";
   link.className = "flag " + (linkUp ? "ok" : "bad");
@@ -145,7 +177,7 @@ function renderList() {
   z.className = "flag " + (zenohUp && linkUp ? "ok" : "bad");
   document.getElementById("counts").textContent = `${bad} bad samples skipped, ${drops} frames dropped (slow page)`;
   document.getElementById("counts").dataset.drops = drops;
-  renderDetail();
+  try { renderDetail(); } catch (err) { console.error(`vehicle ${selected}:`, err); }
 }
 
 // Plots made while the detail was hidden have a guessed width: fit them to their boxes.
@@ -161,28 +193,29 @@ function renderDetail() {
   const detail = document.getElementById("detail");
   if (detail.hidden) { detail.hidden = false; fitPlots(); }
   document.getElementById("vtitle").textContent = `${id}${isGone(id) ? " (gone)" : ""}`;
-  const t = v.tick / rate(id);
-  const d = v.info && v.info.duration_s;
+  const t = (num(v.tick) || 0) / rate(id);
+  const d = v.info && num(v.info.duration_s);
   const of = d ? ` of ${d.toFixed(0)} s (${Math.min(100, (100 * t) / d).toFixed(0)} %)` : "";
-  document.getElementById("progress").textContent = `t = ${t.toFixed(2)} s${of} (tick ${v.tick})` + (v.ended ? ", run ended" : "");
-  const lim = v.info && (v.info.tau_max
-    ? `limits (dashed): +-${v.info.tau_max.map((x) => x.toFixed(0)).join(", ")}`
-    : v.info.thrust_limits
-      ? `eight T200: +${v.info.thrust_limits[0].toFixed(1)} / -${v.info.thrust_limits[1].toFixed(1)} N each, tau = B f`
+  document.getElementById("progress").textContent = `t = ${t.toFixed(2)} s${of} (tick ${count(v.tick)})` + (v.ended ? ", run ended" : "");
+  const lim = v.info && (Array.isArray(v.info.tau_max)
+    ? `limits (dashed): +-${v.info.tau_max.map((x) => fixed(x, 0)).join(", ")}`
+    : Array.isArray(v.info.thrust_limits)
+      ? `eight T200: +${fixed(v.info.thrust_limits[0], 1)} / -${fixed(v.info.thrust_limits[1], 1)} N each, tau = B f`
       : v.info.actuator === "box" ? "no actuator limits (the paper's ideal actuator)" : "");
   document.getElementById("limits").textContent = lim || "";
   const tb = document.querySelector("#services tbody");
-  const names = [...new Set([...Object.keys(v.alive), ...Object.keys(v.health)])].sort();
+  const alive = v.alive || {}, health = v.health || {};
+  const names = [...new Set([...Object.keys(alive), ...Object.keys(health)])].sort();
   tb.replaceChildren(...names.map((n) => {
-    const h = v.health[n] && v.health[n].payload.health, alive = !!v.alive[n];
-    const tr = el("tr", { class: alive ? "alive" : "dead", "data-service": n });
-    tr.append(el("td", {}, n), el("td", {}, alive ? "alive" : "DEAD"),
-      el("td", {}, h ? String(h.ticks) : ""), el("td", {}, h ? `${h.tick_rate_hz.toFixed(0)} Hz` : ""),
-      el("td", {}, h ? String(h.deadline_misses) : ""), el("td", {}, h ? `${h.lateness_p99_us.toFixed(1)} us` : ""));
+    const h = health[n] && health[n].payload && health[n].payload.health, up = !!alive[n];
+    const tr = el("tr", { class: up ? "alive" : "dead", "data-service": n });
+    tr.append(el("td", {}, n), el("td", {}, up ? "alive" : "DEAD"),
+      el("td", {}, h ? count(h.ticks) : ""), el("td", {}, h ? `${fixed(h.tick_rate_hz, 0)} Hz` : ""),
+      el("td", {}, h ? count(h.deadline_misses) : ""), el("td", {}, h ? `${fixed(h.lateness_p99_us, 1)} us` : ""));
     return tr;
   }));
   document.getElementById("plantflags").textContent =
-    `plant: failsafe in ${v.failsafe_states}, stale command in ${v.stale_states} of the states received`;
+    `plant: failsafe in ${count(v.failsafe_states)}, stale command in ${count(v.stale_states)} of the states received`;
   document.getElementById("sat").textContent = data[id] && data[id].saturated ? "SATURATED" : "";
   document.getElementById("sat").className = "warn";
   renderSummary(id);
@@ -203,8 +236,8 @@ function renderSummary(id) {
   row("", "rms", "max", "final");
   row("|e| position (m)", ...stats(s.epos));
   row("|e| attitude (rad)", ...stats(s.eatt));
-  const misses = Object.values(v.health).reduce((n, e) => n + e.payload.health.deadline_misses, 0);
-  row("ticks", String(v.tick), "misses", String(misses));
+  const misses = Object.values(v.health || {}).reduce((n, e) => n + (num(e && e.payload && e.payload.health && e.payload.health.deadline_misses) || 0), 0);
+  row("ticks", count(v.tick), "misses", String(misses));
   box.replaceChildren(tab);
 }
 
@@ -313,10 +346,13 @@ function renderPlots() {
 window.auvFrames = 0;
 let lastList = 0, lastPlot = 0;
 function loop(now) {
-  window.auvFrames++;
-  if (now - lastList > 100) { lastList = now; renderList(); dirtyList = false; }
-  if (dirtyPlots && now - lastPlot > 50) { lastPlot = now; dirtyPlots = false; renderPlots(); }
+  // Asked first: whatever a render throws, the next frame comes.
   requestAnimationFrame(loop);
+  window.auvFrames++;
+  try {
+    if (now - lastList > 100) { lastList = now; dirtyList = false; renderList(); }
+    if (dirtyPlots && now - lastPlot > 50) { lastPlot = now; dirtyPlots = false; renderPlots(); }
+  } catch (err) { console.error(err); }
 }
 document.getElementById("window").onchange = () => { dirtyPlots = true; };
 initPlots();

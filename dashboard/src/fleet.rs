@@ -41,12 +41,19 @@ pub struct Vehicle {
 /// on the Zenoh network can invent vehicle ids and service names.
 pub const MAX_VEHICLES: usize = 64;
 pub const MAX_SERVICES: usize = 16;
+/// A full fleet makes room for a new vehicle by forgetting the one silent longest, if it
+/// has been silent this long: vehicles invented in a burst fill the fleet only while they
+/// go on talking, and a real vehicle that comes later still appears.
+pub const EVICT_AFTER_NS: u64 = 10_000_000_000;
 
 #[derive(Default, Serialize, Debug)]
 pub struct Fleet {
     pub vehicles: BTreeMap<String, Vehicle>,
     /// Events refused because of [`MAX_VEHICLES`] or [`MAX_SERVICES`].
     pub over_limit: u64,
+    /// Vehicles forgotten to make room since the last [`Fleet::take_evicted`].
+    #[serde(skip)]
+    evicted: Vec<String>,
 }
 
 /// What [`Fleet::apply`] made of an event.
@@ -77,6 +84,9 @@ impl Fleet {
             },
             Event::Fresh { vehicle, .. } => (vehicle, None),
         };
+        if !self.vehicles.contains_key(id.as_str()) && self.vehicles.len() >= MAX_VEHICLES {
+            self.evict_one(now_ns);
+        }
         let known = self.vehicles.get(id.as_str());
         let over = match (known, service) {
             (None, _) => self.vehicles.len() >= MAX_VEHICLES,
@@ -96,6 +106,25 @@ impl Fleet {
             Applied::Kept | Applied::Updated if new_vehicle => Applied::Changed,
             a => a,
         }
+    }
+
+    /// Forget the vehicle silent longest, if silent for [`EVICT_AFTER_NS`].
+    fn evict_one(&mut self, now_ns: u64) {
+        let oldest = self
+            .vehicles
+            .iter()
+            .min_by_key(|(_, v)| v.last_seen_ns)
+            .filter(|(_, v)| now_ns.saturating_sub(v.last_seen_ns) >= EVICT_AFTER_NS)
+            .map(|(id, _)| id.clone());
+        if let Some(id) = oldest {
+            self.vehicles.remove(&id);
+            self.evicted.push(id);
+        }
+    }
+
+    /// The vehicles forgotten since the last call (the pages are told).
+    pub fn take_evicted(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.evicted)
     }
 
     fn take(&mut self, ev: &Event, now_ns: u64) -> Applied {
@@ -270,5 +299,24 @@ mod tests {
         assert_eq!(f.apply(&state("v1", 2, 0, 0), 2), Applied::Kept);
         assert_eq!(f.apply(&state("v1", 3, 0, FAILSAFE), 3), Applied::Updated);
         assert_eq!(f.apply(&state("v1", 4, FINAL, 0), 3), Applied::Changed);
+    }
+
+    #[test]
+    fn a_full_fleet_forgets_the_vehicle_silent_longest_once_silent_long_enough() {
+        let mut f = Fleet::default();
+        for i in 0..MAX_VEHICLES {
+            f.apply(&state(&format!("v{i}"), 1, 0, 0), 1 + i as u64);
+        }
+        let late = EVICT_AFTER_NS;
+        assert_eq!(f.apply(&state("real", 1, 0, 0), late), Applied::OverLimit);
+        assert!(f.take_evicted().is_empty(), "none silent long enough");
+        let t = EVICT_AFTER_NS + 2;
+        assert_eq!(f.apply(&state("real", 2, 0, 0), t), Applied::Changed);
+        assert_eq!(f.take_evicted(), vec!["v0".to_string()]);
+        assert!(f.vehicles.contains_key("real") && !f.vehicles.contains_key("v0"));
+        assert_eq!(f.vehicles.len(), MAX_VEHICLES);
+        // A known vehicle's event evicts nobody.
+        f.apply(&state("v1", 3, 0, 0), t + late);
+        assert!(f.take_evicted().is_empty());
     }
 }

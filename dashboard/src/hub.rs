@@ -9,7 +9,10 @@
 //! - `{"type":"alive","vehicle":V,"service":S,"alive":B}`;
 //! - `{"type":"fresh","vehicle":V,"fresh":B}`: a verified vehicle answers our challenge, or
 //!   turned stale ([`auv_bridge::fresh`]);
-//! - `{"type":"status","zenoh":B,"bad":N,"rejected":{KIND:N}}` every 500 ms;
+//! - `{"type":"status","zenoh":B,"bad":N,"rejected":{KIND:N}}` every 500 ms (and
+//!   `"non_finite":N`, the samples forwarded with a NaN or infinity as `null`);
+//! - `{"type":"evicted","vehicle":V}`: a silent vehicle forgotten to make room
+//!   ([`crate::fleet::EVICT_AFTER_NS`]);
 //! - `{"type":"snapshot","fleet":FLEET,...status}` ([`crate::fleet`]) on connect and after
 //!   a page lost frames;
 //! - `{"type":"client","drops":N,"frames":N}` (added per page by [`crate::server`]).
@@ -26,6 +29,7 @@ use serde_json::json;
 use tokio::sync::{broadcast, watch};
 
 use crate::decimate::{Decimator, RATE_HZ};
+use crate::finite::has_non_finite;
 use crate::fleet::{Applied, Fleet};
 
 /// Frames a page may fall behind by before it loses the oldest (about 2 s of a vehicle's
@@ -91,6 +95,7 @@ fn pump(
     let (mut last_status, mut last_snap) = (Instant::now() - STATUS_EVERY, Instant::now());
     let mut dirty = true;
     let mut zenoh_up = connected(&session);
+    let mut non_finite = 0u64;
     let wait = Duration::from_millis(if feeds.len() == 1 { 10 } else { 2 });
     let send = |v: serde_json::Value| {
         // No receiver (no page open) is not an error.
@@ -117,6 +122,9 @@ fn pump(
                     Applied::Kept => {}
                     Applied::OverLimit => continue,
                 }
+                for gone in fleet.take_evicted() {
+                    send(json!({"type": "evicted", "vehicle": gone}));
+                }
                 match ev {
                     Event::Alive {
                         vehicle,
@@ -132,6 +140,7 @@ fn pump(
                         if matches!(env.payload, auv_bridge::envelope::Payload::Roster { .. }) {
                             continue;
                         }
+                        non_finite += u64::from(has_non_finite(&env.payload));
                         if let Some(s) = dec.offer(&key, Instant::now(), (key.clone(), env)) {
                             send(sample(s));
                         }
@@ -151,6 +160,9 @@ fn pump(
             dirty |= up != zenoh_up;
             zenoh_up = up;
             let mut s = status(&feeds, zenoh_up, fleet.over_limit);
+            if non_finite > 0 {
+                s["non_finite"] = non_finite.into();
+            }
             s["type"] = "status".into();
             send(s);
         }

@@ -9,8 +9,10 @@
 //!
 //! - [`decimate`]: at most 50 Hz per series, the latest value always delivered.
 //! - [`fleet`]: what the page is told at connect time (vehicles, services, counts).
+//! - [`finite`]: NaN and infinity from the network (`null` in a frame, counted).
 //! - [`hub`]: the Zenoh thread: feed -> fleet -> frames (broadcast, never blocked).
 //! - [`server`]: the page and the WebSocket, one task per client, drops counted.
+//! - [`clients`]: the cap on pages (503 past it); [`priority`]: its threads at nice 10.
 //!
 //! Read-only by construction: it declares no publisher or queryable on Zenoh (only
 //! subscribers and `info` queries), and its HTTP side has GET routes only; what a browser
@@ -21,9 +23,12 @@ use std::net::SocketAddr;
 use anyhow::{Context, Result};
 use auv_bridge::monitor::Trust;
 
+pub mod clients;
 pub mod decimate;
+pub mod finite;
 pub mod fleet;
 pub mod hub;
+pub mod priority;
 pub mod server;
 
 pub struct Options {
@@ -31,6 +36,10 @@ pub struct Options {
     pub zenoh: auv_bridge::zenoh::Config,
     /// With keys: one verified feed per trusted vehicle; without: every vehicle, unverified.
     pub trust: Option<Trust>,
+    /// Pages served at once ([`clients`]).
+    pub max_clients: usize,
+    /// The nice value of its threads ([`priority`]; 0: as started).
+    pub nice: i32,
 }
 
 /// The kernel's send buffer of each page's connection. Small, so that a page that stalls
@@ -56,6 +65,14 @@ pub fn bind(addr: SocketAddr) -> Result<std::net::TcpListener> {
 /// Bind, connect, serve until killed. The port is bound first, so a port in use is a
 /// clear error before anything else starts.
 pub fn run(o: Options) -> Result<()> {
+    anyhow::ensure!(
+        (1..=clients::MOST).contains(&o.max_clients),
+        "--max-clients {}: 1 to {}",
+        o.max_clients,
+        clients::MOST
+    );
+    // First: every thread started later inherits it.
+    priority::lower(o.nice)?;
     let listener = bind(o.listen)?;
     let session = auv_bridge::monitor::open_session(o.zenoh)?;
     let hub = hub::spawn(session, o.trust)?;
@@ -67,6 +84,6 @@ pub fn run(o: Options) -> Result<()> {
         .build()?;
     rt.block_on(async move {
         let listener = tokio::net::TcpListener::from_std(listener)?;
-        server::serve(listener, hub).await
+        server::serve(listener, hub, clients::Clients::new(o.max_clients)).await
     })
 }

@@ -12,12 +12,13 @@ use std::time::Duration;
 use anyhow::Result;
 use axum::extract::ws::{Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::extract::State;
-use axum::http::header;
-use axum::response::IntoResponse;
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use tokio::sync::broadcast::error::RecvError;
 
+use crate::clients::{Clients, Seat};
 use crate::hub::Hub;
 
 const INDEX: &str = include_str!("../assets/index.html");
@@ -40,7 +41,7 @@ fn asset(kind: &'static str, body: &'static str) -> impl IntoResponse {
     )
 }
 
-pub fn router(hub: Hub) -> Router {
+pub fn router(hub: Hub, clients: Clients) -> Router {
     Router::new()
         .route(
             "/",
@@ -64,25 +65,36 @@ pub fn router(hub: Hub) -> Router {
             get(|| async { asset("text/plain", UPLOT_LICENSE) }),
         )
         .route("/ws", get(ws))
-        .with_state(hub)
+        .with_state((hub, clients))
 }
 
-pub async fn serve(listener: tokio::net::TcpListener, hub: Hub) -> Result<()> {
+pub async fn serve(listener: tokio::net::TcpListener, hub: Hub, clients: Clients) -> Result<()> {
     use axum::serve::ListenerExt;
     // Each frame out at once: with Nagle a small frame waits for the page's delayed ACK
     // (measured: the publish-to-frame delay's median went from 12 to 35 ms with 5 pages).
     let listener = listener.tap_io(|tcp| {
         let _ = tcp.set_nodelay(true);
     });
-    axum::serve(listener, router(hub)).await?;
+    axum::serve(listener, router(hub, clients)).await?;
     Ok(())
 }
 
-async fn ws(up: WebSocketUpgrade, State(hub): State<Hub>) -> impl IntoResponse {
-    up.on_upgrade(move |socket| client(socket, hub))
+/// A page's WebSocket, if there is a seat for it ([`Clients`]); else 503 and why.
+async fn ws(up: WebSocketUpgrade, State((hub, clients)): State<(Hub, Clients)>) -> Response {
+    let Some(seat) = clients.enter() else {
+        return (
+            StatusCode::SERVICE_UNAVAILABLE,
+            format!(
+                "auv dashboard: {} pages are open, the most it serves (--max-clients); close one or raise the limit\n",
+                clients.max()
+            ),
+        )
+            .into_response();
+    };
+    up.on_upgrade(move |socket| client(socket, hub, seat))
 }
 
-async fn client(mut socket: WebSocket, hub: Hub) {
+async fn client(mut socket: WebSocket, hub: Hub, _seat: Seat) {
     // Subscribe before reading the snapshot: nothing falls between the two.
     let mut rx = hub.frames.subscribe();
     let snapshot = hub.snapshot.borrow().clone();

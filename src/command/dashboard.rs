@@ -27,6 +27,14 @@ pub struct DashboardArgs {
     /// (`auv keygen` wrote it to <vehicle>.pub); repeatable, one per vehicle.
     #[arg(long, value_name = "KEYFILE")]
     pub trust: Vec<PathBuf>,
+    /// Pages (WebSocket clients) served at once, 1 to 1024; one more is refused with HTTP
+    /// 503 and a line that says why.
+    #[arg(long, default_value_t = auv_dashboard::clients::DEFAULT_MAX)]
+    pub max_clients: usize,
+    /// The dashboard's threads at this nice value, 0 to 19, so that on a vehicle computer
+    /// they never take a core from the 1 kHz services (0: as started).
+    #[arg(long, default_value_t = auv_dashboard::priority::DEFAULT_NICE)]
+    pub nice: i32,
 }
 
 pub fn run(args: DashboardArgs) -> Result<ExitCode> {
@@ -41,6 +49,8 @@ pub fn run(args: DashboardArgs) -> Result<ExitCode> {
         listen: args.listen,
         zenoh,
         trust: (!trust.is_empty()).then_some(trust),
+        max_clients: args.max_clients,
+        nice: args.nice,
     })?;
     Ok(ExitCode::SUCCESS)
 }
