@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use auv_bridge::envelope::{encode, Envelope, Payload, FORMAT_VERSION};
+use auv_bridge::envelope::encode;
 use auv_bridge::zenoh::{self, Wait};
 use serde_json::Value;
 
@@ -15,32 +15,9 @@ mod common;
 use common::*;
 #[path = "common/page.rs"]
 mod page;
-use page::{dashboard, sample, Page};
+use page::{dashboard, peer, sample, state, Page};
 
 const T: Duration = Duration::from_secs(30);
-
-fn state(vehicle: &str, tick: u64) -> Vec<u8> {
-    encode(&Envelope {
-        format_version: FORMAT_VERSION,
-        vehicle_id: vehicle.to_string(),
-        run_id: 1,
-        tick,
-        timestamp_ns: tick,
-        payload: Payload::State {
-            eta: [tick as f64; 6],
-            nu: [0.0; 6],
-            status: 0,
-            input_status: 0,
-            source_ns: 0,
-        },
-    })
-}
-
-/// A Zenoh peer of the test's own, listening where the dashboard connects.
-fn peer(port: u16) -> zenoh::Session {
-    let config = auv_bridge::zconfig::bridge(None, Some(&endpoint(port))).unwrap();
-    zenoh::open(config).wait().unwrap()
-}
 
 fn wait_zenoh(page: &mut Page, up: bool) {
     page.until(T, &format!("zenoh connected = {up}"), |v| {

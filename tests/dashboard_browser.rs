@@ -291,11 +291,7 @@ async fn a_null_field_stops_no_vehicle_from_updating() {
     };
     // "a" sorts first: the vehicle the page selects, whose health table is drawn.
     let (a, b) = (vehicle("a-nan"), vehicle("b-live"));
-    let peer = auv_bridge::zenoh::open(
-        auv_bridge::zconfig::bridge(None, Some(&endpoint(port))).unwrap(),
-    )
-    .wait()
-    .unwrap();
+    let peer = page::peer(port);
     let _dash = page::dashboard(http, &["--connect", &endpoint(port)], &dir.join("dash.log"));
     let (_driver, c) = webdriver(&dir.join("chromium")).await;
     c.goto(&format!("http://127.0.0.1:{http}/")).await.unwrap();

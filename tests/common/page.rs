@@ -7,6 +7,8 @@ use std::path::Path;
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
+use auv_bridge::envelope::{encode, Envelope, Payload, FORMAT_VERSION};
+use auv_bridge::zenoh::{self, Wait};
 use serde_json::Value;
 use tungstenite::{Message, WebSocket};
 
@@ -146,4 +148,28 @@ pub fn sample(v: &Value) -> Option<(&str, &str, &Value)> {
     let env = &v["env"];
     let (topic, p) = env["payload"].as_object()?.iter().next()?;
     Some((env["vehicle_id"].as_str()?, topic.as_str(), p))
+}
+
+/// An unsigned state of `vehicle` at `tick` (eta = tick), as a peer without a key puts it.
+pub fn state(vehicle: &str, tick: u64) -> Vec<u8> {
+    encode(&Envelope {
+        format_version: FORMAT_VERSION,
+        vehicle_id: vehicle.to_string(),
+        run_id: 1,
+        tick,
+        timestamp_ns: tick,
+        payload: Payload::State {
+            eta: [tick as f64; 6],
+            nu: [0.0; 6],
+            status: 0,
+            input_status: 0,
+            source_ns: 0,
+        },
+    })
+}
+
+/// A Zenoh peer of the test's own, listening where the dashboard connects.
+pub fn peer(port: u16) -> zenoh::Session {
+    let config = auv_bridge::zconfig::bridge(None, Some(&super::endpoint(port))).unwrap();
+    zenoh::open(config).wait().unwrap()
 }
