@@ -95,7 +95,9 @@ pub struct ZenohArgs {
     #[arg(long, value_name = "N")]
     pub ros2_domain: Option<u32>,
     /// The ROS 2 router (rmw_zenohd) to connect to (default: [bridge.ros2] connect,
-    /// tcp/localhost:7447).
+    /// tcp/localhost:7447, rmw_zenohd's port, which is also the bridge's own listener by
+    /// default: with rmw_zenohd on this machine, move the bridge with --zenoh-listen
+    /// tcp/127.0.0.1:7448; reaching the bridge itself, the gateway warns and retries).
     #[arg(long, value_name = "ENDPOINT")]
     pub ros2_connect: Option<String>,
     /// Zenoh json5 for the ROS 2 session (default: deploy/zenoh/ros2.json5, built in).

@@ -194,3 +194,31 @@ fn bad_ros2_options_are_refused_before_anything_starts() {
     );
     let _ = std::fs::remove_file(&f);
 }
+
+/// The bridge's listener and the ROS 2 router's endpoint the same (as their defaults are,
+/// both port 7447): the gateway does not take the bridge for a router; it says so once and
+/// retries, and the run goes on.
+#[test]
+fn the_gateway_does_not_take_its_own_bridge_for_a_router() {
+    let _g = serial();
+    let v = vehicle("ros2-self");
+    let dir = tmp("ros2-self");
+    let ep = endpoint(free_port());
+    let out = output_in(
+        &dir,
+        &[
+            "run", "--vehicle", &v, "--duration", "3", "--zenoh-listen", &ep, "--ros2",
+            "--ros2-connect", &ep,
+        ],
+    );
+    assert_completed(&out);
+    let err = stderr_of(&out);
+    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("no ROS 2 router")).collect();
+    assert_eq!(warnings.len(), 1, "one warning: {err}");
+    assert!(
+        warnings[0].contains("this bridge's own Zenoh listener") && warnings[0].contains(&ep),
+        "{err}"
+    );
+    assert_eq!(summary(&dir)["ticks"].as_u64(), Some(3000));
+    let _ = std::fs::remove_dir_all(&dir);
+}

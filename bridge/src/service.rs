@@ -143,6 +143,7 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
             let g = Gateway {
                 opts: r,
                 vehicle: v.clone(),
+                bridge_zid: session.zid(),
             };
             let h = std::thread::Builder::new()
                 .name("ros2".into())

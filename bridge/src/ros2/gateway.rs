@@ -118,6 +118,10 @@ const STALE_AFTER: Duration = Duration::from_secs(3);
 pub struct Gateway {
     pub opts: Ros2Options,
     pub vehicle: String,
+    /// The bridge's own Zenoh session: where the ROS 2 endpoint is the bridge's own
+    /// listener (both default to port 7447, the bridge's and rmw_zenohd's), the gateway
+    /// connects to it as to a router; that is no ROS 2 router (see [`Gateway::open`]).
+    pub bridge_zid: zenoh::session::ZenohId,
 }
 
 impl Gateway {
@@ -274,21 +278,30 @@ impl Gateway {
     fn open(&self, rx: &Receiver<RosIn>) -> Option<zenoh::Session> {
         let mut warned = false;
         loop {
-            match zenoh::open(self.opts.zenoh.clone()).wait() {
+            let why = match zenoh::open(self.opts.zenoh.clone()).wait() {
+                Ok(s) if self.is_the_bridge(&s) => {
+                    let _ = s.close().wait();
+                    format!(
+                        "{} is this bridge's own Zenoh listener, not a ROS 2 router (rmw_zenohd listens on 7447 too: move the bridge with --zenoh-listen tcp/127.0.0.1:7448, or give --ros2-connect)",
+                        self.opts
+                            .zenoh
+                            .get_json("connect/endpoints")
+                            .unwrap_or_else(|_| "its endpoint".into())
+                    )
+                }
                 Ok(s) => {
                     if warned {
                         tracing::info!("ros2: connected to the ROS 2 router");
                     }
                     return Some(s);
                 }
-                Err(e) if !warned => {
-                    warned = true;
-                    tracing::warn!(
-                        "ros2: no ROS 2 router ({}); retrying every second, the bridge goes on without ROS 2 meanwhile",
-                        crate::without_locations(&e.to_string())
-                    );
-                }
-                Err(_) => {}
+                Err(e) => crate::without_locations(&e.to_string()),
+            };
+            if !warned {
+                warned = true;
+                tracing::warn!(
+                    "ros2: no ROS 2 router ({why}); retrying every second, the bridge goes on without ROS 2 meanwhile"
+                );
             }
             let until = Instant::now() + Duration::from_secs(1);
             while let Some(left) = until.checked_duration_since(Instant::now()) {
@@ -298,6 +311,15 @@ impl Gateway {
                 }
             }
         }
+    }
+}
+
+impl Gateway {
+    /// Whether the session reached the bridge's own session (and nothing else).
+    fn is_the_bridge(&self, s: &zenoh::Session) -> bool {
+        let info = s.info();
+        let mut met = info.routers_zid().wait().chain(info.peers_zid().wait());
+        met.any(|z| z == self.bridge_zid)
     }
 }
 
