@@ -124,6 +124,7 @@ pub struct Feed {
     pub rejected: BTreeMap<&'static str, u64>,
     last_warning: Option<Instant>,
     unwarned: u64,
+    opened: Instant,
 }
 
 impl Feed {
@@ -191,6 +192,7 @@ impl Feed {
             rejected: BTreeMap::new(),
             last_warning: None,
             unwarned: 0,
+            opened: Instant::now(),
         })
     }
 
@@ -308,6 +310,13 @@ impl Feed {
                     self.roster(alive.clone());
                 }
                 Some(Event::Sample { key, env })
+            }
+            // Before the first answer to our challenge could have come back: not shown, and
+            // not bad either (the vehicle's samples simply came first).
+            Err(Rejection::Unproven(_))
+                if !self.said_fresh && self.opened.elapsed() < crate::fresh::ANSWER_WITHIN =>
+            {
+                None
             }
             Err(r) => {
                 let why = match &r {

@@ -24,7 +24,8 @@ pub struct DashboardArgs {
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub listen: SocketAddr,
     /// Show only these vehicles, every sample verified with the vehicle's public key
-    /// (`auv keygen` wrote it to <vehicle>.pub); repeatable, one per vehicle.
+    /// (`auv keygen` wrote it to <vehicle>.pub); repeatable, one per vehicle. A vehicle is
+    /// shown only while it answers a challenge (a nonce, every second): never a recording.
     #[arg(long, value_name = "KEYFILE")]
     pub trust: Vec<PathBuf>,
     /// Pages (WebSocket clients) served at once, 1 to 1024; one more is refused with HTTP

@@ -36,7 +36,9 @@ pub struct MonitorArgs {
     pub timeout: f64,
     /// Verify every sample with this vehicle's public key (`auv keygen` wrote it to
     /// <vehicle>.pub); repeatable, one per vehicle. Unsigned, badly signed and replayed
-    /// samples are skipped and counted; aliveness comes from the signed roster.
+    /// samples are skipped and counted; aliveness comes from the signed roster. Nothing is
+    /// shown until the vehicle answers a challenge (a nonce, every second), and nothing
+    /// while it does not (stale; with --json --alive: a {"fresh": false} line).
     #[arg(long, value_name = "KEYFILE")]
     pub trust: Vec<PathBuf>,
 }
