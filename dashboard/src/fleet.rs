@@ -29,6 +29,9 @@ pub struct Vehicle {
     pub stale_states: u64,
     /// The plant sent its last state.
     pub ended: bool,
+    /// A verified vehicle: whether it answers our challenge (false: stale, its samples
+    /// are not shown); none unverified.
+    pub fresh: Option<bool>,
     /// This machine's wall clock (Unix ns) at the first and latest event of the vehicle.
     pub first_seen_ns: u64,
     pub last_seen_ns: u64,
@@ -38,12 +41,19 @@ pub struct Vehicle {
 /// on the Zenoh network can invent vehicle ids and service names.
 pub const MAX_VEHICLES: usize = 64;
 pub const MAX_SERVICES: usize = 16;
+/// A full fleet makes room for a new vehicle by forgetting the one silent longest, if it
+/// has been silent this long: vehicles invented in a burst fill the fleet only while they
+/// go on talking, and a real vehicle that comes later still appears.
+pub const EVICT_AFTER_NS: u64 = 10_000_000_000;
 
 #[derive(Default, Serialize, Debug)]
 pub struct Fleet {
     pub vehicles: BTreeMap<String, Vehicle>,
     /// Events refused because of [`MAX_VEHICLES`] or [`MAX_SERVICES`].
     pub over_limit: u64,
+    /// Vehicles forgotten to make room since the last [`Fleet::take_evicted`].
+    #[serde(skip)]
+    evicted: Vec<String>,
 }
 
 /// What [`Fleet::apply`] made of an event.
@@ -72,7 +82,11 @@ impl Fleet {
                 Payload::Health { service, .. } => (&env.vehicle_id, Some(service)),
                 _ => (&env.vehicle_id, None),
             },
+            Event::Fresh { vehicle, .. } => (vehicle, None),
         };
+        if !self.vehicles.contains_key(id.as_str()) && self.vehicles.len() >= MAX_VEHICLES {
+            self.evict_one(now_ns);
+        }
         let known = self.vehicles.get(id.as_str());
         let over = match (known, service) {
             (None, _) => self.vehicles.len() >= MAX_VEHICLES,
@@ -94,6 +108,25 @@ impl Fleet {
         }
     }
 
+    /// Forget the vehicle silent longest, if silent for [`EVICT_AFTER_NS`].
+    fn evict_one(&mut self, now_ns: u64) {
+        let oldest = self
+            .vehicles
+            .iter()
+            .min_by_key(|(_, v)| v.last_seen_ns)
+            .filter(|(_, v)| now_ns.saturating_sub(v.last_seen_ns) >= EVICT_AFTER_NS)
+            .map(|(id, _)| id.clone());
+        if let Some(id) = oldest {
+            self.vehicles.remove(&id);
+            self.evicted.push(id);
+        }
+    }
+
+    /// The vehicles forgotten since the last call (the pages are told).
+    pub fn take_evicted(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.evicted)
+    }
+
     fn take(&mut self, ev: &Event, now_ns: u64) -> Applied {
         let (vehicle, changed) = match ev {
             Event::Alive {
@@ -101,6 +134,10 @@ impl Fleet {
                 service,
                 alive,
             } => (vehicle, (service, *alive)),
+            Event::Fresh { vehicle, fresh } => {
+                self.vehicle(vehicle, now_ns).fresh = Some(*fresh);
+                return Applied::Changed;
+            }
             Event::Sample { env, .. } => {
                 let v = self.vehicle(&env.vehicle_id, now_ns);
                 v.samples += 1;
@@ -262,5 +299,24 @@ mod tests {
         assert_eq!(f.apply(&state("v1", 2, 0, 0), 2), Applied::Kept);
         assert_eq!(f.apply(&state("v1", 3, 0, FAILSAFE), 3), Applied::Updated);
         assert_eq!(f.apply(&state("v1", 4, FINAL, 0), 3), Applied::Changed);
+    }
+
+    #[test]
+    fn a_full_fleet_forgets_the_vehicle_silent_longest_once_silent_long_enough() {
+        let mut f = Fleet::default();
+        for i in 0..MAX_VEHICLES {
+            f.apply(&state(&format!("v{i}"), 1, 0, 0), 1 + i as u64);
+        }
+        let late = EVICT_AFTER_NS;
+        assert_eq!(f.apply(&state("real", 1, 0, 0), late), Applied::OverLimit);
+        assert!(f.take_evicted().is_empty(), "none silent long enough");
+        let t = EVICT_AFTER_NS + 2;
+        assert_eq!(f.apply(&state("real", 2, 0, 0), t), Applied::Changed);
+        assert_eq!(f.take_evicted(), vec!["v0".to_string()]);
+        assert!(f.vehicles.contains_key("real") && !f.vehicles.contains_key("v0"));
+        assert_eq!(f.vehicles.len(), MAX_VEHICLES);
+        // A known vehicle's event evicts nobody.
+        f.apply(&state("v1", 3, 0, 0), t + late);
+        assert!(f.take_evicted().is_empty());
     }
 }
