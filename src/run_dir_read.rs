@@ -5,7 +5,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use auv_shared::fs_bounded::{lines_bounded, read_to_string_bounded, BoundedLines, CSV_LINE, SMALL};
+use auv_shared::fs_bounded::{
+    lines_bounded, read_to_string_bounded, BoundedLines, CSV_LINE, SMALL,
+};
 use auv_shared::summary::RunSummary;
 use auv_shared::trajectory::{parse_row, Extras, TrajectoryRow};
 
@@ -35,7 +37,11 @@ pub fn read_trajectory(dir: &Path) -> Result<Vec<TrajectoryRow>> {
     let path = dir.join("trajectory.csv");
     let mut lines = lines_bounded(&path, CSV_LINE)?;
     let header = lines.next().transpose()?;
-    if header.as_ref().and_then(|h| Extras::of_header(&h.text)).is_none() {
+    if header
+        .as_ref()
+        .and_then(|h| Extras::of_header(&h.text))
+        .is_none()
+    {
         bail!("{}:1: not the trajectory header", path.display());
     }
     parse_lines(&path, lines, "trajectory", parse_row)

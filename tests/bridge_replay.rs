@@ -100,14 +100,25 @@ impl Drop for Player {
 
 fn monitor(ep: &str, v: &str, public: &str, n: u64, timeout: u64) -> std::process::Output {
     auv()
-        .args(["monitor", "--connect", ep, "--vehicle", v, "--trust", public])
+        .args([
+            "monitor",
+            "--connect",
+            ep,
+            "--vehicle",
+            v,
+            "--trust",
+            public,
+        ])
         .args(["--json", &n.to_string(), "--timeout", &timeout.to_string()])
         .output()
         .unwrap()
 }
 
 fn lines(out: &std::process::Output) -> Vec<serde_json::Value> {
-    String::from_utf8_lossy(&out.stdout).lines().map(json).collect()
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(json)
+        .collect()
 }
 
 #[test]
@@ -118,7 +129,15 @@ fn a_recording_played_back_is_never_shown() {
     let ep = endpoint(port);
     let run = |secs: &str, dir: &std::path::Path| {
         auv()
-            .args(["run", "--clock", "realtime", "--duration", secs, "--vehicle", &v])
+            .args([
+                "run",
+                "--clock",
+                "realtime",
+                "--duration",
+                secs,
+                "--vehicle",
+                &v,
+            ])
             .args(["--zenoh-listen", &ep, "--signing-key", &secret, "--out"])
             .arg(dir)
             .stdout(Stdio::null())
@@ -198,12 +217,18 @@ fn a_recording_played_back_is_never_shown() {
     let shown = lines(&out);
     assert_eq!(shown.len(), 60);
     let run_b_id = shown[0]["run_id"].as_u64().unwrap();
-    assert_ne!(run_b_id, run_a_id, "the first line shown is of the earlier run");
+    assert_ne!(
+        run_b_id, run_a_id,
+        "the first line shown is of the earlier run"
+    );
     for l in &shown {
         assert_eq!(l["run_id"].as_u64(), Some(run_b_id), "{l}");
     }
     let err = stderr_of(&out);
-    assert!(err.contains("replayed"), "the replays were seen and refused: {err}");
+    assert!(
+        err.contains("replayed"),
+        "the replays were seen and refused: {err}"
+    );
     for d in [dir_a, dir_b, keys] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -224,8 +249,24 @@ fn a_vehicle_that_stops_answering_turns_stale() {
         .spawn()
         .unwrap();
     let mut mon = auv()
-        .args(["monitor", "--connect", &ep, "--vehicle", &v, "--trust", &public])
-        .args(["--topic", "roster", "--alive", "--json", "1000", "--timeout", "30"])
+        .args([
+            "monitor",
+            "--connect",
+            &ep,
+            "--vehicle",
+            &v,
+            "--trust",
+            &public,
+        ])
+        .args([
+            "--topic",
+            "roster",
+            "--alive",
+            "--json",
+            "1000",
+            "--timeout",
+            "30",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -339,7 +339,10 @@ fn a_trusting_monitor_shows_nothing_forged() {
             proven = true;
             continue;
         }
-        assert!(proven, "shown before the vehicle answered our challenge: {l}");
+        assert!(
+            proven,
+            "shown before the vehicle answered our challenge: {l}"
+        );
         if let Some(s) = l["alive"].as_str() {
             assert_ne!(s, "ghost", "a forged service shown alive");
             if l["event"] == "put" {

@@ -97,7 +97,12 @@ fn a_recorder_killed_twice_leaves_mcap_parts_that_hold_every_tick() {
         all.extend(ticks);
     }
     let missing: Vec<u64> = (0..4000).filter(|k| !all.contains(k)).collect();
-    assert!(missing.is_empty(), "ticks in no MCAP part: {} ({:?}...)", missing.len(), &missing[..missing.len().min(5)]);
+    assert!(
+        missing.is_empty(),
+        "ticks in no MCAP part: {} ({:?}...)",
+        missing.len(),
+        &missing[..missing.len().min(5)]
+    );
 }
 
 /// Every fault there is at one instant on all four services: what is lost is named by
@@ -153,9 +158,16 @@ fn faults_to_the_end_of_the_run_are_excused_like_timed_ones() {
         ("stop", "controller:stop@1s+1e300s"),
         ("silent", "controller:silent@2s"),
     ] {
-        let (dir, v) = (tmp(&format!("cf-end-{name}")), vehicle(&format!("cfend{name}")));
+        let (dir, v) = (
+            tmp(&format!("cf-end-{name}")),
+            vehicle(&format!("cfend{name}")),
+        );
         let out = run(&dir, &v, "4", &faults(&[spec]));
-        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), stderr_of(&out));
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            stderr_of(&out)
+        );
         assert_eq!(out.status.code(), Some(0), "{spec}: {text}");
         assert!(
             text.lines().all(|l| l.len() < 400),
@@ -178,7 +190,10 @@ fn a_plant_too_late_to_finish_ends_the_run_with_the_loss_named() {
     let err = stderr_of(&out);
     assert!(t0.elapsed() < Duration::from_secs(30), "{err}");
     assert_eq!(out.status.code(), Some(3), "{err}");
-    assert!(!err.contains("unplanned") && !err.contains("restarted"), "{err}");
+    assert!(
+        !err.contains("unplanned") && !err.contains("restarted"),
+        "{err}"
+    );
     let lost = invariants::check(&dir, 3000, out.status.code(), "plant:late 1 s");
     assert_eq!(lost.last().map(|r| r[1]), Some(3000), "{lost:?}");
     assert_eq!(common::summary(&dir)["complete"], false);
@@ -208,7 +223,10 @@ fn a_terminated_bridge_is_restarted_and_said() {
     );
     let err = stderr_of(&out);
     assert_completed(&out);
-    assert!(err.contains("Zenoh bridge") && err.contains("as injected"), "{err}");
+    assert!(
+        err.contains("Zenoh bridge") && err.contains("as injected"),
+        "{err}"
+    );
     assert_eq!(faults_json(&dir)["restarts"]["bridge"], 1, "{err}");
 }
 
@@ -228,17 +246,29 @@ fn runs_cut_short_are_incomplete_and_compare_says_so() {
     invariants::check(&dir, 4000, out.status.code(), "restart never");
     let sum = common::summary(&dir);
     assert_eq!(sum["complete"], false);
-    assert!(sum["incomplete_reason"].as_str().unwrap().contains("controller"), "{sum}");
+    assert!(
+        sum["incomplete_reason"]
+            .as_str()
+            .unwrap()
+            .contains("controller"),
+        "{sum}"
+    );
 
     let (dir2, v2) = (tmp("cf-int"), vehicle("cfint"));
-    let child = spawn_in(&dir2, &["run", "--no-bridge", "--duration", "6", "--vehicle", &v2]);
+    let child = spawn_in(
+        &dir2,
+        &["run", "--no-bridge", "--duration", "6", "--vehicle", &v2],
+    );
     wait_for_lines(&dir2.join("trajectory.csv"), 1500, Duration::from_secs(20));
     signal(child.id() as i32, libc::SIGINT);
     let out2 = child.wait_with_output().unwrap();
     assert_eq!(out2.status.code(), Some(130), "{}", stderr_of(&out2));
     let sum2 = common::summary(&dir2);
     assert_eq!(sum2["complete"], false, "{sum2}");
-    assert!(sum2["incomplete_reason"].as_str().unwrap().contains("interrupted"));
+    assert!(sum2["incomplete_reason"]
+        .as_str()
+        .unwrap()
+        .contains("interrupted"));
     assert!(!sum2["lost"].as_array().unwrap().is_empty());
 
     let cmp = auv().arg("compare").arg(&dir).arg(&dir2).output().unwrap();
@@ -267,14 +297,27 @@ fn a_full_disk_is_said_when_it_happens_and_the_run_still_reports() {
     let dir = mnt.join("run");
     let v = vehicle("cfdisk");
     let out = run(&dir, &v, "8", &[]);
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), stderr_of(&out));
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        stderr_of(&out)
+    );
     let _ = std::process::Command::new("umount").arg(&mnt).status();
     assert_eq!(out.status.code(), Some(3), "{text}");
-    let said = text
+    // Said while the run goes on: progress lines of later run time follow it on stderr.
+    let err = stderr_of(&out);
+    let said = err
         .lines()
         .position(|l| l.contains("cannot write the run's files"))
         .unwrap_or_else(|| panic!("the write failure is not said: {text}"));
-    let end = text.lines().position(|l| l.starts_with("scenario paper")).unwrap();
-    assert!(said < end, "said only at the end: {text}");
-    assert!(text.contains("INCOMPLETE") && text.contains("missing from trajectory.csv"), "{text}");
+    let later = err
+        .lines()
+        .skip(said)
+        .filter(|l| l.starts_with("t = ") && l.contains("wall"))
+        .count();
+    assert!(later >= 2, "said only at the end: {err}");
+    assert!(
+        text.contains("INCOMPLETE") && text.contains("missing from trajectory.csv"),
+        "{text}"
+    );
 }

@@ -41,8 +41,12 @@ const SERVICES: [&str; 4] = ["plant", "controller", "disturbance", "recorder"];
 /// the same way).
 fn actions(service: &str) -> &'static [&'static str] {
     match service {
-        "controller" => &["kill", "term", "stop", "hang", "late", "silent", "nan", "stuck", "reset"],
-        "disturbance" => &["kill", "term", "stop", "hang", "late", "silent", "nan", "stuck"],
+        "controller" => &[
+            "kill", "term", "stop", "hang", "late", "silent", "nan", "stuck", "reset",
+        ],
+        "disturbance" => &[
+            "kill", "term", "stop", "hang", "late", "silent", "nan", "stuck",
+        ],
         _ => &["kill", "term", "stop", "hang", "late"],
     }
 }
@@ -105,15 +109,20 @@ fn set(rng: &mut Rng, seconds: f64, lockstep: bool) -> Vec<F> {
         // its last command back): not promised, not drawn.
         let unpromised = lockstep
             && f.key.0 == "disturbance"
-            && out.iter().chain(std::iter::once(&f)).any(|g| g.key.0 == "disturbance" && g.key.1 == "stuck")
-            && out.iter().chain(std::iter::once(&f)).any(|g| {
-                g.key.0 == "disturbance" && matches!(g.key.1.as_str(), "kill" | "term")
-            });
+            && out
+                .iter()
+                .chain(std::iter::once(&f))
+                .any(|g| g.key.0 == "disturbance" && g.key.1 == "stuck")
+            && out
+                .iter()
+                .chain(std::iter::once(&f))
+                .any(|g| g.key.0 == "disturbance" && matches!(g.key.1.as_str(), "kill" | "term"));
         // Nor a plant killed while a restarted recorder catches up: the plant's history,
         // the only copy of the rows the recorder has not yet taken (up to its 1024 ticks
         // of lead), dies with it. The loss is named (the realtime draw holds it to that);
         // lockstep does not hide it.
-        let lethal = |g: &F, who: &str| g.key.0 == who && matches!(g.key.1.as_str(), "kill" | "term");
+        let lethal =
+            |g: &F, who: &str| g.key.0 == who && matches!(g.key.1.as_str(), "kill" | "term");
         let all: Vec<&F> = out.iter().chain(std::iter::once(&f)).collect();
         let unpromised = unpromised
             || (lockstep
@@ -133,7 +142,16 @@ fn set(rng: &mut Rng, seconds: f64, lockstep: bool) -> Vec<F> {
 }
 
 fn args<'a>(v: &'a str, clock: &'a str, seconds: &'a str, faults: &'a [F]) -> Vec<&'a str> {
-    let mut a = vec!["run", "--no-bridge", "--clock", clock, "--duration", seconds, "--vehicle", v];
+    let mut a = vec![
+        "run",
+        "--no-bridge",
+        "--clock",
+        clock,
+        "--duration",
+        seconds,
+        "--vehicle",
+        v,
+    ];
     for f in faults {
         a.extend(["--fault", f.spec.as_str()]);
     }

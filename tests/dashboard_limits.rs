@@ -37,7 +37,9 @@ fn invented_vehicles_that_stop_talking_make_room_for_a_real_one() {
         tick += 1;
         for i in 0..100 {
             let f = format!("{v}-forged{i}");
-            let _ = session.put(format!("auv/{f}/state"), state(&f, tick)).wait();
+            let _ = session
+                .put(format!("auv/{f}/state"), state(&f, tick))
+                .wait();
         }
         while page.next_now().is_some() {}
         std::thread::sleep(Duration::from_millis(50));
@@ -66,7 +68,10 @@ fn invented_vehicles_that_stop_talking_make_room_for_a_real_one() {
         }
         std::thread::sleep(Duration::from_millis(200));
     };
-    assert!(shown, "the real vehicle never appeared (the fleet stayed full)");
+    assert!(
+        shown,
+        "the real vehicle never appeared (the fleet stayed full)"
+    );
     assert!(evicted > 0, "the pages were told of the vehicles forgotten");
     let snap = Page::open(http, T).next().unwrap();
     let vehicles = snap["fleet"]["vehicles"].as_object().unwrap();
@@ -110,13 +115,20 @@ fn the_seventeenth_page_is_refused_with_503_and_why() {
     drop(pages.pop());
     let t0 = Instant::now();
     while refused(http).is_some() {
-        assert!(t0.elapsed() < T, "the seat of a closed page was not given back");
+        assert!(
+            t0.elapsed() < T,
+            "the seat of a closed page was not given back"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     let _ = dash.kill();
     let _ = dash.wait();
     // The flag, and its bounds.
-    let mut two = dashboard(http, &["--connect", &endpoint(port), "--max-clients", "2"], &log);
+    let mut two = dashboard(
+        http,
+        &["--connect", &endpoint(port), "--max-clients", "2"],
+        &log,
+    );
     let _pages: Vec<Page> = (0..2).map(|_| Page::open(http, T)).collect();
     assert_eq!(refused(http).map(|r| r.0), Some(503));
     let _ = two.kill();
@@ -126,13 +138,20 @@ fn the_seventeenth_page_is_refused_with_503_and_why() {
         .output()
         .unwrap();
     assert!(!out.status.success());
-    assert!(stderr_of(&out).contains("--max-clients 0: 1 to 1024"), "{}", stderr_of(&out));
+    assert!(
+        stderr_of(&out).contains("--max-clients 0: 1 to 1024"),
+        "{}",
+        stderr_of(&out)
+    );
 }
 
 /// The nice value of every thread of `pid`.
 fn nices(pid: u32) -> Vec<i64> {
     let mut out = Vec::new();
-    for t in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap().flatten() {
+    for t in std::fs::read_dir(format!("/proc/{pid}/task"))
+        .unwrap()
+        .flatten()
+    {
         let stat = std::fs::read_to_string(t.path().join("stat")).unwrap();
         let after = &stat[stat.rfind(')').unwrap() + 2..];
         // Field 19 of proc(5), the 17th after the state.
@@ -154,7 +173,10 @@ fn the_dashboard_runs_below_the_vehicle_services() {
         assert!(page.next().is_some());
         let n = nices(dash.id());
         assert!(n.len() > 2, "the dashboard's threads: {n:?}");
-        assert!(n.iter().all(|x| *x == want), "{args:?}: nice of its threads {n:?}");
+        assert!(
+            n.iter().all(|x| *x == want),
+            "{args:?}: nice of its threads {n:?}"
+        );
         let _ = dash.kill();
         let _ = dash.wait();
     }

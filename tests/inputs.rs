@@ -67,7 +67,15 @@ fn a_device_or_a_huge_file_as_a_scenario_or_a_key_is_a_clear_error_in_small_memo
         (big, vec!["sim", "--scenario", big, "--duration", "0.01"]),
         (
             "/dev/zero",
-            vec!["monitor", "--trust", "/dev/zero", "--json", "1", "--timeout", "1"],
+            vec![
+                "monitor",
+                "--trust",
+                "/dev/zero",
+                "--json",
+                "1",
+                "--timeout",
+                "1",
+            ],
         ),
         (
             big,
@@ -131,8 +139,20 @@ fn a_huge_number_in_an_error_is_printed_short() {
     let cases = [
         vec!["sim", "--scenario", f.to_str().unwrap()],
         vec!["sim", "--duration", "1e308"],
-        vec!["sim", "--duration", "2", "--fault", "controller:stop@1e300s+1s"],
-        vec!["sim", "--duration", "2", "--fault", "controller:stop@1s+1e-300s"],
+        vec![
+            "sim",
+            "--duration",
+            "2",
+            "--fault",
+            "controller:stop@1e300s+1s",
+        ],
+        vec![
+            "sim",
+            "--duration",
+            "2",
+            "--fault",
+            "controller:stop@1s+1e-300s",
+        ],
     ];
     for args in cases {
         let o = output_in(&d.join("out"), &args);
@@ -171,7 +191,11 @@ fn recover_refuses_a_live_runs_recording_and_a_symlink_and_leaves_a_complete_fil
         "{}",
         String::from_utf8_lossy(&o.stdout)
     );
-    assert_eq!(std::fs::read(&path).unwrap(), whole, "a complete file is untouched");
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        whole,
+        "a complete file is untouched"
+    );
 
     // Live: the run directory is claimed (as a recorder claims it while it writes).
     std::fs::write(&path, &cut).unwrap();
@@ -179,8 +203,15 @@ fn recover_refuses_a_live_runs_recording_and_a_symlink_and_leaves_a_complete_fil
     let o = auv().arg("recover").arg(&path).output().unwrap();
     let err = stderr_of(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("live run") && err.contains(&std::process::id().to_string()), "{err}");
-    assert_eq!(std::fs::read(&path).unwrap(), cut, "a live run's file is untouched");
+    assert!(
+        err.contains("live run") && err.contains(&std::process::id().to_string()),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        cut,
+        "a live run's file is untouched"
+    );
     drop(live);
 
     // A symlink is refused: the link and its target stay as they are.
@@ -190,7 +221,10 @@ fn recover_refuses_a_live_runs_recording_and_a_symlink_and_leaves_a_complete_fil
     let err = stderr_of(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("symbolic link"), "{err}");
-    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
     assert_eq!(std::fs::read(&path).unwrap(), cut);
 
     // Once the run is over, the cut file is recovered.
@@ -446,7 +480,13 @@ fn another_user_runs_a_vehicle_after_root_did() {
     }
     let user = "auvtest";
     let _ = std::process::Command::new("useradd")
-        .args(["--system", "--no-create-home", "--shell", "/usr/sbin/nologin", user])
+        .args([
+            "--system",
+            "--no-create-home",
+            "--shell",
+            "/usr/sbin/nologin",
+            user,
+        ])
         .output();
     let d = tmp("inputs-multiuser");
     std::fs::create_dir_all(&d).unwrap();
@@ -456,8 +496,16 @@ fn another_user_runs_a_vehicle_after_root_did() {
         let bin = env!("CARGO_BIN_EXE_auv");
         let v = common::vehicle(out);
         let args = [
-            "run", "--clock", "lockstep", "--no-bridge", "--no-pm-qos", "--duration", "0.5",
-            "--vehicle", &v, "--out",
+            "run",
+            "--clock",
+            "lockstep",
+            "--no-bridge",
+            "--no-pm-qos",
+            "--duration",
+            "0.5",
+            "--vehicle",
+            &v,
+            "--out",
         ];
         let mut c = match who {
             Some(u) => {

@@ -207,13 +207,24 @@ fn the_gateway_does_not_take_its_own_bridge_for_a_router() {
     let out = output_in(
         &dir,
         &[
-            "run", "--vehicle", &v, "--duration", "3", "--zenoh-listen", &ep, "--ros2",
-            "--ros2-connect", &ep,
+            "run",
+            "--vehicle",
+            &v,
+            "--duration",
+            "3",
+            "--zenoh-listen",
+            &ep,
+            "--ros2",
+            "--ros2-connect",
+            &ep,
         ],
     );
     assert_completed(&out);
     let err = stderr_of(&out);
-    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("no ROS 2 router")).collect();
+    let warnings: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("no ROS 2 router"))
+        .collect();
     assert_eq!(warnings.len(), 1, "one warning: {err}");
     assert!(
         warnings[0].contains("this bridge's own Zenoh listener") && warnings[0].contains(&ep),

@@ -91,7 +91,9 @@ impl Signer {
     }
 
     fn sign_with(&mut self, key_expr: &str, nonce: Option<&Nonce>, bytes: &mut Vec<u8>) {
-        let sig = self.key.sign(message(&mut self.scratch, key_expr, nonce, bytes));
+        let sig = self
+            .key
+            .sign(message(&mut self.scratch, key_expr, nonce, bytes));
         bytes.extend_from_slice(&self.id);
         bytes.extend_from_slice(&sig.to_bytes());
     }

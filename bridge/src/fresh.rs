@@ -141,7 +141,10 @@ mod tests {
         assert_eq!(p.admits(&env(3, 2 * s), t0).unwrap_err().kind(), "replayed");
         let later = t0 + FRESH_FOR;
         assert!(!p.is_fresh(later));
-        assert_eq!(p.admits(&env(2, 2 * s), later).unwrap_err().kind(), "unproven");
+        assert_eq!(
+            p.admits(&env(2, 2 * s), later).unwrap_err().kind(),
+            "unproven"
+        );
         // An answer to an older nonce arriving late does not replace a newer one.
         p.answered(&env(3, 3 * s), t0 + Duration::from_secs(1));
         p.answered(&env(2, 3 * s), t0);

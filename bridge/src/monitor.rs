@@ -637,7 +637,11 @@ pub fn json_lines(feed: &mut Feed, n: u64, timeout: Duration, out: &mut impl Wri
                 )?;
             }
             Some(Event::Fresh { vehicle, fresh }) => {
-                writeln!(out, "{}", serde_json::json!({ "fresh": fresh, "vehicle": vehicle }))?;
+                writeln!(
+                    out,
+                    "{}",
+                    serde_json::json!({ "fresh": fresh, "vehicle": vehicle })
+                )?;
             }
             None => {}
         }

@@ -166,7 +166,7 @@ fn corpus_is_the_current_format() {
             "{}: not the current format (see the module doc)",
             p.display()
         );
-        assert_eq!(verifier().verify(&key, &bytes).unwrap(), e);
+        assert_eq!(verifier().authentic(&key, &bytes).unwrap(), e);
         assert_eq!(decode(&bytes).unwrap(), e);
     }
 }
@@ -216,7 +216,7 @@ proptest! {
     #[test]
     fn random_bytes_never_panic_and_never_verify(bytes in proptest::collection::vec(any::<u8>(), 0..700)) {
         let _ = decode(&bytes);
-        prop_assert!(verifier().verify("auv/rov1/state", &bytes).is_err());
+        prop_assert!(verifier().authentic("auv/rov1/state", &bytes).is_err());
     }
 
     #[test]
@@ -232,7 +232,7 @@ proptest! {
         }
         prop_assume!(&bad != good);
         let _ = decode(&bad);
-        prop_assert!(verifier().verify(key, &bad).is_err(), "{:?} verified", ms);
+        prop_assert!(verifier().authentic(key, &bad).is_err(), "{:?} verified", ms);
     }
 
     #[test]
@@ -244,6 +244,6 @@ proptest! {
         let (key, good) = &corpus[seed % corpus.len()];
         let other = format!("auv/rov1/{topic}");
         prop_assume!(&other != key);
-        prop_assert!(verifier().verify(&other, good).is_err());
+        prop_assert!(verifier().authentic(&other, good).is_err());
     }
 }

@@ -133,9 +133,9 @@ fn pump(
                     } => send(
                         json!({"type": "alive", "vehicle": vehicle, "service": service, "alive": alive}),
                     ),
-                    Event::Fresh { vehicle, fresh } => send(
-                        json!({"type": "fresh", "vehicle": vehicle, "fresh": fresh}),
-                    ),
+                    Event::Fresh { vehicle, fresh } => {
+                        send(json!({"type": "fresh", "vehicle": vehicle, "fresh": fresh}))
+                    }
                     Event::Sample { key, env } => {
                         if matches!(env.payload, auv_bridge::envelope::Payload::Roster { .. }) {
                             continue;

@@ -26,10 +26,7 @@ pub fn lower(nice: i32) -> Result<()> {
             let now = libc::getpriority(libc::PRIO_PROCESS, tid);
             let target = now.max(nice);
             if libc::setpriority(libc::PRIO_PROCESS, tid, target) != 0 {
-                anyhow::bail!(
-                    "--nice {nice}: {}",
-                    std::io::Error::last_os_error()
-                );
+                anyhow::bail!("--nice {nice}: {}", std::io::Error::last_os_error());
             }
         }
     }

@@ -26,9 +26,14 @@ pub struct BoundedError {
 pub enum BoundedErrorKind {
     Io(io::Error),
     /// More than `max` bytes.
-    TooLarge { max: u64 },
+    TooLarge {
+        max: u64,
+    },
     /// Line `line` (1-based) is longer than `max` bytes.
-    LineTooLong { line: usize, max: usize },
+    LineTooLong {
+        line: usize,
+        max: usize,
+    },
     NotUtf8,
 }
 
@@ -232,7 +237,10 @@ mod tests {
         let f = File::create(&p).unwrap();
         f.set_len(10 << 30).unwrap();
         let e = read_bounded(&p, SMALL).unwrap_err();
-        assert!(matches!(e.kind, BoundedErrorKind::TooLarge { max: SMALL }), "{e}");
+        assert!(
+            matches!(e.kind, BoundedErrorKind::TooLarge { max: SMALL }),
+            "{e}"
+        );
         f.set_len(0).unwrap();
         std::fs::write(&p, "abc").unwrap();
         assert_eq!(read_to_string_bounded(&p, 3).unwrap(), "abc");
@@ -246,13 +254,16 @@ mod tests {
         std::fs::write(&p, "ab\ncde\nf").unwrap();
         let lines: Vec<Line> = lines_bounded(&p, 3).unwrap().map(Result::unwrap).collect();
         assert_eq!(lines.len(), 3);
-        assert_eq!((lines[1].number, lines[1].text.as_str(), lines[1].ended), (2, "cde", true));
+        assert_eq!(
+            (lines[1].number, lines[1].text.as_str(), lines[1].ended),
+            (2, "cde", true)
+        );
         assert_eq!((lines[2].text.as_str(), lines[2].ended), ("f", false));
-        let e = lines_bounded(&p, 2)
-            .unwrap()
-            .find_map(Result::err)
-            .unwrap();
-        assert!(matches!(e.kind, BoundedErrorKind::LineTooLong { line: 2, max: 2 }), "{e}");
+        let e = lines_bounded(&p, 2).unwrap().find_map(Result::err).unwrap();
+        assert!(
+            matches!(e.kind, BoundedErrorKind::LineTooLong { line: 2, max: 2 }),
+            "{e}"
+        );
         let mut zero = lines_bounded(Path::new("/dev/zero"), 1000).unwrap();
         assert!(zero.next().unwrap().is_err());
         assert!(zero.next().is_none());

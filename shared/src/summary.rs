@@ -188,7 +188,10 @@ impl RunSummary {
             self.ticks_per_s
         );
         if !self.complete {
-            let why = self.incomplete_reason.as_deref().unwrap_or("see summary.json");
+            let why = self
+                .incomplete_reason
+                .as_deref()
+                .unwrap_or("see summary.json");
             let _ = writeln!(s, "INCOMPLETE: {why}");
         }
         if let Some(t) = self.diverged_at_s {

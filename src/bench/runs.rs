@@ -100,7 +100,6 @@ fn run_auv(args: &[String], dir: &Path) -> Result<f64> {
     Ok(wall)
 }
 
-
 fn strings(a: &[&str]) -> Vec<String> {
     a.iter().map(|s| s.to_string()).collect()
 }

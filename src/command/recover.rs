@@ -15,10 +15,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
-use clap::Args;
 use auv_shared::fs_bounded::read_bounded;
 use auv_shared::lockfile::{lock_exclusive, LockError};
 use auv_shared::rundir::LOCK_FILE;
+use clap::Args;
 use mcap::{Compression, WriteOptions};
 
 #[derive(Args, Debug)]

@@ -10,14 +10,14 @@ use auv_shared::rundir::RunDir;
 use clap::{Args, Subcommand};
 
 use crate::output;
+use crate::study::interrupt::{Interrupt, EXIT_INTERRUPTED};
 use crate::study::objective::Weights;
 use crate::study::shard::Shard;
 use crate::study::sweep::{merge, Part, Plan, Record, Spec, PART_FORMAT};
-use crate::study::interrupt::{Interrupt, EXIT_INTERRUPTED};
 use crate::study::vary::{check_design, Design, Vary};
+use crate::study::{estimate, outdir, pool, report};
 use auv_shared::fmt::num;
 use auv_shared::fs_bounded::read_to_string_bounded;
-use crate::study::{estimate, outdir, pool, report};
 
 /// Everything a sweep (or a merge) may write.
 pub const FILES: [&str; 4] = ["part.json", "runs.csv", "report.md", "report.json"];

@@ -466,12 +466,13 @@ fn free_port() -> std::io::Result<u16> {
 /// `DIR/faults.json`, or why not.
 pub fn read_report(dir: &Path) -> Result<FaultReport, String> {
     let path = dir.join("faults.json");
-    let text = auv_shared::fs_bounded::read_to_string_bounded(&path, 64 << 20).map_err(|e| {
-        match e.io_kind() {
-            Some(std::io::ErrorKind::NotFound) => "the run wrote none".to_string(),
-            _ => e.to_string(),
-        }
-    })?;
+    let text =
+        auv_shared::fs_bounded::read_to_string_bounded(&path, 64 << 20).map_err(|e| {
+            match e.io_kind() {
+                Some(std::io::ErrorKind::NotFound) => "the run wrote none".to_string(),
+                _ => e.to_string(),
+            }
+        })?;
     serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
 }
 

@@ -2,7 +2,6 @@
 //! 1 kHz thread wakes. What can be tried is tried (SCHED_FIFO, mlockall, PM QoS), not
 //! guessed from permissions; a missing file or a refused call is a value, never a panic.
 
-
 use serde::Serialize;
 
 use super::parse::{self, Preemption};
@@ -65,7 +64,11 @@ pub fn all() -> Vec<Check> {
 }
 
 fn read(path: &str) -> Option<String> {
-    auv_shared::fs_bounded::read_to_string_bounded(std::path::Path::new(path), auv_shared::fs_bounded::SMALL).ok()
+    auv_shared::fs_bounded::read_to_string_bounded(
+        std::path::Path::new(path),
+        auv_shared::fs_bounded::SMALL,
+    )
+    .ok()
 }
 
 fn check(name: &'static str, value: String, meaning: String, setting: &'static str) -> Check {

@@ -215,7 +215,10 @@ pub fn thrust(runs: &[PlotRun], path: &Path) -> Result<()> {
     }
     draw(
         path,
-        &titled(runs, "Control input tau (applied: after the actuator box, or B f of the thrusters)"),
+        &titled(
+            runs,
+            "Control input tau (applied: after the actuator box, or B f of the thrusters)",
+        ),
         &legend,
         &panels,
         t,
@@ -293,7 +296,10 @@ pub fn thrusters(runs: &[PlotRun], path: &Path) -> Result<()> {
     });
     draw(
         path,
-        &titled(runs, "Thrusts of the eight T200 (what they made, after allocation and lag)"),
+        &titled(
+            runs,
+            "Thrusts of the eight T200 (what they made, after allocation and lag)",
+        ),
         &legend,
         &panels,
         t,

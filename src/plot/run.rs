@@ -90,7 +90,10 @@ pub fn incomplete(summary: &RunSummary, rows: usize) -> Option<String> {
     let have = rows as f64 * auv_shared::DT;
     let mut note = format!("INCOMPLETE: {have:.1} of {:.1} s", summary.duration_s);
     if !summary.complete {
-        let why = summary.incomplete_reason.as_deref().unwrap_or("complete: false");
+        let why = summary
+            .incomplete_reason
+            .as_deref()
+            .unwrap_or("complete: false");
         note.push_str(&format!(" (summary.json: {why})"));
     }
     Some(note)

@@ -52,7 +52,10 @@ pub fn draw(runs: &[PlotRun], path: &Path) -> Result<()> {
     let t = t_span_of(&only);
     header(
         &top,
-        &titled(runs, "Timing of the multi-process run (status.csv, summary.json)"),
+        &titled(
+            runs,
+            "Timing of the multi-process run (status.csv, summary.json)",
+        ),
         &legend,
     )?;
     let cells = body.split_evenly((2, 2));

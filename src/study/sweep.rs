@@ -5,8 +5,8 @@ use auv_shared::model::VehicleParams;
 use auv_shared::scenario::{study, Scenario};
 use serde::{Deserialize, Serialize};
 
-use super::objective::{evaluate, Weights};
 use super::interrupt::Interrupt;
+use super::objective::{evaluate, Weights};
 use super::shard::Shard;
 use super::vary::{check_design, sample, Design, Vary};
 
@@ -359,6 +359,9 @@ mod tests {
         let edited = Plan::new(s, vary, Design::Grid, Weights::default()).unwrap();
         assert_eq!(edited.spec.scenario, a.spec.scenario);
         assert_ne!(edited.spec.digest, a.spec.digest);
-        assert_ne!(plan(&["vehicle.m=10..12:4"]).unwrap().spec.digest, a.spec.digest);
+        assert_ne!(
+            plan(&["vehicle.m=10..12:4"]).unwrap().spec.digest,
+            a.spec.digest
+        );
     }
 }

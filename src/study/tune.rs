@@ -9,8 +9,8 @@
 use auv_shared::scenario::{ControllerKind, Scenario};
 use cmaes::{CMAESOptions, DVector, TerminationReason};
 
-use super::interrupt::Interrupt;
 use super::gains::{gains_of, set_gains, GainSpace};
+use super::interrupt::Interrupt;
 use super::objective::{Cost, Weights};
 use super::robust::worst;
 

@@ -25,7 +25,10 @@ pub fn tuned_toml(
     let name = format!("{}-tuned", cfg.scenario.name);
     doc["name"] = value(name.clone());
     let partial = match r.interrupted {
-        true => format!("; PARTIAL: interrupted after {} of {} runs", r.evaluations, cfg.budget),
+        true => format!(
+            "; PARTIAL: interrupted after {} of {} runs",
+            r.evaluations, cfg.budget
+        ),
         false => String::new(),
     };
     doc["description"] = value(format!(

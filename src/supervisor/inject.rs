@@ -238,9 +238,7 @@ impl FaultDriver {
                 let at = (e.obs.at_s / DT).round() as u64;
                 let restart = e.obs.restarted_after_ms.unwrap_or(0.0) * 1e-3 / DT;
                 // A fault with no end (`silent` for ever) owns the rest of the run.
-                let end = e
-                    .until_tick
-                    .max(at.saturating_add(restart.round() as u64));
+                let end = e.until_tick.max(at.saturating_add(restart.round() as u64));
                 (at, end)
             })
             .collect()

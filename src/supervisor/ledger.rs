@@ -84,7 +84,9 @@ pub fn scan(path: &Path, planned: u64) -> Ledger {
             if std::mem::take(&mut first) {
                 continue;
             }
-            let Some(k) = tick_of_row(&line) else { continue };
+            let Some(k) = tick_of_row(&line) else {
+                continue;
+            };
             if k >= planned {
                 continue;
             }

@@ -670,7 +670,7 @@ fn report(
         auv_shared::fs_bounded::SMALL,
     )
     .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
+    .and_then(|t| serde_json::from_str(&t).ok());
     let mut salvaged = false;
     let mut sum = match written {
         // Written whole by the recorder (which may still have been killed in teardown).
@@ -867,7 +867,10 @@ fn account(sum: &mut RunSummary, ledger: &ledger::Ledger, expected: u64, ending:
         ));
     }
     if ledger.repeated > 0 {
-        why.push(format!("{} rows of trajectory.csv repeated", ledger.repeated));
+        why.push(format!(
+            "{} rows of trajectory.csv repeated",
+            ledger.repeated
+        ));
     }
     sum.complete = why.is_empty();
     sum.incomplete_reason = (!why.is_empty()).then(|| why.join("; "));

@@ -5,8 +5,7 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use auv_shared::messages::{
-    heartbeat_status, phase, plant_status, Command, Heartbeat, PlantState, ServiceKind,
-    Telemetry,
+    heartbeat_status, phase, plant_status, Command, Heartbeat, PlantState, ServiceKind, Telemetry,
 };
 use auv_shared::runtime::bus::Sub;
 use auv_shared::runtime::clock::now_ns;

@@ -124,9 +124,16 @@ impl Running<'_> {
                         self.t_s()
                     );
                 }
-                // Past the run's planned end a restart has nothing to rejoin: the run
-                // ends here, and what is missing is named in the report.
-                let grant = if tick >= self.ticks {
+                // Once the plant has ended the run (its last state out, and it or its
+                // process gone) a restart has nothing to rejoin: the run ends here, and what is
+                // missing is named in the report. Until then even a late restart pays
+                // (a recorder takes the rows the lingering plant still holds).
+                let plant_gone = self
+                    .kids
+                    .iter()
+                    .any(|p| p.name == "plant" && p.exit.is_some() && p.pid != pid);
+                let nothing_to_rejoin = run_over && (name == "plant" || plant_gone);
+                let grant = if nothing_to_rejoin {
                     Err(Refusal::RunOver)
                 } else {
                     self.restarts
@@ -215,9 +222,7 @@ impl Running<'_> {
             // Realtime has a clock: 2 s past the planned end, a plant that is still
             // behind it (a `late` one) will not catch up. The run ends; the report names
             // what it did not get to.
-            if self.clock == ClockMode::Realtime
-                && tick >= self.ticks + OVERRUN_TICKS
-                && !run_over
+            if self.clock == ClockMode::Realtime && tick >= self.ticks + OVERRUN_TICKS && !run_over
             {
                 return Ending::Overrun {
                     plant_t_s: self.mon.plant_tick() as f64 * 1e-3,

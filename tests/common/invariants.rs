@@ -82,7 +82,10 @@ pub fn check(dir: &Path, planned: u64, code: Option<i32>, what: &str) -> Vec<[u6
     }
     match code {
         Some(0) | Some(4) => {
-            assert!(lost.is_empty() && repeated == 0, "{what}: exit {code:?} with {lost:?} lost");
+            assert!(
+                lost.is_empty() && repeated == 0,
+                "{what}: exit {code:?} with {lost:?} lost"
+            );
             assert!(complete, "{what}: exit {code:?} but not complete");
         }
         Some(2) => assert!(diverged.is_some(), "{what}: exit 2 without a divergence"),

@@ -63,8 +63,9 @@ const MAX_SCAN: u64 = 1 << 30;
 /// it is written again), or 0.
 pub fn mcap_resume_tick(path: &std::path::Path) -> u64 {
     let mut bytes = Vec::new();
-    let read = std::fs::File::open(path)
-        .and_then(|f| std::io::Read::read_to_end(&mut std::io::Read::take(f, MAX_SCAN), &mut bytes));
+    let read = std::fs::File::open(path).and_then(|f| {
+        std::io::Read::read_to_end(&mut std::io::Read::take(f, MAX_SCAN), &mut bytes)
+    });
     if read.is_err() {
         return 0;
     }

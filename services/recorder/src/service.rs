@@ -129,7 +129,9 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
             write_failure.from_tick().unwrap_or(0)
         )),
         (Err(e), _, None) => Some(format!("the recorder could not write its files: {e}")),
-        (_, Err(e), None) => Some(format!("the recorder could not finish recording.mcap: {e:#}")),
+        (_, Err(e), None) => Some(format!(
+            "the recorder could not finish recording.mcap: {e:#}"
+        )),
         _ => None,
     };
     let mut services = BTreeMap::new();
@@ -141,9 +143,9 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
     }
     let a = &rec.assembler;
     // A diverged run ends at its divergence: the ticks to it are all there were.
-    let planned = a
-        .diverged_at_s
-        .map_or(start.ticks, |t| ((t / DT).round() as u64 + 1).min(start.ticks));
+    let planned = a.diverged_at_s.map_or(start.ticks, |t| {
+        ((t / DT).round() as u64 + 1).min(start.ticks)
+    });
     let summary = RunSummary {
         scenario: scenario.name.clone(),
         controller: scenario.controller.kind.as_str().to_string(),

@@ -10,8 +10,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::messages::ServiceKind;
 use crate::fmt::num;
+use crate::messages::ServiceKind;
 use crate::DT;
 
 /// What a fault does.
@@ -197,8 +197,11 @@ impl std::fmt::Display for FaultSpec {
         // how a fault is named in every message.
         let at = num(self.at_s);
         write!(f, "{}:{}@{at}s", self.service, self.action.name())?;
-        if let Some(d) = self.duration_s {
-            write!(f, "+{}ms", num((d * 1e3 * 1e6).round() / 1e6))?;
+        match self.duration_s {
+            // In ms, 1e300 s would not even be finite.
+            Some(d) if d >= 1e9 => write!(f, "+{}s", num(d))?,
+            Some(d) => write!(f, "+{}ms", num((d * 1e3 * 1e6).round() / 1e6))?,
+            None => {}
         }
         if let Some(l) = self.late_s {
             write!(f, ":{}us", num((l * 1e6 * 1e3).round() / 1e3))?;
@@ -242,7 +245,10 @@ impl FaultSpec {
                 return Err(format!("`{}` needs a duration (+DURATION)", a.name()))
             }
             (_, Some(d)) if !(d.is_finite() && d >= DT) => {
-                return Err(format!("the duration {} s is shorter than one tick", num(d)))
+                return Err(format!(
+                    "the duration {} s is shorter than one tick",
+                    num(d)
+                ))
             }
             _ => {}
         }
@@ -397,7 +403,10 @@ mod tests {
 
     #[test]
     fn a_duration_past_the_end_lasts_to_the_end() {
-        let f = p("controller:stop@1s+1e300s").unwrap().resolve(5.0).unwrap();
+        let f = p("controller:stop@1s+1e300s")
+            .unwrap()
+            .resolve(5.0)
+            .unwrap();
         assert_eq!((f.at_tick, f.until_tick), (1000, 5000));
         assert_eq!(f.duration_s, Some(4.0));
         let f = p("controller:silent@1s+2s").unwrap().resolve(5.0).unwrap();
@@ -407,12 +416,12 @@ mod tests {
     #[test]
     fn overlapping_faults_of_one_action_and_service_are_refused() {
         let specs = |v: &[&str]| v.iter().map(|s| p(s).unwrap()).collect::<Vec<_>>();
-        let e = resolve_all(
-            &specs(&["plant:stop@1s+500ms", "plant:stop@1.2s+1s"]),
-            5.0,
-        )
-        .unwrap_err();
-        assert!(e.contains("overlap") && e.contains("plant:stop@1.2s"), "{e}");
+        let e =
+            resolve_all(&specs(&["plant:stop@1s+500ms", "plant:stop@1.2s+1s"]), 5.0).unwrap_err();
+        assert!(
+            e.contains("overlap") && e.contains("plant:stop@1.2s"),
+            "{e}"
+        );
         // One after the other, on two services, or two actions: fine.
         for ok in [
             &["plant:stop@1s+200ms", "plant:stop@1.2s+1s"][..],

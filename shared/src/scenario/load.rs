@@ -3,9 +3,9 @@
 use std::path::Path;
 
 use super::error::ScenarioError;
-use crate::fs_bounded::{read_to_string_bounded, BoundedErrorKind, SMALL};
 use super::schema::Scenario;
 use super::validate::validate;
+use crate::fs_bounded::{read_to_string_bounded, BoundedErrorKind, SMALL};
 
 /// The scenarios of `deploy/scenarios/`, built into the binary so that `--scenario paper`
 /// works from any directory.

@@ -16,7 +16,10 @@ pub(super) fn fail(key: &str, message: impl Into<String>) -> Check {
 pub(super) fn within(key: &str, v: &[f64], lo: f64, hi: f64, what: &str) -> Check {
     for (i, x) in v.iter().enumerate() {
         if !x.is_finite() {
-            return fail(key, entry(v, i, format!("{} is not a finite number", num(*x))));
+            return fail(
+                key,
+                entry(v, i, format!("{} is not a finite number", num(*x))),
+            );
         }
         if !(lo <= *x && *x <= hi) {
             return fail(key, entry(v, i, format!("{}: expected {what}", num(*x))));

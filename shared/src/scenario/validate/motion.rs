@@ -152,7 +152,10 @@ fn fixed_time(section: &str, v: [&[f64; 6]; 6], alpha: f64, gamma: f64) -> Check
     if !(alpha > 1.0 && alpha <= 10.0) {
         return fail(
             &format!("{section}.alpha"),
-            format!("{}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)", num(alpha)),
+            format!(
+                "{}: expected 1 < alpha <= 10 (alpha > 1: Lemma 1)",
+                num(alpha)
+            ),
         );
     }
     if !(gamma > 0.0 && gamma < 1.0) {
@@ -252,7 +255,10 @@ fn pose(key: &str, eta: &[f64; 6]) -> Check {
     )?;
     let [phi, theta, psi] = [eta[3], eta[4], eta[5]];
     if !(phi.abs() <= PI) {
-        return fail(key, format!("entry 3 (phi) {}: expected |phi| <= pi", num(phi)));
+        return fail(
+            key,
+            format!("entry 3 (phi) {}: expected |phi| <= pi", num(phi)),
+        );
     }
     if !(theta.abs() < FRAC_PI_2 && theta.cos() >= GIMBAL_EPS) {
         return fail(
@@ -264,7 +270,10 @@ fn pose(key: &str, eta: &[f64; 6]) -> Check {
         );
     }
     if !(psi.abs() <= TAU) {
-        return fail(key, format!("entry 5 (psi) {}: expected |psi| <= 2 pi", num(psi)));
+        return fail(
+            key,
+            format!("entry 5 (psi) {}: expected |psi| <= 2 pi", num(psi)),
+        );
     }
     Ok(())
 }

@@ -107,7 +107,10 @@ pub(super) fn bridge(b: &BridgeSection) -> Check {
     if !(r.rate > 0.0 && r.rate <= 1000.0) {
         return fail(
             "bridge.ros2.rate",
-            format!("{}: expected above 0 and at most 1000 Hz", crate::fmt::num(r.rate)),
+            format!(
+                "{}: expected above 0 and at most 1000 Hz",
+                crate::fmt::num(r.rate)
+            ),
         );
     }
     within(
