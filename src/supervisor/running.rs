@@ -183,8 +183,10 @@ impl Running<'_> {
             if due.is_empty() && self.kids.iter().filter(ticking).all(|k| k.exit.is_some()) {
                 return Ending::Completed;
             }
-            // The recorder has written the run: the others are on their way out.
+            // The recorder has written the run: the others are on their way out. (Not
+            // while a restart is due: a recorder that a `term` ended also exits 0.)
             if run_over
+                && due.is_empty()
                 && self
                     .kids
                     .iter()
