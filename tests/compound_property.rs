@@ -10,7 +10,6 @@
 
 mod common;
 
-use std::path::Path;
 use std::time::{Duration, Instant};
 
 use common::invariants;
@@ -117,9 +116,9 @@ fn set(rng: &mut Rng, seconds: f64, lockstep: bool) -> Vec<F> {
                 .iter()
                 .chain(std::iter::once(&f))
                 .any(|g| g.key.0 == "disturbance" && matches!(g.key.1.as_str(), "kill" | "term"));
-        // Nor a plant killed while a restarted recorder catches up: the plant's history,
-        // the only copy of the rows the recorder has not yet taken (up to its 1024 ticks
-        // of lead), dies with it. The loss is named (the realtime draw holds it to that);
+        // Nor a plant and the recorder killed within 2 s of each other: the plant's
+        // history, the only copy of the rows the recorder has not yet taken (up to its
+        // 1024 ticks of lead), dies with it. The loss is named (the realtime draw holds it to that);
         // lockstep does not hide it.
         let lethal =
             |g: &F, who: &str| g.key.0 == who && matches!(g.key.1.as_str(), "kill" | "term");
@@ -128,38 +127,15 @@ fn set(rng: &mut Rng, seconds: f64, lockstep: bool) -> Vec<F> {
             || (lockstep
                 && all.iter().any(|r| {
                     lethal(r, "recorder")
-                        && all.iter().any(|p| {
-                            lethal(p, "plant")
-                                && p.window.0 >= r.window.0
-                                && p.window.0 < r.window.0 + 2000
-                        })
+                        && all
+                            .iter()
+                            .any(|p| lethal(p, "plant") && p.window.0.abs_diff(r.window.0) < 2000)
                 }));
         if !clash && !unpromised {
             out.push(f);
         }
     }
     out
-}
-
-fn args<'a>(v: &'a str, clock: &'a str, seconds: &'a str, faults: &'a [F]) -> Vec<&'a str> {
-    let mut a = vec![
-        "run",
-        "--no-bridge",
-        "--clock",
-        clock,
-        "--duration",
-        seconds,
-        "--vehicle",
-        v,
-    ];
-    for f in faults {
-        a.extend(["--fault", f.spec.as_str()]);
-    }
-    a
-}
-
-fn same_file(a: &Path, b: &Path) -> bool {
-    std::fs::read(a).ok() == std::fs::read(b).ok()
 }
 
 fn budget() -> Duration {
@@ -198,7 +174,7 @@ fn property(clock: &str) {
         eprintln!("{what}");
         let v = vehicle(&format!("prop{}{runs}", &clock[..1]));
         let dir = tmp(&format!("prop-{clock}-{runs}"));
-        let out = output_in(&dir, &args(&v, clock, seconds, &faults));
+        let out = output_in(&dir, &strs(&run_args(&v, clock, seconds, &specs)));
         let err = stderr_of(&out);
         assert!(!err.contains("panicked"), "{what}: {err}");
         assert!(

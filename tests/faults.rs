@@ -10,29 +10,6 @@ use std::time::{Duration, Instant};
 
 use common::*;
 
-fn strs(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
-}
-
-fn run_args(v: &str, clock: &str, seconds: &str, faults: &[&str]) -> Vec<String> {
-    let mut a: Vec<String> = [
-        "run",
-        "--no-bridge",
-        "--clock",
-        clock,
-        "--duration",
-        seconds,
-        "--vehicle",
-        v,
-    ]
-    .map(String::from)
-    .to_vec();
-    for f in faults {
-        a.extend(["--fault".to_string(), f.to_string()]);
-    }
-    a
-}
-
 fn sim(dir: &Path, seconds: &str, faults: &[&str]) {
     let mut a = vec!["sim", "--duration", seconds, "--record", "csv"];
     for f in faults {
@@ -68,10 +45,6 @@ fn status(dir: &Path) -> Vec<(u64, u32, i64)> {
             )
         })
         .collect()
-}
-
-fn same_file(a: &Path, b: &Path) -> bool {
-    std::fs::read(a).unwrap() == std::fs::read(b).unwrap()
 }
 
 /// In lockstep no wall time passes for the vehicle while a service is down: a SIGKILL of

@@ -76,7 +76,8 @@ fn auv() -> Result<Command> {
     Ok(c)
 }
 
-/// Run `auv args... --out dir`; the wall time of the whole command.
+/// Run `auv args... --out dir`; the wall time of the whole command (a degraded run, exit
+/// 4, counts: see below).
 fn run_auv(args: &[String], dir: &Path) -> Result<f64> {
     let _ = std::fs::remove_dir_all(dir);
     let t0 = Instant::now();
@@ -87,7 +88,10 @@ fn run_auv(args: &[String], dir: &Path) -> Result<f64> {
         .output()
         .context("cannot start auv run")?;
     let wall = t0.elapsed().as_secs_f64();
-    if !o.status.success() {
+    // Exit 4: the run completed, but the host held the plant without a command on more
+    // than 1% of its ticks. That is a measure (the stale-command row shows it), not a
+    // failure of the run.
+    if !o.status.success() && o.status.code() != Some(crate::supervisor::EXIT_DEGRADED as i32) {
         let err = String::from_utf8_lossy(&o.stderr);
         let tail: Vec<&str> = err.lines().rev().take(3).collect();
         anyhow::bail!(

@@ -23,7 +23,7 @@ pub enum Refusal {
     Never,
     /// `max_restarts` within `window_s` used up.
     Exhausted { max: u32, window_s: f64 },
-    /// The run's planned time is over: there is nothing to rejoin.
+    /// The plant has ended the run: there is nothing to rejoin.
     RunOver,
 }
 
@@ -35,7 +35,9 @@ impl std::fmt::Display for Refusal {
                 f,
                 "its restart budget is used up ({max} restarts within {window_s} s)"
             ),
-            Refusal::RunOver => write!(f, "the run's planned time is over"),
+            Refusal::RunOver => {
+                write!(f, "the plant has ended the run: there is nothing to rejoin")
+            }
         }
     }
 }

@@ -13,6 +13,17 @@ pub fn row_ticks(dir: &Path) -> Vec<u64> {
         .collect()
 }
 
+/// A JSON list of `[from, to)` ranges (absent: none).
+fn ranges(v: &serde_json::Value) -> Vec<[u64; 2]> {
+    v.as_array()
+        .map(|a| {
+            a.iter()
+                .map(|r| [r[0].as_u64().unwrap(), r[1].as_u64().unwrap()])
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 /// Half-open ranges of `0..planned` missing from `ticks`.
 pub fn missing(ticks: &[u64], planned: u64) -> Vec<[u64; 2]> {
     let have: BTreeSet<u64> = ticks.iter().copied().collect();
@@ -43,14 +54,7 @@ pub fn check(dir: &Path, planned: u64, code: Option<i32>, what: &str) -> Vec<[u6
         assert_eq!(expected, planned, "{what}: planned_ticks");
     }
     let lost = missing(&ticks, expected);
-    let named: Vec<[u64; 2]> = sum["lost"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .map(|r| [r[0].as_u64().unwrap(), r[1].as_u64().unwrap()])
-                .collect()
-        })
-        .unwrap_or_default();
+    let named = ranges(&sum["lost"]);
     assert_eq!(named, lost, "{what}: summary.json names the loss exactly");
     let unique: BTreeSet<u64> = ticks.iter().copied().collect();
     let repeated = (ticks.len() - unique.len()) as u64;
@@ -70,14 +74,7 @@ pub fn check(dir: &Path, planned: u64, code: Option<i32>, what: &str) -> Vec<[u6
     if dir.join("faults.json").exists() {
         let text = std::fs::read_to_string(dir.join("faults.json")).unwrap();
         let f: serde_json::Value = serde_json::from_str(&text).unwrap();
-        let in_faults: Vec<[u64; 2]> = f["lost"]
-            .as_array()
-            .map(|a| {
-                a.iter()
-                    .map(|r| [r[0].as_u64().unwrap(), r[1].as_u64().unwrap()])
-                    .collect()
-            })
-            .unwrap_or_default();
+        let in_faults = ranges(&f["lost"]);
         assert_eq!(in_faults, lost, "{what}: faults.json names the loss");
     }
     match code {

@@ -181,3 +181,36 @@ static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 pub fn serial() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
+
+/// `&str`s of `v`.
+pub fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// `auv run` of `v` without the bridge, on `clock`, for `seconds`, with `faults`.
+pub fn run_args(v: &str, clock: &str, seconds: &str, faults: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "run",
+        "--no-bridge",
+        "--clock",
+        clock,
+        "--duration",
+        seconds,
+        "--vehicle",
+        v,
+    ]
+    .map(String::from)
+    .to_vec();
+    for f in faults {
+        a.extend(["--fault".to_string(), f.to_string()]);
+    }
+    a
+}
+
+/// Whether two files hold the same bytes (a file that cannot be read differs).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::read(a), std::fs::read(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
