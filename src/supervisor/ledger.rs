@@ -3,9 +3,9 @@
 //! streamed (a run can be hours long), from the file itself: no count kept by a process
 //! that may have died is trusted for it.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 
+use auv_shared::fs_bounded::{lines_bounded, CSV_LINE};
 use auv_shared::DT;
 
 /// The ticks of a run found in its `trajectory.csv`.
@@ -52,39 +52,14 @@ pub fn describe(lost: &[[u64; 2]], planned: u64) -> String {
         .join(", ")
 }
 
-/// The longest line read whole (a row is a few hundred bytes; what is longer is not a row).
-const MAX_LINE: u64 = 1 << 16;
-
-/// `path` against a run of `planned` ticks. A file that cannot be read has lost every tick.
+/// `path` against a run of `planned` ticks. A file that cannot be read has lost every tick;
+/// reading ends at a line cut by a kill (no newline) or one too long to be a row.
 pub fn scan(path: &Path, planned: u64) -> Ledger {
     let mut seen = vec![0u64; planned.div_ceil(64) as usize];
     let mut repeated = 0u64;
-    if let Ok(f) = std::fs::File::open(path) {
-        let mut r = BufReader::new(f);
-        let mut line = Vec::new();
-        let mut first = true;
-        loop {
-            line.clear();
-            match std::io::Read::take(&mut r, MAX_LINE).read_until(b'\n', &mut line) {
-                Ok(0) | Err(_) => break,
-                Ok(_) => {}
-            }
-            // A line cut by a kill (no newline) is not a row.
-            if line.last() != Some(&b'\n') {
-                if line.len() as u64 >= MAX_LINE {
-                    // Skip the rest of an over-long line.
-                    let mut sink = Vec::new();
-                    if r.read_until(b'\n', &mut sink).is_err() {
-                        break;
-                    }
-                    continue;
-                }
-                break;
-            }
-            if std::mem::take(&mut first) {
-                continue;
-            }
-            let Some(k) = tick_of_row(&line) else {
+    if let Ok(lines) = lines_bounded(path, CSV_LINE) {
+        for line in lines.map_while(Result::ok).take_while(|l| l.ended).skip(1) {
+            let Some(k) = tick_of_row(&line.text) else {
                 continue;
             };
             if k >= planned {
@@ -123,9 +98,8 @@ pub fn scan(path: &Path, planned: u64) -> Ledger {
 }
 
 /// The tick of a row: its first field is `t = k * DT`.
-fn tick_of_row(line: &[u8]) -> Option<u64> {
-    let field = line.split(|b| *b == b',').next()?;
-    let t: f64 = std::str::from_utf8(field).ok()?.trim().parse().ok()?;
+fn tick_of_row(line: &str) -> Option<u64> {
+    let t: f64 = line.split(',').next()?.trim().parse().ok()?;
     let k = (t / DT).round();
     (t.is_finite() && k >= 0.0 && (k * DT - t).abs() < 0.25 * DT).then_some(k as u64)
 }
