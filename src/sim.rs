@@ -273,5 +273,7 @@ pub fn summary(sim: &Simulation, outcome: &Outcome) -> RunSummary {
         planned_ticks: None,
         lost: Vec::new(),
         repeated: 0,
+        exit_status: None,
+        exit_reason: None,
     }
 }

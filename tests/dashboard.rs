@@ -87,6 +87,10 @@ fn every_page_gets_the_recorded_states() {
     let rows = csv_lines(&dir.join("trajectory.csv"));
     for (i, s) in states.iter().enumerate() {
         assert!(ended[i], "page {i} saw the run's last state");
+        // From the run's start: a dashboard started before the run connects within
+        // 250 ms of the bridge's listen (Zenoh's own retry took up to 3 s of the run).
+        let first = *s.keys().next().unwrap();
+        assert!(first < 500, "page {i}: the first state is tick {first}");
         assert!(
             s.len() >= 100,
             "page {i}: only {} states of a 5 s run",
@@ -128,6 +132,49 @@ fn every_page_gets_the_recorded_states() {
             .unwrap()
             > 0
     );
+    // Then the run so far: the plotted series from the start, the recorded states (as
+    // f32) at their ticks, about 50 Hz.
+    let history = late
+        .until(T, "the history", |f| {
+            (f["type"] == "history").then(|| f.clone())
+        })
+        .clone();
+    assert_eq!(history["vehicle"], v.as_str());
+    let run_ = &history["run"];
+    let ticks: Vec<u64> = run_["state"]["tick"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_u64().unwrap())
+        .collect();
+    assert!(ticks[0] < 500, "the history starts at tick {}", ticks[0]);
+    assert!(ticks.len() >= 200, "{} states in the history", ticks.len());
+    assert!(ticks.windows(2).all(|w| w[1] > w[0]), "in order, once each");
+    for (j, tick) in ticks.iter().enumerate() {
+        if *tick as usize >= rows.len() {
+            continue;
+        }
+        let row: Vec<f64> = rows[*tick as usize]
+            .split(',')
+            .skip(1)
+            .take(6)
+            .map(|f| f.parse().unwrap())
+            .collect();
+        for (k, want) in row.iter().enumerate() {
+            let got = run_["state"]["v"][k][j].as_f64().unwrap();
+            assert!(
+                (got - want).abs() <= 1e-6 * want.abs().max(1.0),
+                "tick {tick} eta[{k}]: {got} vs {want}"
+            );
+        }
+    }
+    for part in ["e", "tau"] {
+        assert!(
+            run_[part]["tick"].as_array().unwrap().len() >= 200,
+            "{part}: {}",
+            run_[part]["tick"]
+        );
+    }
     let _ = dash.kill();
     let _ = dash.wait();
     let _ = std::fs::remove_dir_all(&dir);

@@ -344,8 +344,306 @@ async fn a_null_field_stops_no_vehicle_from_updating() {
         )
         .await
         .unwrap();
-    assert!(row.as_str().is_some_and(|t| t.contains("? Hz")), "{row}");
+    // (Its p99 lateness: a service not alive shows no rate.)
+    assert!(row.as_str().is_some_and(|t| t.contains("? us")), "{row}");
     assert!(sent > 0);
+    c.close().await.unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// What the plots of the selected vehicle hold: the first and last time of the pose plot,
+/// its points, the card's and the header's words, the services' states.
+const PLOTS: &str = r#"
+const p = window.auvPlots && window.auvPlots.dof && window.auvPlots.dof[0];
+const t = p ? p.data[0] : [];
+const c = document.querySelector('[data-vehicle="' + arguments[0] + '"]');
+return {
+  first: t.length ? t[0] : null,
+  last: t.length ? t[t.length - 1] : null,
+  points: t.length,
+  errors: window.auvPlots.epos ? window.auvPlots.epos.data[0].length : 0,
+  force: window.auvPlots.force ? window.auvPlots.force.data[0].length : 0,
+  card: c ? c.textContent : null,
+  title: document.getElementById('vtitle').textContent,
+  zenoh: document.getElementById('zenoh').textContent,
+  zenohClass: document.getElementById('zenoh').className,
+  services: c ? Object.fromEntries([...c.querySelectorAll('.svc')].map(e => [e.dataset.service, e.className])) : {},
+  rows: [...document.querySelectorAll('#services tbody tr')].map(r => r.textContent),
+};"#;
+
+async fn plots_until(c: &Client, vehicle: &str, what: &str, f: impl Fn(&Value) -> bool) -> Value {
+    let t0 = Instant::now();
+    loop {
+        let p = c.execute(PLOTS, vec![json!(vehicle)]).await.unwrap();
+        if f(&p) {
+            return p;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the page never showed {what}: {p}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// A page opened 4 s into a run draws the run from its start (the dashboard's history),
+/// not from when it connected; a page opened after the run draws the whole run, says "run
+/// finished" and its services finished, not DEAD, and Zenoh's absence is no red alarm.
+#[tokio::test(flavor = "current_thread")]
+async fn a_page_opened_late_or_after_the_run_shows_the_run_from_its_start() {
+    if !browser_present() {
+        return;
+    }
+    let _serial = serial();
+    let (v, dir, port, http) = (vehicle("dlate"), tmp("dlate"), free_port(), free_port());
+    std::fs::create_dir_all(&dir).unwrap();
+    let _dash = page::dashboard(http, &["--connect", &endpoint(port)], &dir.join("dash.log"));
+    let run = auv()
+        .args([
+            "run",
+            "--clock",
+            "realtime",
+            "--duration",
+            "7",
+            "--vehicle",
+            &v,
+        ])
+        .args(["--zenoh-listen", &endpoint(port), "--out"])
+        .arg(dir.join("run"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_lines(
+        &dir.join("run").join("trajectory.csv"),
+        4000,
+        Duration::from_secs(30),
+    );
+    let (_driver, c) = webdriver(&dir.join("chromium")).await;
+    c.goto(&format!("http://127.0.0.1:{http}/")).await.unwrap();
+    let mid = plots_until(&c, &v, "the run so far", |p| {
+        p["points"].as_u64() > Some(100) && p["last"].as_f64() > Some(3.5)
+    })
+    .await;
+    eprintln!("page opened at t = 4 s: {mid}");
+    // From the start: the dashboard connected to the bridge within 250 ms of its listen.
+    assert!(mid["first"].as_f64().unwrap() < 0.5, "{mid}");
+    // About 50 Hz from there: not just the samples since the page connected.
+    assert!(mid["points"].as_u64().unwrap() > 150, "{mid}");
+    assert!(
+        mid["errors"].as_u64().unwrap() > 150 && mid["force"].as_u64().unwrap() > 150,
+        "{mid}"
+    );
+    let out = run.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A page opened after the run.
+    c.goto(&format!("http://127.0.0.1:{http}/")).await.unwrap();
+    let end = plots_until(&c, &v, "the finished run", |p| {
+        p["last"].as_f64() > Some(6.9)
+            && p["card"]
+                .as_str()
+                .is_some_and(|t| t.contains("run finished"))
+            && p["zenoh"]
+                .as_str()
+                .is_some_and(|t| t.contains("run finished"))
+    })
+    .await;
+    eprintln!("page opened after the run: {end}");
+    assert!(end["first"].as_f64().unwrap() < 0.5, "{end}");
+    assert!(end["points"].as_u64().unwrap() > 300, "{end}");
+    assert!(
+        end["card"].as_str().unwrap().contains("ended at t = 7."),
+        "{end}"
+    );
+    assert!(
+        end["title"].as_str().unwrap().contains("run finished"),
+        "{end}"
+    );
+    assert!(
+        !end["zenohClass"].as_str().unwrap().contains("bad"),
+        "{end}"
+    );
+    for s in ["plant", "controller", "disturbance", "recorder", "bridge"] {
+        assert!(
+            end["services"][s]
+                .as_str()
+                .is_some_and(|c| c.contains("finished")),
+            "{s}: {end}"
+        );
+    }
+    assert!(
+        end["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| !r.as_str().unwrap().contains("DEAD")),
+        "{end}"
+    );
+    let png = c.screenshot().await.unwrap();
+    std::fs::write(dir.join("finished.png"), &png).unwrap();
+    if let Ok(path) = std::env::var("AUV_SCREENSHOT_FINISHED") {
+        std::fs::write(&path, &png).unwrap();
+        eprintln!("screenshot: {path}");
+    }
+    c.close().await.unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Tick labels as precise as their range: phi within 1 mrad of 0.4 reads 0.4000, 0.4002,
+/// ..., never "0.4, 0.4, 0.4"; the log error axis labels powers of ten and never "0"; each
+/// y axis names its unit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn axis_labels_differ_on_a_1_mrad_range() {
+    if !browser_present() {
+        return;
+    }
+    use auv_bridge::envelope::{encode, Envelope, Payload, FORMAT_VERSION};
+    use auv_bridge::zenoh::Wait;
+    let (port, http, dir) = (free_port(), free_port(), tmp("daxes"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let v = vehicle("axes");
+    let env = |tick: u64, payload: Payload| {
+        encode(&Envelope {
+            format_version: FORMAT_VERSION,
+            vehicle_id: v.clone(),
+            run_id: 1,
+            tick,
+            timestamp_ns: tick,
+            payload,
+        })
+    };
+    let peer = page::peer(port);
+    let _dash = page::dashboard(http, &["--connect", &endpoint(port)], &dir.join("dash.log"));
+    let (_driver, c) = webdriver(&dir.join("chromium")).await;
+    c.goto(&format!("http://127.0.0.1:{http}/")).await.unwrap();
+    let put = |topic: &str, bytes: Vec<u8>| {
+        let _ = peer.put(format!("auv/{v}/{topic}"), bytes).wait();
+    };
+    let t0 = Instant::now();
+    let mut tick = 0u64;
+    let labels = loop {
+        for _ in 0..5 {
+            tick += 20;
+            let w = tick as f64 * 1e-3;
+            // phi: 0.4 rad +- 0.5 mrad; the error from 1e-6 to 1e-2 m.
+            let phi = 0.4 + 5e-4 * (w * 3.0).sin();
+            let e = 1e-6 * 10f64.powf(4.0 * (0.5 + 0.5 * (w * 2.0).sin()));
+            put(
+                "telemetry",
+                env(
+                    tick,
+                    Payload::Telemetry {
+                        eta_ref: [0.0, 0.0, 0.0, 0.4, 0.0, 0.0],
+                        e: [e, e / 2.0, e / 3.0, 1e-4, 1e-4, 1e-4],
+                        s: [0.0; 6],
+                        s_pid: [0.0; 6],
+                        u_r: [0.0; 6],
+                        saturated: false,
+                    },
+                ),
+            );
+            put(
+                "state",
+                env(
+                    tick,
+                    Payload::State {
+                        eta: [w * 0.1, 0.0, 1.0, phi, 0.0, 0.0],
+                        nu: [0.0; 6],
+                        status: 0,
+                        input_status: 0,
+                        source_ns: 0,
+                    },
+                ),
+            );
+            put(
+                "command",
+                env(
+                    tick,
+                    Payload::Command {
+                        tau: [10.0, 0.0, 0.0, 0.1, 0.0, 0.0],
+                        status: 0,
+                    },
+                ),
+            );
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let l = c
+            .execute(
+                "const a = window.auvAxes || {}; return {phi: a.phi || [], err: a['e.position'] || [], top: a.top || null}",
+                vec![],
+            )
+            .await
+            .unwrap();
+        if l["phi"].as_array().is_some_and(|a| a.len() >= 3)
+            && l["err"]
+                .as_array()
+                .is_some_and(|a| a.iter().any(|x| x != ""))
+            && tick >= 3000
+        {
+            break l;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "no axis labels: {l}"
+        );
+    };
+    eprintln!("axis labels: {labels}");
+    let phi: Vec<&str> = labels["phi"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    let distinct: std::collections::BTreeSet<&str> = phi.iter().copied().collect();
+    assert_eq!(distinct.len(), phi.len(), "labels repeat: {phi:?}");
+    assert!(
+        phi.iter()
+            .all(|l| l.starts_with("0.40") || l.starts_with("0.39")),
+        "{phi:?}"
+    );
+    let err: Vec<&str> = labels["err"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert!(!err.contains(&"0"), "{err:?}");
+    assert!(
+        err.iter()
+            .all(|l| l.is_empty() || l.starts_with("1e-") || *l == "1"),
+        "{err:?}"
+    );
+    // The views have their axes.
+    assert!(
+        labels["top"]["h"].as_array().is_some_and(|a| !a.is_empty()),
+        "{labels}"
+    );
+    // Each axis its unit (uPlot draws the labels on its canvas: they are read from the
+    // plots' axes).
+    let text = c
+        .execute(
+            "return Object.values(window.auvPlots).flat().flatMap(p => p.axes.map(a => a.label)).join('|')",
+            vec![],
+        )
+        .await
+        .unwrap();
+    let text = text.as_str().unwrap();
+    for unit in [
+        "phi [rad]",
+        "x [m]",
+        "|e| [m]",
+        "|e| [rad]",
+        "force [N]",
+        "moment [N m]",
+        "t [s]",
+    ] {
+        assert!(text.contains(unit), "{unit}: {text}");
+    }
     c.close().await.unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -306,6 +306,25 @@ fn an_unplanned_death_is_restarted_and_fails_the_run() {
     let r = faults_json(&dir);
     assert_eq!(r["faults"][0]["action"], "died");
     assert_eq!(r["faults"][0]["planned"], false);
+    // The restarted controller counts its own misses, not the second of run before it
+    // existed (before: every tick from 0 to its first, over 1000); the outage is the
+    // fault report's `restarted_after_ms`.
+    let s = summary(&dir);
+    let misses = s["services"]["controller"]["deadline_misses"]
+        .as_u64()
+        .unwrap();
+    assert!(misses < 500, "{misses} misses: {}", s["services"]);
+    assert!(
+        r["faults"][0]["restarted_after_ms"].as_f64().is_some(),
+        "{r}"
+    );
+    assert_eq!(s["exit_status"], 3, "{s}");
+    assert!(
+        s["exit_reason"]
+            .as_str()
+            .is_some_and(|w| w.contains("which no fault injected")),
+        "{s}"
+    );
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);
 }

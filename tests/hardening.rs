@@ -262,6 +262,26 @@ fn a_stalled_controller_is_reported_and_can_fail_the_run() {
         "{}",
         stderr_of(&out)
     );
+    // summary.json says how the run ended, and `auv compare` shows it, not "ok".
+    assert_eq!(s["exit_status"], 0, "{s}");
+    let s2 = summary(&dir2);
+    assert_eq!(s2["exit_status"], 4, "{s2}");
+    assert!(
+        s2["exit_reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("no admitted command on")),
+        "{s2}"
+    );
+    let cmp = auv().arg("compare").arg(&dir).arg(&dir2).output().unwrap();
+    let text = String::from_utf8_lossy(&cmp.stdout);
+    let row = text
+        .lines()
+        .find(|l| l.starts_with("status"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        row.contains(" ok") && row.contains("exit 4: no command over the limit"),
+        "{row}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&dir2);
 }

@@ -332,9 +332,12 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
             } else {
                 0.0
             };
+            // A rate needs two heartbeats: the first of a service is only the baseline
+            // (sent with the next), never a "0 Hz" nobody measured.
+            let first = !last_health.contains_key(&hb.service);
             let due = opts.rates.health > 0.0
                 && now.duration_since(sent_at).as_secs_f64() >= 1.0 / opts.rates.health;
-            if due || hb.phase == phase::FINAL {
+            if (due && !first) || hb.phase == phase::FINAL {
                 let p = Payload::Health {
                     service: kind.name().to_string(),
                     phase: hb.phase,
@@ -354,7 +357,7 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
                     },
                 );
                 last_health.insert(hb.service, (now, hb.ticks, now));
-            } else if !last_health.contains_key(&hb.service) {
+            } else if first {
                 last_health.insert(hb.service, (sent_at, hb.ticks, now));
             }
             if hb.phase == phase::FINAL {

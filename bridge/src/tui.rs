@@ -44,9 +44,13 @@ struct View {
     e: [f64; 6],
     tau: [f64; 6],
     health: BTreeMap<String, (u64, f64, u64, f64)>,
-    /// Services whose last heartbeat said they finished.
-    finished: BTreeMap<String, bool>,
+    /// The phase of each service's last heartbeat (ready, running, final).
+    phase: BTreeMap<String, u32>,
     alive: BTreeMap<String, bool>,
+    /// The plant's last state (FINAL) came: the run is over.
+    ended: bool,
+    /// Which of state, telemetry and command have come (before one, its columns are "-").
+    seen: [bool; 3],
     errors: VecDeque<(f64, f64, f64)>,
     samples: u64,
 }
@@ -62,14 +66,20 @@ impl View {
             Event::Sample { env, .. } => {
                 self.samples += 1;
                 match env.payload {
-                    Payload::State { eta, .. } => {
+                    Payload::State { eta, status, .. } => {
+                        if env.tick < self.tick {
+                            self.ended = false; // a new run
+                        }
                         self.tick = env.tick;
                         self.eta = eta;
+                        self.ended |= status & 1 != 0;
+                        self.seen[0] = true;
                     }
                     Payload::Telemetry { eta_ref, e, .. } => {
                         self.tel_tick = env.tick;
                         self.eta_ref = eta_ref;
                         self.e = e;
+                        self.seen[1] = true;
                         let t = env.tick as f64 * 1e-3;
                         let pos = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
                         let att = (e[3] * e[3] + e[4] * e[4] + e[5] * e[5]).sqrt();
@@ -82,7 +92,10 @@ impl View {
                             self.errors.pop_front();
                         }
                     }
-                    Payload::Command { tau, .. } => self.tau = tau,
+                    Payload::Command { tau, .. } => {
+                        self.tau = tau;
+                        self.seen[2] = true;
+                    }
                     Payload::Health {
                         service,
                         phase,
@@ -92,8 +105,7 @@ impl View {
                         ticks,
                         ..
                     } => {
-                        self.finished
-                            .insert(service.clone(), phase == auv_shared::messages::phase::FINAL);
+                        self.phase.insert(service.clone(), phase);
                         self.health.insert(
                             service,
                             (ticks, tick_rate_hz, deadline_misses, lateness_p99_us),
@@ -122,13 +134,16 @@ impl View {
             Constraint::Min(8),
         ])
         .areas(f.area());
+        let [state, tel, cmd] = self.seen;
+        let or_none = |seen: bool, text: String| if seen { text } else { format!("{:>10}", "-") };
         let rows = (0..6).map(|i| {
+            let unit = if i < 3 { "m" } else { "rad" };
             Row::new(vec![
-                DOF[i].to_string(),
-                format!("{:>10.4}", self.eta[i]),
-                format!("{:>10.4}", self.eta_ref[i]),
-                format!("{:>11.3e}", self.e[i]),
-                format!("{:>9.2}", self.tau[i]),
+                format!("{} [{unit}]", DOF[i]),
+                or_none(state, format!("{:>10.4}", self.eta[i])),
+                or_none(tel, format!("{:>10.4}", self.eta_ref[i])),
+                or_none(tel, format!("{:>11.3e}", self.e[i])),
+                or_none(cmd, format!("{:>9.2}", self.tau[i])),
             ])
         });
         let title = format!(
@@ -146,11 +161,11 @@ impl View {
             Table::new(
                 rows,
                 [
-                    Constraint::Length(6),
+                    Constraint::Length(12),
                     Constraint::Length(14),
                     Constraint::Length(16),
                     Constraint::Length(14),
-                    Constraint::Length(11),
+                    Constraint::Length(14),
                 ],
             )
             .header(
@@ -159,7 +174,7 @@ impl View {
                     format!("eta @{}", self.tick),
                     format!("eta_ref @{}", self.tel_tick),
                     format!("e @{}", self.tel_tick),
-                    "tau".to_string(),
+                    "tau [N, N m]".to_string(),
                 ])
                 .style(Style::default().fg(Color::Yellow)),
             )
@@ -170,27 +185,46 @@ impl View {
             .iter()
             .map(|s| {
                 let alive = self.alive.get(*s).copied().unwrap_or(false);
-                let finished = self.finished.get(*s).copied().unwrap_or(false);
-                let (ticks, rate, misses, p99) = self.health.get(*s).copied().unwrap_or_default();
+                // The bridge has no heartbeat of its own: it is finished with the run.
+                let phase = self.phase.get(*s).copied().unwrap_or(0);
+                let finished =
+                    phase == auv_shared::messages::phase::FINAL || (*s == "bridge" && self.ended);
+                // Waiting for the epoch: its 0 Hz is no rate.
+                let ready = phase == auv_shared::messages::phase::READY && *s != "bridge";
+                let health = self.health.get(*s).copied();
+                let (ticks, rate, misses, p99) = health.unwrap_or_default();
                 let (word, colour) = match (finished, alive) {
                     (true, _) => ("finished", Color::Gray),
+                    (false, true) if ready => ("ready", Color::Yellow),
                     (false, true) => ("alive", Color::Green),
                     (false, false) => ("DEAD", Color::Red),
                 };
-                Row::new(vec![
-                    s.to_string(),
-                    word.to_string(),
-                    format!("{ticks}"),
-                    // A finished service has no rate.
-                    if finished {
-                        "-".into()
-                    } else {
-                        format!("{rate:.0} Hz")
-                    },
-                    format!("{misses}"),
-                    format!("{p99:.1} us"),
-                ])
-                .style(Style::default().fg(colour))
+                // Before its first health sample a service has no numbers to show.
+                let cells = match health {
+                    None => vec!["-".to_string(); 4],
+                    Some(_) => vec![
+                        format!("{ticks}"),
+                        // A finished (or not yet started) service has no rate.
+                        if finished || ready {
+                            "-".into()
+                        } else {
+                            format!("{rate:.0} Hz")
+                        },
+                        // The bridge has no tick deadline: no misses, no lateness.
+                        if *s == "bridge" {
+                            "-".into()
+                        } else {
+                            format!("{misses}")
+                        },
+                        if *s == "bridge" {
+                            "-".into()
+                        } else {
+                            format!("{p99:.1} us")
+                        },
+                    ],
+                };
+                Row::new([s.to_string(), word.to_string()].into_iter().chain(cells))
+                    .style(Style::default().fg(colour))
             });
         f.render_widget(
             Table::new(
@@ -222,6 +256,11 @@ impl View {
             .map(|(t, _, a)| (*t, a.max(1e-9).log10()))
             .collect();
         let t1 = self.errors.back().map(|e| e.0).unwrap_or(0.0);
+        // The run's time only (not the seconds before it), and the decades the error
+        // spans (an error of 10 m was drawn off the top of a fixed 1e-7..10).
+        let t0 = (t1 - HISTORY_S).max(0.0);
+        let t1 = t1.max(t0 + 1.0);
+        let (lo, hi) = decades(pos.iter().chain(att.iter()).map(|p| p.1));
         let data = vec![
             Dataset::default()
                 .name("|e| position")
@@ -239,17 +278,49 @@ impl View {
         f.render_widget(
             Chart::new(data)
                 .block(Block::bordered().title(" tracking error, log10 (m, rad)  [q quits] "))
-                .x_axis(Axis::default().bounds([t1 - HISTORY_S, t1]).labels([
-                    Line::from(format!("{:.0}", t1 - HISTORY_S)),
+                .x_axis(Axis::default().bounds([t0, t1]).labels([
+                    Line::from(format!("{t0:.0}")),
                     Line::from(format!("{t1:.0} s")),
                 ]))
-                .y_axis(Axis::default().bounds([-7.0, 1.0]).labels([
-                    Line::from("1e-7"),
-                    Line::from("1e-3"),
-                    Line::from("10"),
-                ])),
+                .y_axis(
+                    Axis::default()
+                        .bounds([lo as f64, hi as f64])
+                        .labels([lo, (lo + hi) / 2, hi].map(|d| Line::from(power_of_ten(d)))),
+                ),
             bottom,
         );
+    }
+}
+
+/// The whole decades that hold `log10` values: at least two and an even number, within
+/// 1e-10..1e6.
+fn decades(logs: impl Iterator<Item = f64>) -> (i32, i32) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for l in logs.filter(|l| l.is_finite()) {
+        lo = lo.min(l);
+        hi = hi.max(l);
+    }
+    if !lo.is_finite() {
+        return (-3, 1);
+    }
+    let mut lo = (lo.floor() as i32).clamp(-9, 4);
+    let mut hi = (hi.ceil() as i32).clamp(lo + 2, 6);
+    // An even span: the middle label is a whole decade too.
+    if (hi - lo) % 2 == 1 {
+        if hi < 6 {
+            hi += 1;
+        } else {
+            lo -= 1;
+        }
+    }
+    (lo, hi)
+}
+
+fn power_of_ten(d: i32) -> String {
+    match d {
+        0 => "1".into(),
+        1 => "10".into(),
+        d => format!("1e{d}"),
     }
 }
 
@@ -330,6 +401,20 @@ mod tests {
     }
 
     #[test]
+    fn the_error_axis_spans_the_decades_of_the_error() {
+        assert_eq!(decades([0.7, -2.3].into_iter()), (-3, 1));
+        assert_eq!(decades([-6.5, -6.4].into_iter()), (-7, -5));
+        assert_eq!(decades(std::iter::empty()), (-3, 1));
+        assert_eq!(decades([f64::NAN, 9.0].into_iter()), (4, 6));
+        assert_eq!(
+            decades([-1.0, 1.07].into_iter()),
+            (-1, 3),
+            "even: 1e-1, 1e1, 1e3"
+        );
+        assert_eq!(power_of_ten(-3), "1e-3");
+    }
+
+    #[test]
     fn no_data_shows_no_numbers() {
         let s = screen(&View::default());
         assert!(s.contains("no data from rov9 yet (waiting 3 s"), "{s}");
@@ -378,6 +463,16 @@ mod tests {
         assert!(
             s.contains("eta @1200") && s.contains("eta_ref @1198"),
             "{s}"
+        );
+        // No command yet: no tau; every row names its unit.
+        let x = s.lines().find(|l| l.contains("x [m]")).unwrap();
+        assert!(x.trim_end_matches(['│', ' ']).ends_with('-'), "{x}");
+        assert!(s.contains("psi [rad]") && s.contains("tau [N, N m]"), "{s}");
+        // No health sample of the controller yet: no numbers in its row.
+        let controller = s.lines().find(|l| l.contains("controller")).unwrap();
+        assert!(
+            !controller.chars().any(|c| c.is_ascii_digit()),
+            "{controller}"
         );
         let plant = s.lines().find(|l| l.contains("plant")).unwrap();
         assert!(

@@ -64,12 +64,20 @@ pub fn ros2(file: Option<&Path>, connect: Option<&str>) -> Result<Config> {
     Ok(c)
 }
 
-/// A monitor's configuration. Without a file: a peer that listens nowhere and connects to
-/// `connect` (default the local bridge). With a file: the file, and `connect` if given.
+/// How a default monitor retries its connect: every 100 ms, at most 250 ms apart. Zenoh's
+/// own (1 s, doubling to 4 s) left a dashboard started before the run connected up to
+/// 3 s into it, and those seconds were never shown.
+pub const MONITOR_RETRY: &str =
+    "{ period_init_ms: 100, period_max_ms: 250, period_increase_factor: 1.5 }";
+
+/// A monitor's configuration. Without a file: a peer that listens nowhere, connects to
+/// `connect` (default the local bridge) and retries as [`MONITOR_RETRY`]. With a file:
+/// the file, and `connect` if given.
 pub fn monitor(file: Option<&Path>, connect: Option<&str>) -> Result<Config> {
     let mut c = load(file)?;
     if file.is_none() {
         set(&mut c, "listen/endpoints", "[]")?;
+        set(&mut c, "connect/retry", MONITOR_RETRY)?;
         set(
             &mut c,
             "connect/endpoints",
@@ -112,6 +120,8 @@ mod tests {
             m.get_json("listen/endpoints").unwrap().replace(' ', ""),
             "[]"
         );
+        let retry = m.get_json("connect/retry").unwrap().replace(' ', "");
+        assert!(retry.contains("\"period_max_ms\":250"), "{retry}");
         assert!(monitor(None, Some("not an endpoint")).is_err());
         let r = ros2(None, None).unwrap();
         assert_eq!(r.get_json("mode").unwrap(), "\"client\"");

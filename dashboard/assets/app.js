@@ -3,14 +3,18 @@
 "use strict";
 
 const DOF = ["x", "y", "z", "phi", "theta", "psi"];
+const UNIT = ["m", "m", "m", "rad", "rad", "rad"];
 const MAX_POINTS = 200000; // per series: an hour at 50 Hz
 const GONE_MS = 3000;      // no frame of a vehicle for this long: greyed
+const FINAL = 3;           // a heartbeat's phase: the service's loop has ended
 
 const fleet = {};          // id -> vehicle (the snapshot's, kept up to date)
 const data = {};           // id -> plotted series
 const lastFrame = {};      // id -> Date.now() of its latest frame
 let selected = null, zenohUp = false, bad = 0, drops = 0, linkUp = false;
 let dirtyList = true, dirtyPlots = true, frames = 0;
+// What each axis labels now (the browser test reads it): plot name -> labels.
+window.auvAxes = {};
 
 function series(id) {
   if (!data[id]) {
@@ -18,7 +22,10 @@ function series(id) {
       st: { t: [], eta: DOF.map(() => []), ref: DOF.map(() => []) },
       te: { t: [], e: DOF.map(() => []) },
       cm: { t: [], tau: DOF.map(() => []) },
-      ref: null, saturated: false, epos: [], eatt: [], lastTick: -1,
+      ref: null, saturated: false, epos: [], eatt: [],
+      // The bridge run the series are of, and the last tick of each (a tick the page
+      // has, from the history or the feed, is not drawn twice).
+      runId: null, last: { st: -1, te: -1, cm: -1 },
     };
   }
   return data[id];
@@ -44,15 +51,37 @@ function push(arr, v) { arr.push(v); if (arr.length > MAX_POINTS) arr.splice(0, 
 
 function rate(id) { const i = fleet[id] && fleet[id].info; return (i && num(i.tick_rate_hz)) || 1000; }
 
+const KEY = { state: "st", telemetry: "te", command: "cm" };
+
+function pushError(s, e) {
+  for (let i = 0; i < 6; i++) push(s.te.e[i], e[i] === null ? null : Math.max(Math.abs(e[i]), 1e-9));
+  const norm = (a) => (a.some((x) => x === null) ? null : Math.hypot(...a));
+  const ep = norm(e.slice(0, 3)), ea = norm(e.slice(3));
+  if (ep !== null) push(s.epos, ep);
+  if (ea !== null) push(s.eatt, ea);
+}
+
 function onSample(m) {
   const env = m.env, id = env.vehicle_id, kind = Object.keys(env.payload)[0], p = env.payload[kind];
   if (typeof id !== "string" || !p || typeof p !== "object") return;
   const v = vehicle(id), s = series(id), tick = num(env.tick) || 0, t = tick / rate(id);
   lastFrame[id] = Date.now();
   v.samples++;
+  const key = KEY[kind];
+  if (key) {
+    // The run id is the bridge's start time: an older bridge's sample is late; a newer
+    // one starts a new run if the tick goes back, else it is a restarted bridge.
+    const run = num(env.run_id) || 0;
+    if (s.runId !== null && run < s.runId) return;
+    if (s.runId !== null && run > s.runId) {
+      if (tick < s.last[key]) { delete data[id]; return onSample(m); }
+      s.runId = run;
+    }
+    if (s.runId === null) s.runId = run;
+    if (tick <= s.last[key]) return; // the page has it (the history overlaps the feed)
+    s.last[key] = tick;
+  }
   if (kind === "state") {
-    if (tick < s.lastTick) { delete data[id]; return onSample(m); } // a new run
-    s.lastTick = tick;
     v.tick = tick;
     if (p.status & 1) v.ended = true;
     if (p.input_status & 2) v.failsafe_states++;
@@ -66,12 +95,7 @@ function onSample(m) {
     s.ref = Array.isArray(p.eta_ref) ? DOF.map((_, i) => at(p.eta_ref, i)) : null;
     s.saturated = p.saturated === true;
     push(s.te.t, t);
-    const e = DOF.map((_, i) => at(p.e, i));
-    for (let i = 0; i < 6; i++) push(s.te.e[i], e[i] === null ? null : Math.max(Math.abs(e[i]), 1e-9));
-    const norm = (a) => (a.some((x) => x === null) ? null : Math.hypot(...a));
-    const ep = norm(e.slice(0, 3)), ea = norm(e.slice(3));
-    if (ep !== null) push(s.epos, ep);
-    if (ea !== null) push(s.eatt, ea);
+    pushError(s, DOF.map((_, i) => at(p.e, i)));
   } else if (kind === "command") {
     push(s.cm.t, t);
     for (let i = 0; i < 6; i++) push(s.cm.tau[i], at(p.tau, i));
@@ -80,6 +104,36 @@ function onSample(m) {
   } else if (kind === "info") {
     v.info = p; dirtyList = true;
   }
+  dirtyPlots = true;
+}
+
+// The run so far (the dashboard's history, sent on connect): the series start from it.
+function onHistory(m) {
+  const id = m.vehicle, r = m.run;
+  if (typeof id !== "string" || !r || typeof r !== "object") return;
+  vehicle(id);
+  delete data[id];
+  const s = series(id), hz = num(r.tick_rate_hz) || rate(id);
+  s.runId = num(r.run_id);
+  const part = (x) => {
+    const ticks = x && Array.isArray(x.tick) ? x.tick.map((k) => num(k) || 0) : [];
+    const col = (i) => {
+      const c = x && Array.isArray(x.v) && Array.isArray(x.v[i]) ? x.v[i] : [];
+      return ticks.map((_, j) => num(c[j]));
+    };
+    return { t: ticks.map((k) => k / hz), last: ticks.length ? ticks[ticks.length - 1] : -1, col };
+  };
+  const st = part(r.state), te = part(r.e), cm = part(r.tau);
+  s.st.t = st.t; s.last.st = st.last;
+  for (let i = 0; i < 6; i++) { s.st.eta[i] = st.col(i); s.st.ref[i] = st.col(6 + i); }
+  const n = st.t.length;
+  s.ref = n ? DOF.map((_, i) => s.st.ref[i][n - 1]) : null;
+  if (s.ref && s.ref.every((x) => x === null)) s.ref = null;
+  s.te.t = te.t; s.last.te = te.last;
+  const cols = DOF.map((_, i) => te.col(i));
+  for (let j = 0; j < te.t.length; j++) pushError(s, cols.map((c) => c[j]));
+  s.cm.t = cm.t; s.last.cm = cm.last;
+  for (let i = 0; i < 6; i++) s.cm.tau[i] = cm.col(i);
   dirtyPlots = true;
 }
 
@@ -102,6 +156,7 @@ function onFrame(m) {
     case "fresh": vehicle(m.vehicle).fresh = m.fresh; dirtyList = true; break;
     case "evicted": forget(m.vehicle); break;
     case "sample": onSample(m); break;
+    case "history": onHistory(m); break;
   }
 }
 
@@ -125,6 +180,19 @@ function isGone(id) {
   const v = fleet[id];
   return v.fresh === false || !Object.values(v.alive || {}).some(Boolean) || Date.now() - (lastFrame[id] || 0) > GONE_MS;
 }
+
+// A service is alive, finished (its last heartbeat was final, or the bridge of a run that
+// ended: it has no heartbeat of its own) or dead.
+function serviceState(v, name) {
+  if ((v.alive || {})[name]) return "alive";
+  const h = v.health && v.health[name] && v.health[name].payload && v.health[name].payload.health;
+  if (h && h.phase === FINAL) return "finished";
+  if (v.ended && name === "bridge") return "finished";
+  return "dead";
+}
+
+// The run's end, in run time.
+function endedAt(id) { const v = fleet[id]; return ((num(v.tick) || 0) / rate(id)).toFixed(2); }
 
 function el(tag, attrs, text) {
   const e = document.createElement(tag);
@@ -158,23 +226,27 @@ function renderCard(box, id) {
     box.append(card);
   }
   card.classList.toggle("gone", isGone(id));
+  card.classList.toggle("ended", !!v.ended);
   card.classList.toggle("selected", id === selected);
   card.querySelector(".scenario").textContent = (v.info ? `scenario ${v.info.scenario}` : "scenario ?") + (v.fresh === false ? " (STALE: not answering)" : "");
   card.querySelector(".tick").textContent = count(v.tick);
   const since = v.info && num(v.info.start_time_unix_ns);
-  card.querySelector(".since").textContent = since ? `up since ${fmtTime(since)}` : `seen since ${fmtTime(num(v.first_seen_ns))}`;
+  card.querySelector(".since").textContent = v.ended ? `run finished, ended at t = ${endedAt(id)} s`
+    : since ? `up since ${fmtTime(since)}` : `seen since ${fmtTime(num(v.first_seen_ns))}`;
   const svcs = card.querySelector(".services");
   const names = Object.keys(v.alive || {}).sort();
-  svcs.replaceChildren(...names.map((n) => el("span", { class: "svc " + (v.alive[n] ? "alive" : "dead"), "data-service": n }, n)));
+  svcs.replaceChildren(...names.map((n) => el("span", { class: "svc " + serviceState(v, n), "data-service": n }, n)));
 }
 
 function renderTop() {
   const link = document.getElementById("link");
   link.textContent = linkUp ? "page: live" : "page: reconnecting";
   link.className = "flag " + (linkUp ? "ok" : "bad");
+  // No peer after every run on the page has ended is the normal end, not a fault.
+  const ids = Object.keys(fleet), finished = ids.length > 0 && ids.every((id) => fleet[id].ended);
   const z = document.getElementById("zenoh");
-  z.textContent = zenohUp ? "zenoh: connected" : "zenoh: NOT CONNECTED";
-  z.className = "flag " + (zenohUp && linkUp ? "ok" : "bad");
+  z.textContent = zenohUp ? "zenoh: connected" : finished ? "run finished (zenoh: no peer)" : "zenoh: NOT CONNECTED";
+  z.className = "flag " + (zenohUp && linkUp ? "ok" : finished && linkUp ? "idle" : "bad");
   document.getElementById("counts").textContent = `${bad} bad samples skipped, ${drops} frames dropped (slow page)`;
   document.getElementById("counts").dataset.drops = drops;
   try { renderDetail(); } catch (err) { console.error(`vehicle ${selected}:`, err); }
@@ -183,7 +255,7 @@ function renderTop() {
 // Plots made while the detail was hidden have a guessed width: fit them to their boxes.
 function fitPlots() {
   const fit = (p) => { const w = p.root.parentElement.clientWidth - 8; if (w > 0 && Math.abs(w - p.width) > 2) p.setSize({ width: w, height: p.height }); };
-  if (plots.dof) { plots.dof.forEach(fit); fit(plots.err); fit(plots.tau); }
+  allPlots().forEach(fit);
 }
 window.addEventListener("resize", fitPlots);
 
@@ -192,11 +264,11 @@ function renderDetail() {
   if (!v) return;
   const detail = document.getElementById("detail");
   if (detail.hidden) { detail.hidden = false; fitPlots(); }
-  document.getElementById("vtitle").textContent = `${id}${isGone(id) ? " (gone)" : ""}`;
+  document.getElementById("vtitle").textContent = `${id}${v.ended ? ` (run finished, ended at t = ${endedAt(id)} s)` : isGone(id) ? " (gone)" : ""}`;
   const t = (num(v.tick) || 0) / rate(id);
   const d = v.info && num(v.info.duration_s);
   const of = d ? ` of ${d.toFixed(0)} s (${Math.min(100, (100 * t) / d).toFixed(0)} %)` : "";
-  document.getElementById("progress").textContent = `t = ${t.toFixed(2)} s${of} (tick ${count(v.tick)})` + (v.ended ? ", run ended" : "");
+  document.getElementById("progress").textContent = `t = ${t.toFixed(2)} s${of} (tick ${count(v.tick)})` + (v.ended ? ", run finished" : "");
   const lim = v.info && (Array.isArray(v.info.tau_max)
     ? `limits (dashed): +-${v.info.tau_max.map((x) => fixed(x, 0)).join(", ")}`
     : Array.isArray(v.info.thrust_limits)
@@ -207,10 +279,11 @@ function renderDetail() {
   const alive = v.alive || {}, health = v.health || {};
   const names = [...new Set([...Object.keys(alive), ...Object.keys(health)])].sort();
   tb.replaceChildren(...names.map((n) => {
-    const h = health[n] && health[n].payload && health[n].payload.health, up = !!alive[n];
-    const tr = el("tr", { class: up ? "alive" : "dead", "data-service": n });
-    tr.append(el("td", {}, n), el("td", {}, up ? "alive" : "DEAD"),
-      el("td", {}, h ? count(h.ticks) : ""), el("td", {}, h ? `${fixed(h.tick_rate_hz, 0)} Hz` : ""),
+    const h = health[n] && health[n].payload && health[n].payload.health, st = serviceState(v, n);
+    const tr = el("tr", { class: st, "data-service": n });
+    // A finished service has no rate.
+    tr.append(el("td", {}, n), el("td", {}, st === "dead" ? "DEAD" : st),
+      el("td", {}, h ? count(h.ticks) : ""), el("td", {}, h && st === "alive" ? `${fixed(h.tick_rate_hz, 0)} Hz` : ""),
       el("td", {}, h ? count(h.deadline_misses) : ""), el("td", {}, h ? `${fixed(h.lateness_p99_us, 1)} us` : ""));
     return tr;
   }));
@@ -245,53 +318,95 @@ function select(id) { selected = id; dirtyList = true; dirtyPlots = true; }
 
 // ---- plots ----
 const plots = {};
+window.auvPlots = plots; // for the browser test
 const COLOURS = ["#2a6fdb", "#d9480f", "#2f9e44", "#ae3ec9", "#f59f00", "#0c8599"];
 
-function mkPlot(container, title, names, opts) {
+// The decimals a tick spacing needs: 0.25 -> 2, 1e-4 -> 4, 20 -> 0.
+function decimals(incr) {
+  if (!(incr > 0) || !Number.isFinite(incr)) return 2;
+  for (let d = 0; d <= 12; d++) {
+    const k = incr * 10 ** d;
+    if (Math.abs(k - Math.round(k)) < 1e-6 * Math.max(1, k)) return d;
+  }
+  return 12;
+}
+function tickText(v, incr) {
+  if (v == null) return "";
+  return (Math.abs(v) < incr * 1e-6 ? 0 : v).toFixed(decimals(incr));
+}
+// Linear ticks, each as precise as the spacing needs (a 1 mrad range reads 0.4001,
+// 0.4002, not 0.4, 0.4); recorded in window.auvAxes[name].
+const linear = (name) => (u, splits, ax, space, incr) => {
+  const out = splits.map((v) => tickText(v, incr));
+  window.auvAxes[name] = out;
+  return out;
+};
+// Log ticks: the powers of ten only, as 1e-3 (uPlot's default prints 1e-7 as "0").
+const powers = (name) => (u, splits) => {
+  const out = splits.map((v) => {
+    if (v == null || !(v > 0)) return "";
+    const p = Math.log10(v), r = Math.round(p);
+    return Math.abs(p - r) > 1e-6 ? "" : r === 0 ? "1" : `1e${r}`;
+  });
+  window.auvAxes[name] = out;
+  return out;
+};
+// The y axis as wide as its longest label.
+const ySize = (u, values) => 18 + 7 * Math.max(3, ...(values || []).map((v) => String(v).length));
+
+function mkPlot(container, name, title, names, yLabel, opts) {
   const w = container.clientWidth || 320;
+  const o = opts || {};
   return new uPlot(Object.assign({
     title, width: w - 8, height: 170,
-    series: [{}].concat(names.map((n, i) => ({ label: n, stroke: COLOURS[i % 6], width: 1.2, spanGaps: true }))),
+    series: [{}].concat(names.map((n, i) => ({ label: n, stroke: COLOURS[(o.colour0 || 0) + i], width: 1.2, spanGaps: true }))),
     scales: { x: { time: false } },
-    axes: [{ label: "t (s)", size: 36 }, { size: 60 }], legend: { live: false }, cursor: { drag: { x: false, y: false } },
-  }, opts || {}), names.map(() => []).concat([[]]), container);
+    axes: [{ label: "t [s]", size: 36, values: linear(name + ".t") },
+      { label: yLabel, labelSize: 18, size: ySize, values: o.log ? powers(name) : linear(name) }],
+    legend: { live: false }, cursor: { drag: { x: false, y: false } },
+  }, o.uplot || {}), [[]].concat(names.map(() => [])), container);
 }
+
+// The actuator box of the selected vehicle (info.tau_max), dashed, in each axis' colour.
+const limitLines = (first) => (u) => {
+  const v = fleet[selected], m = v && v.info && v.info.tau_max;
+  if (!Array.isArray(m)) return;
+  const g = u.ctx;
+  g.save(); g.setLineDash([6, 4]); g.lineWidth = 1;
+  m.slice(first, first + 3).forEach((lim, i) => {
+    g.strokeStyle = COLOURS[first + i];
+    for (const y of [lim, -lim]) {
+      const py = u.valToPos(y, "y", true);
+      if (py < u.bbox.top || py > u.bbox.top + u.bbox.height) continue;
+      g.beginPath(); g.moveTo(u.bbox.left, py); g.lineTo(u.bbox.left + u.bbox.width, py); g.stroke();
+    }
+  });
+  g.restore();
+};
+// The y range takes in the box, so its lines are on the plot.
+const boxRange = (first) => (u, lo, hi) => {
+  const v = fleet[selected], m = v && v.info && v.info.tau_max;
+  const lim = Array.isArray(m) ? Math.max(...m.slice(first, first + 3).map((x) => num(x) || 0)) * 1.05 : 0;
+  const top = Math.max(Math.abs(lo || 0), Math.abs(hi || 0), lim, 1e-3);
+  return [-top, top];
+};
 
 function initPlots() {
   const dof = document.getElementById("dof");
-  plots.dof = DOF.map((d) => { const c = el("div"); dof.append(c); return mkPlot(c, d, [d, d + " ref"]); });
-  // Log scale: ticks as powers of ten (uPlot's default prints 1e-7 as "0").
-  const pow10 = (u, vals) => vals.map((v) => (v == null ? "" : "1e" + Math.round(Math.log10(v))));
-  plots.err = mkPlot(document.getElementById("err"), "", DOF.map((d) => "|e " + d + "|"), {
-    scales: { x: { time: false }, y: { distr: 3 } },
-    axes: [{ label: "t (s)", size: 36 }, { size: 60, values: pow10 }],
+  plots.dof = DOF.map((d, i) => {
+    const c = el("div"); dof.append(c);
+    return mkPlot(c, d, d, [d, d + " ref"], `${d} [${UNIT[i]}]`);
   });
-  // The actuator box of the selected vehicle (info.tau_max), dashed, in each axis' colour.
-  const limitLines = (u) => {
-    const v = fleet[selected], m = v && v.info && v.info.tau_max;
-    if (!m) return;
-    const g = u.ctx;
-    g.save(); g.setLineDash([6, 4]); g.lineWidth = 1;
-    m.forEach((lim, i) => {
-      g.strokeStyle = COLOURS[i];
-      for (const y of [lim, -lim]) {
-        const py = u.valToPos(y, "y", true);
-        if (py < u.bbox.top || py > u.bbox.top + u.bbox.height) continue;
-        g.beginPath(); g.moveTo(u.bbox.left, py); g.lineTo(u.bbox.left + u.bbox.width, py); g.stroke();
-      }
-    });
-    g.restore();
-  };
-  plots.tau = mkPlot(document.getElementById("tau"), "", DOF.map((d) => "tau " + d), {
-    // The y range takes in the box, so its lines are on the plot.
-    scales: { x: { time: false }, y: { range: (u, lo, hi) => {
-      const v = fleet[selected], m = v && v.info && v.info.tau_max;
-      const top = Math.max(Math.abs(lo), Math.abs(hi), m ? Math.max(...m) * 1.05 : 0, 1e-3);
-      return [-top, top];
-    } } },
-    hooks: { draw: [limitLines] },
-  });
+  const log = { log: true, uplot: { scales: { x: { time: false }, y: { distr: 3 } } } };
+  plots.epos = mkPlot(document.getElementById("epos"), "e.position", "", ["|e x|", "|e y|", "|e z|"], "|e| [m]", log);
+  plots.eatt = mkPlot(document.getElementById("eatt"), "e.attitude", "", ["|e phi|", "|e theta|", "|e psi|"], "|e| [rad]",
+    Object.assign({ colour0: 3 }, log));
+  const tau = (first) => ({ colour0: first, uplot: { scales: { x: { time: false }, y: { range: boxRange(first) } }, hooks: { draw: [limitLines(first)] } } });
+  plots.force = mkPlot(document.getElementById("force"), "tau.force", "", ["X", "Y", "Z"], "force [N]", tau(0));
+  plots.moment = mkPlot(document.getElementById("moment"), "tau.moment", "", ["K", "M", "N"], "moment [N m]", tau(3));
 }
+
+function allPlots() { return plots.dof ? plots.dof.concat([plots.epos, plots.eatt, plots.force, plots.moment]) : []; }
 
 function from(t, win) { // first index inside the window
   if (!win || !t.length) return 0;
@@ -301,16 +416,50 @@ function from(t, win) { // first index inside the window
   return lo;
 }
 
-function drawPath(canvas, xs, ys, rx, ry, flipY) {
+// A step of 1, 2 or 5 times a power of ten, about span / n.
+function niceStep(span, n) {
+  const raw = span / n, p = 10 ** Math.floor(Math.log10(raw));
+  for (const m of [1, 2, 5, 10]) if (m * p >= raw) return m * p;
+  return 10 * p;
+}
+
+// A view of the path, to scale (one metre is as long across as up), with its axes, a
+// scale bar, the reference (dashed) and the vehicle now: a dot and its heading.
+// h, v: the horizontal and vertical coordinates; vDown: v grows downwards (depth).
+function drawView(canvas, name, h, v, rh, rv, now, o) {
   const g = canvas.getContext("2d"), W = canvas.width, H = canvas.height;
+  const L = 50, R = 10, T = 10, B = 34;
   g.clearRect(0, 0, W, H);
-  const all = (a, b) => a.concat(b.filter((x) => x !== null));
-  const X = all(xs, rx), Y = all(ys, ry);
-  if (!X.length) return;
-  let [x0, x1, y0, y1] = [Math.min(...X), Math.max(...X), Math.min(...Y), Math.max(...Y)];
-  const span = Math.max(x1 - x0, y1 - y0, 1e-3) * 1.1, cx = (x0 + x1) / 2, cy = (y0 + y1) / 2;
-  const px = (x) => (x - cx) / span * (W - 20) + W / 2;
-  const py = (y) => (flipY ? 1 : -1) * (y - cy) / span * (H - 20) + H / 2;
+  const all = (a, b) => a.concat(b).filter((x) => x !== null);
+  const X = all(h, rh), Y = all(v, rv);
+  if (!X.length || !Y.length) return;
+  const [h0, h1, v0, v1] = [Math.min(...X), Math.max(...X), Math.min(...Y), Math.max(...Y)];
+  const pw = W - L - R, ph = H - T - B;
+  const k = Math.min(pw / Math.max((h1 - h0) * 1.1, 1e-3), ph / Math.max((v1 - v0) * 1.1, 1e-3)); // px per m
+  const ch = (h0 + h1) / 2, cv = (v0 + v1) / 2;
+  const px = (x) => L + pw / 2 + (x - ch) * k;
+  const py = (y) => T + ph / 2 + (o.vDown ? 1 : -1) * (y - cv) * k;
+  // Grid and tick labels.
+  const step = niceStep(Math.max(pw, ph) / k, 5), d = decimals(step);
+  g.font = "11px system-ui, sans-serif"; g.fillStyle = "#333"; g.strokeStyle = "#e3e7ec"; g.lineWidth = 1; g.setLineDash([]);
+  const labels = { h: [], v: [] };
+  for (let x = Math.ceil((ch - pw / 2 / k) / step) * step; px(x) <= L + pw + 0.5; x += step) {
+    g.beginPath(); g.moveTo(px(x), T); g.lineTo(px(x), T + ph); g.stroke();
+    const s = tickText(x, step); labels.h.push(s);
+    g.textAlign = "center"; g.fillText(s, px(x), T + ph + 13);
+  }
+  const vLo = cv - ph / 2 / k, vHi = cv + ph / 2 / k;
+  for (let y = Math.ceil(vLo / step) * step; y <= vHi + 1e-12; y += step) {
+    g.beginPath(); g.moveTo(L, py(y)); g.lineTo(L + pw, py(y)); g.stroke();
+    const s = tickText(y, step); labels.v.push(s);
+    g.textAlign = "right"; g.fillText(s, L - 4, py(y) + 4);
+  }
+  window.auvAxes[name] = labels;
+  g.strokeStyle = "#9aa5b1"; g.strokeRect(L, T, pw, ph);
+  g.textAlign = "center"; g.fillText(o.hLabel, L + pw / 2, H - 4);
+  g.save(); g.translate(12, T + ph / 2); g.rotate(-Math.PI / 2); g.fillText(o.vLabel, 0, 0); g.restore();
+  // The path and the reference.
+  g.save(); g.beginPath(); g.rect(L, T, pw, ph); g.clip();
   const line = (a, b, color, dash) => {
     g.strokeStyle = color; g.setLineDash(dash); g.lineWidth = 1.5; g.beginPath();
     let pen = false;
@@ -321,9 +470,26 @@ function drawPath(canvas, xs, ys, rx, ry, flipY) {
     }
     g.stroke();
   };
-  line(rx, ry, "#888", [5, 4]);
-  line(xs, ys, "#2a6fdb", []);
-  g.setLineDash([]); g.fillStyle = "#333"; g.fillText(`span ${span.toFixed(2)} m; dashed: reference`, 6, H - 6);
+  line(rh, rv, "#888", [5, 4]);
+  line(h, v, "#2a6fdb", []);
+  // The vehicle now: a dot, and its body x axis projected on the view.
+  if (now && now.h !== null && now.v !== null) {
+    const x = px(now.h), y = py(now.v);
+    g.setLineDash([]); g.fillStyle = "#d9480f"; g.strokeStyle = "#d9480f"; g.lineWidth = 2;
+    g.beginPath(); g.arc(x, y, 4, 0, 2 * Math.PI); g.fill();
+    const n = Math.hypot(now.dh, now.dv);
+    if (n > 0.05) {
+      const ex = x + 22 * now.dh, ey = y + (o.vDown ? 1 : -1) * 22 * now.dv;
+      g.beginPath(); g.moveTo(x, y); g.lineTo(ex, ey); g.stroke();
+    }
+  }
+  g.restore();
+  // Scale bar: one grid step, top right.
+  const bar = step * k;
+  g.setLineDash([]); g.strokeStyle = "#333"; g.fillStyle = "#333"; g.lineWidth = 2;
+  g.beginPath(); g.moveTo(L + pw - 8 - bar, T + 12); g.lineTo(L + pw - 8, T + 12); g.stroke();
+  g.textAlign = "right"; g.fillText(`${tickText(step, step)} m`, L + pw - 8, T + 26);
+  g.textAlign = "left"; g.fillText("dashed: reference", L + 4, T + 12);
 }
 
 function renderPlots() {
@@ -332,14 +498,24 @@ function renderPlots() {
   const win = Number(document.getElementById("window").value);
   const a = from(s.st.t, win), t = s.st.t.slice(a);
   plots.dof.forEach((p, i) => p.setData([t, s.st.eta[i].slice(a), s.st.ref[i].slice(a)]));
-  const b = from(s.te.t, win);
-  plots.err.setData([s.te.t.slice(b)].concat(s.te.e.map((e) => e.slice(b))));
-  const c = from(s.cm.t, win);
-  plots.tau.setData([s.cm.t.slice(c)].concat(s.cm.tau.map((e) => e.slice(c))));
+  const b = from(s.te.t, win), te = s.te.t.slice(b);
+  plots.epos.setData([te].concat(s.te.e.slice(0, 3).map((e) => e.slice(b))));
+  plots.eatt.setData([te].concat(s.te.e.slice(3).map((e) => e.slice(b))));
+  const c = from(s.cm.t, win), tc = s.cm.t.slice(c);
+  plots.force.setData([tc].concat(s.cm.tau.slice(0, 3).map((e) => e.slice(c))));
+  plots.moment.setData([tc].concat(s.cm.tau.slice(3).map((e) => e.slice(c))));
   // Paths: at most ~4000 points drawn.
   const step = Math.max(1, Math.ceil(t.length / 4000)), pick = (arr) => arr.slice(a).filter((_, i) => i % step === 0);
-  drawPath(document.getElementById("top"), pick(s.st.eta[0]), pick(s.st.eta[1]), pick(s.st.ref[0]), pick(s.st.ref[1]), false);
-  drawPath(document.getElementById("side"), pick(s.st.eta[0]), pick(s.st.eta[2]), pick(s.st.ref[0]), pick(s.st.ref[2]), true);
+  const [x, y, z, rx, ry, rz] = [s.st.eta[0], s.st.eta[1], s.st.eta[2], s.st.ref[0], s.st.ref[1], s.st.ref[2]].map(pick);
+  const n = s.st.t.length - 1, last = (i) => (n >= 0 ? s.st.eta[i][n] : null);
+  const th = last(4) || 0, ps = last(5) || 0;
+  // NED: the top view is north (x) up, east (y) right; the side view x right, depth (z) down.
+  drawView(document.getElementById("top"), "top", y, x, ry, rx,
+    { h: last(1), v: last(0), dh: Math.sin(ps) * Math.cos(th), dv: Math.cos(ps) * Math.cos(th) },
+    { hLabel: "y east [m]", vLabel: "x north [m]", vDown: false });
+  drawView(document.getElementById("side"), "side", x, z, rx, rz,
+    { h: last(0), v: last(2), dh: Math.cos(ps) * Math.cos(th), dv: -Math.sin(th) },
+    { hLabel: "x north [m]", vLabel: "z depth [m], down", vDown: true });
 }
 
 // ---- the loop: DOM at 10 Hz, plots at 20 Hz, rAF counted (window.auvFrames) ----

@@ -15,9 +15,12 @@
 //!   ([`crate::fleet::EVICT_AFTER_NS`]);
 //! - `{"type":"snapshot","fleet":FLEET,...status}` ([`crate::fleet`]) on connect and after
 //!   a page lost frames;
+//! - `{"type":"history","vehicle":V,"run":RUN}` ([`crate::history::View`]) per vehicle,
+//!   after the snapshot on connect: the run so far, as the plots draw it;
 //! - `{"type":"client","drops":N,"frames":N}` (added per page by [`crate::server`]).
 
 use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
 
 use anyhow::Result;
@@ -31,6 +34,7 @@ use tokio::sync::{broadcast, watch};
 use crate::decimate::{Decimator, RATE_HZ};
 use crate::finite::has_non_finite;
 use crate::fleet::{Applied, Fleet};
+use crate::history::History;
 
 /// Frames a page may fall behind by before it loses the oldest (about 2 s of a vehicle's
 /// default 50 Hz topics, more for fewer).
@@ -42,6 +46,9 @@ const SNAPSHOT_EVERY: Duration = Duration::from_millis(250);
 pub struct Hub {
     pub frames: broadcast::Sender<Utf8Bytes>,
     pub snapshot: watch::Receiver<Utf8Bytes>,
+    /// Each vehicle's run so far. Locked by the Zenoh thread per sample sent (50 Hz per
+    /// series) and by a page's task on connect, only to copy it out ([`History::views`]).
+    pub history: Arc<Mutex<History>>,
 }
 
 fn unix_ns() -> u64 {
@@ -73,10 +80,16 @@ pub fn spawn(session: zenoh::Session, trust: Option<Trust>) -> Result<Hub> {
     let first = snapshot_of(&Fleet::default(), &feeds, connected(&session));
     let (snap_tx, snapshot) = watch::channel(first);
     let tx = frames.clone();
+    let history = Arc::new(Mutex::new(History::default()));
+    let kept = history.clone();
     std::thread::Builder::new()
         .name("zenoh-feed".into())
-        .spawn(move || pump(session, feeds, tx, snap_tx))?;
-    Ok(Hub { frames, snapshot })
+        .spawn(move || pump(session, feeds, tx, snap_tx, kept))?;
+    Ok(Hub {
+        frames,
+        snapshot,
+        history,
+    })
 }
 
 fn connected(session: &zenoh::Session) -> bool {
@@ -89,6 +102,7 @@ fn pump(
     mut feeds: Vec<Feed>,
     tx: broadcast::Sender<Utf8Bytes>,
     snap: watch::Sender<Utf8Bytes>,
+    history: Arc<Mutex<History>>,
 ) {
     let mut fleet = Fleet::default();
     let mut dec: Decimator<(String, Envelope)> = Decimator::new(RATE_HZ);
@@ -101,7 +115,19 @@ fn pump(
         // No receiver (no page open) is not an error.
         let _ = tx.send(text(&v));
     };
-    let sample = |(key, env): (String, Envelope)| json!({"type": "sample", "key": key, "env": env});
+    // Kept before it goes out: a page that copies the history after subscribing has each
+    // sample in one or the other (or both: it keeps a tick once).
+    let sample = |fleet: &Fleet, (key, env): (String, Envelope)| {
+        let rate = fleet
+            .vehicles
+            .get(&env.vehicle_id)
+            .and_then(|v| v.info.as_ref())
+            .map_or(1000.0, |i| i.tick_rate_hz);
+        if let Ok(mut h) = history.lock() {
+            h.record(&env, rate);
+        }
+        json!({"type": "sample", "key": key, "env": env})
+    };
     loop {
         for i in 0..feeds.len() {
             let mut n = 0;
@@ -123,6 +149,9 @@ fn pump(
                     Applied::OverLimit => continue,
                 }
                 for gone in fleet.take_evicted() {
+                    if let Ok(mut h) = history.lock() {
+                        h.forget(&gone);
+                    }
                     send(json!({"type": "evicted", "vehicle": gone}));
                 }
                 match ev {
@@ -142,7 +171,7 @@ fn pump(
                         }
                         non_finite += u64::from(has_non_finite(&env.payload));
                         if let Some(s) = dec.offer(&key, Instant::now(), (key.clone(), env)) {
-                            send(sample(s));
+                            send(sample(&fleet, s));
                         }
                     }
                 }
@@ -152,7 +181,7 @@ fn pump(
             }
         }
         for s in dec.due(Instant::now()) {
-            send(sample(s));
+            send(sample(&fleet, s));
         }
         if last_status.elapsed() >= STATUS_EVERY {
             last_status = Instant::now();

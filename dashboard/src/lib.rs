@@ -9,6 +9,8 @@
 //!
 //! - [`decimate`]: at most 50 Hz per series, the latest value always delivered.
 //! - [`fleet`]: what the page is told at connect time (vehicles, services, counts).
+//! - [`history`]: each vehicle's run as plotted, bounded, so a page opened late starts
+//!   from tick 0.
 //! - [`finite`]: NaN and infinity from the network (`null` in a frame, counted).
 //! - [`hub`]: the Zenoh thread: feed -> fleet -> frames (broadcast, never blocked).
 //! - [`server`]: the page and the WebSocket, one task per client, drops counted.
@@ -27,6 +29,7 @@ pub mod clients;
 pub mod decimate;
 pub mod finite;
 pub mod fleet;
+pub mod history;
 pub mod hub;
 pub mod priority;
 pub mod server;

@@ -2,7 +2,8 @@
 //! works offline) and `/ws`, the feed. GET routes only: nothing a browser sends reaches
 //! Zenoh or the vehicle.
 //!
-//! One task per page: it starts with the snapshot, then forwards the broadcast. A page
+//! One task per page: it starts with the snapshot and each vehicle's run so far
+//! ([`crate::history`]), then forwards the broadcast. A page
 //! that reads too slowly falls behind in its own receiver only; when the broadcast has
 //! overwritten frames it had not taken, they are counted as its drops, and it gets a fresh
 //! snapshot so that what it shows of aliveness is right again.
@@ -100,6 +101,28 @@ async fn client(mut socket: WebSocket, hub: Hub, _seat: Seat) {
     let snapshot = hub.snapshot.borrow().clone();
     if socket.send(Message::Text(snapshot)).await.is_err() {
         return;
+    }
+    // Then each vehicle's run so far: copied under the lock, serialized off it.
+    let history = hub.history.clone();
+    let runs = tokio::task::spawn_blocking(move || {
+        let views = history.lock().map(|h| h.views()).unwrap_or_default();
+        views
+            .into_iter()
+            .map(|(id, view)| {
+                let id = serde_json::to_string(&id).unwrap_or_default();
+                let run = serde_json::to_string(&view).unwrap_or_default();
+                Utf8Bytes::from(format!(
+                    r#"{{"type":"history","vehicle":{id},"run":{run}}}"#
+                ))
+            })
+            .collect::<Vec<_>>()
+    })
+    .await
+    .unwrap_or_default();
+    for run in runs {
+        if socket.send(Message::Text(run)).await.is_err() {
+            return;
+        }
     }
     let (mut drops, mut frames) = (0u64, 0u64);
     let mut tick = tokio::time::interval(CLIENT_EVERY);

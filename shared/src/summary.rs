@@ -113,6 +113,13 @@ pub struct RunSummary {
     /// Rows of `trajectory.csv` whose tick was already there.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub repeated: u64,
+    /// `auv run`: the exit status the run ended with (0, 2 diverged, 3 a service died or
+    /// rows were lost, 4 over `--max-no-command`, ...); none from `auv sim` and older runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exit_status: Option<u8>,
+    /// Why the exit status is not 0, as the run said it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exit_reason: Option<String>,
 }
 
 fn is_zero(v: &u64) -> bool {

@@ -194,6 +194,31 @@ fn realtime_events_count_the_ticks_that_never_came_as_misses() {
 }
 
 #[test]
+fn a_follower_that_joins_a_running_epoch_misses_none_of_the_ticks_before_it() {
+    // The epoch 3.3 s ago (a controller restarted then): its first state is tick 3300.
+    let start = Start {
+        epoch_ns: now_ns() - 3_300_000_000,
+        ticks: 10_000,
+        mode: ClockMode::Realtime,
+    };
+    let mut s = Script::new(
+        &[Poll::Ready(3300), Poll::Ready(3301), Poll::End],
+        Poll::End,
+    );
+    let stats = run(
+        Trigger::Event {
+            input_timeout_ns: u64::MAX,
+        },
+        start,
+        &StopFlag::new_unregistered(),
+        &mut s,
+    );
+    assert_eq!(s.ran, [3300, 3301]);
+    // Before: 3300, every tick of the run before this process existed.
+    assert!(stats.deadline_misses <= 1, "{}", stats.deadline_misses);
+}
+
+#[test]
 fn realtime_clock_runs_each_tick_once_in_order() {
     let start = Start {
         epoch_ns: now_ns(),

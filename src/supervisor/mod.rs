@@ -14,7 +14,7 @@ mod running;
 mod salvage;
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -765,6 +765,24 @@ fn report(
     if let Some(r) = &faults {
         sum.faults = serde_json::to_value(&r.faults).ok();
     }
+    // How the run ended, decided before anything is written: summary.json carries it
+    // (`exit_status`, `exit_reason`), so what reads the run later (`auv compare`) says
+    // what the run's exit said. Its lines go out after the tables.
+    let no_command = sum
+        .inputs
+        .as_ref()
+        .and_then(|i| i.get("no_command"))
+        .map_or(0, |e| e.ticks);
+    let (code, said) = match ending {
+        Ending::Completed => {
+            completed_status(plan, run, kids, &sum, &ledger, expected, no_command, out)
+        }
+        other => (ending_code(other, true), Vec::new()),
+    };
+    if let Ok(c) = &code {
+        sum.exit_status = Some(*c);
+        sum.exit_reason = said.first().cloned();
+    }
     // Written where possible; a full disk still gets the report on the terminal, and
     // the run exits 3 (what is on disk is not the run's whole account).
     let mut unwritten = false;
@@ -812,76 +830,101 @@ fn report(
             }
         ),
     }
-    let no_command = input_warnings(&sum);
-    match ending {
-        Ending::Completed if unwritten => Ok(ExitCode::from(EXIT_SERVICE_DIED)),
-        Ending::Completed => {
-            let unclean: Vec<&Child> = kids
-                .iter()
-                .filter(|k| k.name != "bridge" && k.exit != Some(Exit::Code(0)))
-                .collect();
-            if !unclean.is_empty() {
-                for k in unclean {
-                    let how = k
-                        .exit
-                        .map(|e| e.to_string())
-                        .unwrap_or_else(|| "did not exit".into());
-                    eprintln!(
-                        "auv: the {} service (pid {}) {how} at the end of the run",
-                        k.name, k.pid
-                    );
-                }
-                return Ok(ExitCode::from(EXIT_SERVICE_DIED));
-            }
-            if let Some(t) = sum.diverged_at_s {
-                eprintln!("auv: scenario {} diverged at t = {t:.3} s", sum.scenario);
-                return Ok(ExitCode::from(EXIT_DIVERGED));
-            }
-            if !ledger.whole() {
-                eprintln!(
-                    "auv: the recording is not whole: {} of {expected} ticks missing from trajectory.csv ({}){}",
-                    ledger.lost_ticks(),
-                    ledger.describe(expected),
-                    if ledger.repeated > 0 {
-                        format!(", {} rows repeated", ledger.repeated)
-                    } else {
-                        String::new()
-                    }
-                );
-                return Ok(ExitCode::from(EXIT_SERVICE_DIED));
-            }
-            let unplanned = run.driver.unplanned();
-            if !unplanned.is_empty() {
-                for o in &unplanned {
-                    eprintln!(
-                        "auv: the {} service (pid {}) {} at t = {:.3} s, which no fault injected",
-                        o.service,
-                        o.pid.unwrap_or(0),
-                        o.exit.as_deref().unwrap_or("died"),
-                        o.at_s
-                    );
-                }
-                return Ok(ExitCode::from(EXIT_SERVICE_DIED));
-            }
-            let spans = run.driver.planned_spans();
-            let excused = if spans.is_empty() {
-                0
-            } else {
-                excuse::excused(&excuse::status_column(out), &spans)
-            };
-            let fraction = no_command.saturating_sub(excused) as f64 / sum.ticks.max(1) as f64;
-            if fraction > plan.max_no_command {
-                eprintln!(
-                    "auv: the plant had no admitted command on {:.2}% of the ticks (limit {:.2}%, --max-no-command): the run does not count as a success",
-                    100.0 * fraction,
-                    100.0 * plan.max_no_command
-                );
-                return Ok(ExitCode::from(EXIT_DEGRADED));
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        other => ending_status(other, true),
+    input_warnings(&sum);
+    for line in &said {
+        eprintln!("auv: {line}");
     }
+    if unwritten && matches!(ending, Ending::Completed) {
+        return Ok(ExitCode::from(EXIT_SERVICE_DIED));
+    }
+    code.map(ExitCode::from)
+}
+
+/// The exit status of a run that ran to its end, and why it is not 0 (the lines to say,
+/// first the one that decided it).
+#[allow(clippy::too_many_arguments)]
+fn completed_status(
+    plan: &RunPlan,
+    run: &RunEnd,
+    kids: &[Child],
+    sum: &RunSummary,
+    ledger: &ledger::Ledger,
+    expected: u64,
+    no_command: u64,
+    out: &Path,
+) -> (Result<u8>, Vec<String>) {
+    let unclean: Vec<&Child> = kids
+        .iter()
+        .filter(|k| k.name != "bridge" && k.exit != Some(Exit::Code(0)))
+        .collect();
+    if !unclean.is_empty() {
+        let said = unclean
+            .iter()
+            .map(|k| {
+                let how = k
+                    .exit
+                    .map(|e| e.to_string())
+                    .unwrap_or_else(|| "did not exit".into());
+                format!(
+                    "the {} service (pid {}) {how} at the end of the run",
+                    k.name, k.pid
+                )
+            })
+            .collect();
+        return (Ok(EXIT_SERVICE_DIED), said);
+    }
+    if let Some(t) = sum.diverged_at_s {
+        let said = vec![format!(
+            "scenario {} diverged at t = {t:.3} s",
+            sum.scenario
+        )];
+        return (Ok(EXIT_DIVERGED), said);
+    }
+    if !ledger.whole() {
+        let said = vec![format!(
+            "the recording is not whole: {} of {expected} ticks missing from trajectory.csv ({}){}",
+            ledger.lost_ticks(),
+            ledger.describe(expected),
+            if ledger.repeated > 0 {
+                format!(", {} rows repeated", ledger.repeated)
+            } else {
+                String::new()
+            }
+        )];
+        return (Ok(EXIT_SERVICE_DIED), said);
+    }
+    let unplanned = run.driver.unplanned();
+    if !unplanned.is_empty() {
+        let said = unplanned
+            .iter()
+            .map(|o| {
+                format!(
+                    "the {} service (pid {}) {} at t = {:.3} s, which no fault injected",
+                    o.service,
+                    o.pid.unwrap_or(0),
+                    o.exit.as_deref().unwrap_or("died"),
+                    o.at_s
+                )
+            })
+            .collect();
+        return (Ok(EXIT_SERVICE_DIED), said);
+    }
+    let spans = run.driver.planned_spans();
+    let excused = if spans.is_empty() {
+        0
+    } else {
+        excuse::excused(&excuse::status_column(out), &spans)
+    };
+    let fraction = no_command.saturating_sub(excused) as f64 / sum.ticks.max(1) as f64;
+    if fraction > plan.max_no_command {
+        let said = vec![format!(
+            "the plant had no admitted command on {:.2}% of the ticks (limit {:.2}%, --max-no-command): the run does not count as a success",
+            100.0 * fraction,
+            100.0 * plan.max_no_command
+        )];
+        return (Ok(EXIT_DEGRADED), said);
+    }
+    (Ok(0), Vec::new())
 }
 
 /// The summary says exactly what the run did: `complete` only when the run ran to its
@@ -983,15 +1026,20 @@ fn fault_report(
     })
 }
 
-/// The exit status of a run that did not complete (`started`: after the epoch).
+/// [`ending_code`] as the process's exit status.
 fn ending_status(ending: &Ending, started: bool) -> Result<ExitCode> {
+    ending_code(ending, started).map(ExitCode::from)
+}
+
+/// The exit status of a run that did not complete (`started`: after the epoch).
+fn ending_code(ending: &Ending, started: bool) -> Result<u8> {
     let what = if started {
         ""
     } else {
         "; the run was not started"
     };
     match ending {
-        Ending::Completed => Ok(ExitCode::SUCCESS),
+        Ending::Completed => Ok(0),
         Ending::Died {
             name,
             pid,
@@ -1002,21 +1050,21 @@ fn ending_status(ending: &Ending, started: bool) -> Result<ExitCode> {
             // Status 1 before the start: the service refused to start (its line above
             // says why: a bad option, no vehicle at the link), not a crash.
             if !started && matches!(exit, Exit::Code(1)) {
-                return Ok(ExitCode::FAILURE);
+                return Ok(1);
             }
-            Ok(ExitCode::from(EXIT_SERVICE_DIED))
+            Ok(EXIT_SERVICE_DIED)
         }
         Ending::Hung { name, pid, t_s } => {
             eprintln!("auv: the {name} service (pid {pid}) stopped ticking (no heartbeat for 2 s) at t = {t_s:.3} s; it was killed and the rest of the stack stopped{what}");
-            Ok(ExitCode::from(EXIT_SERVICE_DIED))
+            Ok(EXIT_SERVICE_DIED)
         }
         Ending::Interrupted => {
             eprintln!("auv: interrupted; the stack was stopped{what}");
-            Ok(ExitCode::from(EXIT_INTERRUPTED))
+            Ok(EXIT_INTERRUPTED)
         }
         Ending::Overrun { plant_t_s } => {
             eprintln!("auv: the run's planned time is over, but the plant got only to t = {plant_t_s:.3} s; the stack was stopped");
-            Ok(ExitCode::from(EXIT_SERVICE_DIED))
+            Ok(EXIT_SERVICE_DIED)
         }
         Ending::Timeout if started => {
             bail!("the run did not finish in time; the stack was stopped")
@@ -1030,8 +1078,8 @@ fn ending_status(ending: &Ending, started: bool) -> Result<ExitCode> {
 
 /// One warning line per kind of input fault the plant saw; returns the ticks without an
 /// admitted command.
-fn input_warnings(sum: &RunSummary) -> u64 {
-    let Some(inputs) = &sum.inputs else { return 0 };
+fn input_warnings(sum: &RunSummary) {
+    let Some(inputs) = &sum.inputs else { return };
     for (name, e) in inputs.iter().filter(|(n, _)| n.as_str() != "no_command") {
         // A held input for a tick or two is the jitter of a realtime run; the rest is not.
         let level = if name.starts_with("stale") {
@@ -1052,5 +1100,4 @@ fn input_warnings(sum: &RunSummary) -> u64 {
             e.longest_s
         );
     }
-    inputs.get("no_command").map_or(0, |e| e.ticks)
 }

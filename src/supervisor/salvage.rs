@@ -82,6 +82,8 @@ pub fn summary_from_disk(
         planned_ticks: None,
         lost: Vec::new(),
         repeated: 0,
+        exit_status: None,
+        exit_reason: None,
     }
 }
 

@@ -188,6 +188,8 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
         planned_ticks: Some(planned),
         lost: Vec::new(),
         repeated: 0,
+        exit_status: None,
+        exit_reason: None,
     };
     // What this recorder can see of a loss (a supervisor reads the files themselves and
     // names every range): rows short of the run, states missing in the sequence.

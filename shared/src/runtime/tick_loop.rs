@@ -215,7 +215,16 @@ impl<'a> TickLoop<'a> {
             ) => self.run_events(ticker, first_tick, last_tick, None),
             (Trigger::Event { input_timeout_ns }, mode) => {
                 let timeout = (mode == ClockMode::Realtime).then_some(input_timeout_ns);
-                self.run_events(ticker, 0, None, timeout)
+                // Realtime: the ticks already gone on the clock when this loop starts were
+                // never this process's to miss (a restarted follower joins where the run
+                // is; the supervisor's fault report names how long it was down).
+                let first = match mode {
+                    ClockMode::Realtime => {
+                        now_ns().saturating_sub(self.ctx.start.epoch_ns) / TICK_NS
+                    }
+                    ClockMode::Lockstep => 0,
+                };
+                self.run_events(ticker, first, None, timeout)
             }
         }
         alloc_count::stop_counting();
