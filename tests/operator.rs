@@ -28,6 +28,30 @@ fn a_run_that_loses_its_attitude_says_so_and_one_that_keeps_it_does_not() {
         err.contains("lost its attitude") && err.contains("--controller pid-ftsmc-robust"),
         "{err}"
     );
+    // The same from the stack (lockstep: the same numbers).
+    let dir = tmp("run-attitude-lost");
+    let v = vehicle("attitude");
+    let out = output_in(
+        &dir,
+        &[
+            "run",
+            "--clock",
+            "lockstep",
+            "--no-bridge",
+            "--vehicle",
+            &v,
+            "--scenario",
+            "heavy-noisy",
+            "--duration",
+            "15",
+        ],
+    );
+    assert_ok(&out);
+    let err = stderr_of(&out);
+    assert!(
+        err.contains("lost its attitude") && err.contains("--controller pid-ftsmc-robust"),
+        "{err}"
+    );
     let dir = tmp("sim-attitude-kept");
     let out = output_in(
         &dir,

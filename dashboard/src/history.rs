@@ -398,6 +398,36 @@ mod tests {
         assert!(v.state.tick.windows(2).all(|w| w[1] > w[0]), "in order");
     }
 
+    /// What a page's connect costs with one vehicle's full history (10 minutes at 50 Hz of
+    /// each series and its whole run): `cargo test --release -p auv-dashboard --lib
+    /// history -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn measure_a_full_history() {
+        let mut h = History::default();
+        for k in 0..(RECENT_S * 50.0) as u64 * 2 {
+            h.record(&env("a", 1, k * 20, telemetry(k as f64 * 1e-3)), 1000.0);
+            h.record(&env("a", 1, k * 20, state(k as f64 * 1e-3)), 1000.0);
+            let tau = Payload::Command {
+                tau: [12.345; 6],
+                status: 0,
+            };
+            h.record(&env("a", 1, k * 20, tau), 1000.0);
+        }
+        let t0 = std::time::Instant::now();
+        let views = h.views();
+        let copied = t0.elapsed();
+        let text = serde_json::to_string(&views[0].1).unwrap();
+        let total = t0.elapsed();
+        println!(
+            "{} values kept; copy {:?}, copy + JSON {:?}, {} bytes",
+            h.len(),
+            copied,
+            total,
+            text.len()
+        );
+    }
+
     #[test]
     fn many_vehicles_share_the_recent_window() {
         let mut h = History::default();

@@ -831,6 +831,9 @@ fn report(
         ),
     }
     input_warnings(&sum);
+    if let Some(note) = crate::output::attitude_note(&sum, &plan.scenario) {
+        eprintln!("{note}");
+    }
     for line in &said {
         eprintln!("auv: {line}");
     }
