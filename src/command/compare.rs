@@ -92,34 +92,25 @@ fn short(key: &str, v: Option<f64>) -> String {
 
 /// Per run: what it is and how it ended, the rows above the measures.
 fn header_rows(summaries: &[&RunSummary]) -> Vec<(String, Vec<String>)> {
-    let status = |s: &RunSummary| match (s.diverged_at_s, s.complete) {
-        // What the run's exit said: a run over its no-command limit (4) is no "ok".
-        _ if s.exit_status.is_some_and(|c| c != 0) => {
-            let c = s.exit_status.unwrap_or(0);
-            let why = match c {
-                2 => s
-                    .diverged_at_s
-                    .map_or("diverged".into(), |t| format!("diverged {t:.3} s")),
-                4 => "no command over the limit".into(),
-                _ if !s.lost.is_empty() => format!(
-                    "{} ticks lost",
-                    s.lost.iter().map(|[a, b]| b - a).sum::<u64>()
-                ),
-                _ if !s.complete => "incomplete".into(),
-                3 => "a service died".into(),
-                _ => "failed".into(),
-            };
-            format!("exit {c}: {why}")
+    let status = |s: &RunSummary| {
+        let base = match (s.diverged_at_s, s.complete) {
+            (Some(t), _) => format!("diverged {t:.3} s"),
+            (None, false) if !s.lost.is_empty() => format!(
+                "incomplete, {} ticks lost",
+                s.lost.iter().map(|[a, b]| b - a).sum::<u64>()
+            ),
+            (None, false) => "incomplete".into(),
+            // A summary that names a loss is not whole, whatever else it says.
+            (None, true) if !s.lost.is_empty() => "incomplete".into(),
+            (None, true) => "ok".into(),
+        };
+        // And what the run's exit said: a run over its no-command limit (4) is no "ok".
+        match s.exit_status {
+            None | Some(0) => base,
+            Some(4) if base == "ok" => "exit 4: no command over the limit".into(),
+            Some(c) if base == "ok" => format!("exit {c}: failed"),
+            Some(c) => format!("exit {c}: {base}"),
         }
-        (Some(t), _) => format!("diverged {t:.3} s"),
-        (None, false) if !s.lost.is_empty() => format!(
-            "incomplete, {} ticks lost",
-            s.lost.iter().map(|[a, b]| b - a).sum::<u64>()
-        ),
-        (None, false) => "incomplete".into(),
-        // A summary that names a loss is not whole, whatever else it says.
-        (None, true) if !s.lost.is_empty() => "incomplete".into(),
-        (None, true) => "ok".into(),
     };
     let kind = |s: &RunSummary| {
         if s.services.is_some() {
