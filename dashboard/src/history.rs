@@ -206,7 +206,8 @@ impl History {
             1000.0
         };
         let id = &env.vehicle_id;
-        let n = self.runs.len() + usize::from(!self.runs.contains_key(id));
+        let new_vehicle = !self.runs.contains_key(id);
+        let n = self.runs.len() + usize::from(new_vehicle);
         let window = (RECENT_S * FULL_VEHICLES as f64 / n.max(FULL_VEHICLES) as f64 * rate) as u64;
         let run = self
             .runs
@@ -259,7 +260,9 @@ impl History {
             ),
             _ => false,
         };
-        if n > FULL_VEHICLES {
+        // One more vehicle past FULL_VEHICLES shortens every window (each series trims
+        // itself to the window of the moment as it is pushed).
+        if new_vehicle && n > FULL_VEHICLES {
             for r in self.runs.values_mut() {
                 r.state.trim(window);
                 r.e.trim(window);
