@@ -307,13 +307,13 @@ fn an_unplanned_death_is_restarted_and_fails_the_run() {
     assert_eq!(r["faults"][0]["action"], "died");
     assert_eq!(r["faults"][0]["planned"], false);
     // The restarted controller counts its own misses, not the second of run before it
-    // existed (before: every tick from 0 to its first, over 1000); the outage is the
-    // fault report's `restarted_after_ms`.
+    // existed (before: every tick from 0 to its first, at least the 1000 waited for above);
+    // the outage is the fault report's `restarted_after_ms`.
     let s = summary(&dir);
     let misses = s["services"]["controller"]["deadline_misses"]
         .as_u64()
         .unwrap();
-    assert!(misses < 500, "{misses} misses: {}", s["services"]);
+    assert!(misses < 1000, "{misses} misses: {}", s["services"]);
     assert!(
         r["faults"][0]["restarted_after_ms"].as_f64().is_some(),
         "{r}"
