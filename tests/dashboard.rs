@@ -25,6 +25,15 @@ fn wait_zenoh(page: &mut Page, up: bool) {
     });
 }
 
+/// The six `eta` of a `trajectory.csv` row.
+fn eta_of_row(row: &str) -> Vec<f64> {
+    row.split(',')
+        .skip(1)
+        .take(6)
+        .map(|f| f.parse().unwrap())
+        .collect()
+}
+
 #[test]
 fn every_page_gets_the_recorded_states() {
     let _serial = serial();
@@ -101,12 +110,7 @@ fn every_page_gets_the_recorded_states() {
                 // The state after the last step: the run's end, not a row of its own.
                 continue;
             }
-            let row: Vec<f64> = rows[*tick as usize]
-                .split(',')
-                .skip(1)
-                .take(6)
-                .map(|f| f.parse().unwrap())
-                .collect();
+            let row = eta_of_row(&rows[*tick as usize]);
             assert_eq!(
                 eta, &row,
                 "page {i}, tick {tick}: the frame is the recorded state"
@@ -155,12 +159,7 @@ fn every_page_gets_the_recorded_states() {
         if *tick as usize >= rows.len() {
             continue;
         }
-        let row: Vec<f64> = rows[*tick as usize]
-            .split(',')
-            .skip(1)
-            .take(6)
-            .map(|f| f.parse().unwrap())
-            .collect();
+        let row = eta_of_row(&rows[*tick as usize]);
         for (k, want) in row.iter().enumerate() {
             let got = run_["state"]["v"][k][j].as_f64().unwrap();
             assert!(

@@ -108,19 +108,31 @@ return {
   zenoh: document.getElementById('zenoh').textContent,
 };"#;
 
-async fn card_until(c: &Client, vehicle: &str, what: &str, f: impl Fn(&Value) -> bool) -> Value {
+/// Run `script` on the page (with `vehicle` as its argument) until `f` holds of what it
+/// returns (null: not yet), for at most 30 s.
+async fn page_until(
+    c: &Client,
+    script: &str,
+    vehicle: &str,
+    what: &str,
+    f: impl Fn(&Value) -> bool,
+) -> Value {
     let t0 = Instant::now();
     loop {
-        let card = c.execute(CARD, vec![json!(vehicle)]).await.unwrap();
-        if !card.is_null() && f(&card) {
-            return card;
+        let v = c.execute(script, vec![json!(vehicle)]).await.unwrap();
+        if !v.is_null() && f(&v) {
+            return v;
         }
         assert!(
             t0.elapsed() < Duration::from_secs(30),
-            "the page never showed {what}: {card}"
+            "the page never showed {what}: {v}"
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+}
+
+async fn card_until(c: &Client, vehicle: &str, what: &str, f: impl Fn(&Value) -> bool) -> Value {
+    page_until(c, CARD, vehicle, what, f).await
 }
 
 #[tokio::test(flavor = "current_thread")]
@@ -372,18 +384,7 @@ return {
 };"#;
 
 async fn plots_until(c: &Client, vehicle: &str, what: &str, f: impl Fn(&Value) -> bool) -> Value {
-    let t0 = Instant::now();
-    loop {
-        let p = c.execute(PLOTS, vec![json!(vehicle)]).await.unwrap();
-        if f(&p) {
-            return p;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "the page never showed {what}: {p}"
-        );
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    page_until(c, PLOTS, vehicle, what, f).await
 }
 
 /// A page opened 4 s into a run draws the run from its start (the dashboard's history),
