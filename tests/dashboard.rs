@@ -48,8 +48,10 @@ fn every_page_gets_the_recorded_states() {
             "a page starts from a snapshot: {first}"
         );
     }
-    let run = auv()
-        .args([
+    let ep = endpoint(port);
+    let run = spawn_in(
+        &dir,
+        &[
             "run",
             "--clock",
             "realtime",
@@ -57,13 +59,10 @@ fn every_page_gets_the_recorded_states() {
             "5",
             "--vehicle",
             &v,
-        ])
-        .args(["--zenoh-listen", &endpoint(port), "--out"])
-        .arg(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+            "--zenoh-listen",
+            &ep,
+        ],
+    );
     // Read every page in turn until the run ends (the plant's last state, FINAL).
     let mut states: Vec<BTreeMap<u64, Vec<f64>>> = vec![BTreeMap::new(); pages.len()];
     let mut alive: Vec<BTreeMap<String, bool>> = vec![BTreeMap::new(); pages.len()];

@@ -280,20 +280,11 @@ async fn a_null_field_stops_no_vehicle_from_updating() {
     if !browser_present() {
         return;
     }
-    use auv_bridge::envelope::{encode, Envelope, Payload, FORMAT_VERSION};
+    use auv_bridge::envelope::Payload;
     use auv_bridge::zenoh::Wait;
     let (port, http, dir) = (free_port(), free_port(), tmp("dnull"));
     std::fs::create_dir_all(&dir).unwrap();
-    let env = |vehicle: &str, tick: u64, payload: Payload| {
-        encode(&Envelope {
-            format_version: FORMAT_VERSION,
-            vehicle_id: vehicle.into(),
-            run_id: 1,
-            tick,
-            timestamp_ns: tick,
-            payload,
-        })
-    };
+    let env = page::forged;
     let state = |eta0: f64| Payload::State {
         eta: [eta0, 0.0, 0.0, 0.0, 0.0, 0.0],
         nu: [0.0; 6],
@@ -399,8 +390,10 @@ async fn a_page_opened_late_or_after_the_run_shows_the_run_from_its_start() {
     let (v, dir, port, http) = (vehicle("dlate"), tmp("dlate"), free_port(), free_port());
     std::fs::create_dir_all(&dir).unwrap();
     let _dash = page::dashboard(http, &["--connect", &endpoint(port)], &dir.join("dash.log"));
-    let run = auv()
-        .args([
+    let ep = endpoint(port);
+    let run = spawn_in(
+        &dir.join("run"),
+        &[
             "run",
             "--clock",
             "realtime",
@@ -408,13 +401,10 @@ async fn a_page_opened_late_or_after_the_run_shows_the_run_from_its_start() {
             "7",
             "--vehicle",
             &v,
-        ])
-        .args(["--zenoh-listen", &endpoint(port), "--out"])
-        .arg(dir.join("run"))
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+            "--zenoh-listen",
+            &ep,
+        ],
+    );
     wait_for_lines(
         &dir.join("run").join("trajectory.csv"),
         4000,
@@ -504,21 +494,12 @@ async fn axis_labels_differ_on_a_1_mrad_range() {
     if !browser_present() {
         return;
     }
-    use auv_bridge::envelope::{encode, Envelope, Payload, FORMAT_VERSION};
+    use auv_bridge::envelope::Payload;
     use auv_bridge::zenoh::Wait;
     let (port, http, dir) = (free_port(), free_port(), tmp("daxes"));
     std::fs::create_dir_all(&dir).unwrap();
     let v = vehicle("axes");
-    let env = |tick: u64, payload: Payload| {
-        encode(&Envelope {
-            format_version: FORMAT_VERSION,
-            vehicle_id: v.clone(),
-            run_id: 1,
-            tick,
-            timestamp_ns: tick,
-            payload,
-        })
-    };
+    let env = |tick: u64, payload: Payload| page::forged(&v, tick, payload);
     let peer = page::peer(port);
     let _dash = page::dashboard(http, &["--connect", &endpoint(port)], &dir.join("dash.log"));
     let (_driver, c) = webdriver(&dir.join("chromium")).await;

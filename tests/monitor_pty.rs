@@ -157,8 +157,10 @@ fn a_live_run_shows_each_column_s_tick_and_its_end_shows_finished() {
     let _serial = serial();
     let (v, dir, port) = (vehicle("mpty"), tmp("mpty"), free_port());
     let t = Terminal::spawn(&["monitor", "--vehicle", &v, "--connect", &endpoint(port)]);
-    let run = auv()
-        .args([
+    let ep = endpoint(port);
+    let run = spawn_in(
+        &dir,
+        &[
             "run",
             "--clock",
             "realtime",
@@ -166,13 +168,10 @@ fn a_live_run_shows_each_column_s_tick_and_its_end_shows_finished() {
             "4",
             "--vehicle",
             &v,
-        ])
-        .args(["--zenoh-listen", &endpoint(port), "--out"])
-        .arg(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+            "--zenoh-listen",
+            &ep,
+        ],
+    );
     let live = t.until("the live columns", |s| {
         s.contains("eta @") && s.contains("alive") && s.contains("plant")
     });

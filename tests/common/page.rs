@@ -150,22 +150,31 @@ pub fn sample(v: &Value) -> Option<(&str, &str, &Value)> {
     Some((env["vehicle_id"].as_str()?, topic.as_str(), p))
 }
 
-/// An unsigned state of `vehicle` at `tick` (eta = tick), as a peer without a key puts it.
-pub fn state(vehicle: &str, tick: u64) -> Vec<u8> {
+/// An unsigned sample of `vehicle` at `tick` (run 1), as a peer without a key puts it.
+pub fn forged(vehicle: &str, tick: u64, payload: Payload) -> Vec<u8> {
     encode(&Envelope {
         format_version: FORMAT_VERSION,
         vehicle_id: vehicle.to_string(),
         run_id: 1,
         tick,
         timestamp_ns: tick,
-        payload: Payload::State {
+        payload,
+    })
+}
+
+/// An unsigned state of `vehicle` at `tick` (eta = tick), as a peer without a key puts it.
+pub fn state(vehicle: &str, tick: u64) -> Vec<u8> {
+    forged(
+        vehicle,
+        tick,
+        Payload::State {
             eta: [tick as f64; 6],
             nu: [0.0; 6],
             status: 0,
             input_status: 0,
             source_ns: 0,
         },
-    })
+    )
 }
 
 /// A Zenoh peer of the test's own, listening where the dashboard connects.
