@@ -560,3 +560,31 @@ fn a_recorder_restarted_after_the_last_tick_gets_every_row() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// A fault report that cannot be written (its path taken by a directory, as a hostile
+/// neighbour or a full disk would have it) fails the run, and the summary written after it
+/// says so: before, summary.json said exit 0 for a run that exited 3.
+#[test]
+fn an_unwritable_fault_report_is_the_summary_s_exit_status() {
+    let _serial = serial();
+    let v = vehicle("unwritable");
+    let dir = tmp("unwritable");
+    let run = spawn_in(
+        &dir,
+        &strs(&run_args(&v, "realtime", "2", &["controller:kill@1s"])),
+    );
+    wait_for_lines(&dir.join("trajectory.csv"), 100, Duration::from_secs(20));
+    std::fs::create_dir(dir.join("faults.json")).unwrap();
+    let out = run.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(3), "{}", stderr_of(&out));
+    let s = summary(&dir);
+    assert_eq!(s["exit_status"], 3, "{s}");
+    assert!(
+        s["exit_reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("faults.json")),
+        "{s}"
+    );
+    assert_no_leftovers(&v);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -113,7 +113,10 @@ function onHistory(m) {
   if (typeof id !== "string" || !r || typeof r !== "object") return;
   vehicle(id);
   delete data[id];
-  const s = series(id), hz = num(r.tick_rate_hz) || rate(id);
+  // The vehicle's own rate first, as its live samples are placed (the history's is the
+  // rate the dashboard knew at the run's first sample).
+  const info = fleet[id].info, hz = (info && num(info.tick_rate_hz)) || num(r.tick_rate_hz) || 1000;
+  const s = series(id);
   s.runId = num(r.run_id);
   const part = (x) => {
     const ticks = x && Array.isArray(x.tick) ? x.tick.map((k) => num(k) || 0) : [];

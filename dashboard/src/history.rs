@@ -72,15 +72,15 @@ impl<const N: usize> Series<N> {
         if self
             .whole
             .last()
-            .is_none_or(|w| p.tick >= w.tick + self.every)
+            .is_none_or(|w| p.tick >= w.tick.saturating_add(self.every))
         {
             self.whole.push(p);
             if self.whole.len() > WHOLE_MAX {
-                self.every *= 2;
+                self.every = self.every.saturating_mul(2);
                 let every = self.every;
                 let mut last: Option<u64> = None;
                 self.whole.retain(|w| {
-                    let keep = last.is_none_or(|l| w.tick >= l + every);
+                    let keep = last.is_none_or(|l| w.tick >= l.saturating_add(every));
                     if keep {
                         last = Some(w.tick);
                     }
@@ -380,6 +380,25 @@ mod tests {
         assert_eq!((v.run_id, v.state.tick.clone()), (3, vec![0]));
         // A late sample of the old bridge run is not taken for the new run.
         assert!(!h.record(&env("a", 2, 60, state(2.0)), 1000.0));
+    }
+
+    /// What anyone on an unverified network can send: an absurd tick rate and ticks at
+    /// the top of u64. Nothing wraps (the whole tier's spacing saturates), nothing panics.
+    #[test]
+    fn absurd_rates_and_ticks_wrap_nothing() {
+        let mut h = History::default();
+        for k in 5..1005u64 {
+            h.record(&env("a", 1, k, state(0.0)), 1e300);
+        }
+        for k in 0..3u64 {
+            h.record(&env("a", 1, u64::MAX - 2 + k, state(0.0)), 1e300);
+        }
+        let v = &h.views()[0].1;
+        // The whole tier, a saturated u64::MAX ticks apart: tick 5 and u64::MAX (wrapping,
+        // every value passed as "far enough" from the last: 1003).
+        assert_eq!(h.runs["a"].state.whole.len(), 2);
+        assert_eq!(*v.state.tick.last().unwrap(), u64::MAX);
+        assert!(v.state.tick.windows(2).all(|w| w[1] > w[0]));
     }
 
     #[test]

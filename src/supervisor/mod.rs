@@ -788,16 +788,22 @@ fn report(
     let mut unwritten = false;
     match RunDir::reopen(out) {
         Ok(dir) => {
-            if let Err(e) = dir.write_atomic("summary.json", sum.to_json().as_bytes()) {
-                eprintln!("auv: {e}; the summary below is the only account of the run");
-                unwritten = true;
-            }
+            // faults.json first: a run whose fault report could not be written exits 3,
+            // and the summary written after it says so.
             if let Some(r) = &faults {
                 let json = serde_json::to_string_pretty(r).expect("a report serialises");
                 if let Err(e) = dir.write_atomic("faults.json", json.as_bytes()) {
                     eprintln!("auv: {e}");
                     unwritten = true;
+                    if matches!(ending, Ending::Completed) {
+                        sum.exit_status = Some(EXIT_SERVICE_DIED);
+                        sum.exit_reason = Some(format!("faults.json not written: {e}"));
+                    }
                 }
+            }
+            if let Err(e) = dir.write_atomic("summary.json", sum.to_json().as_bytes()) {
+                eprintln!("auv: {e}; the summary below is the only account of the run");
+                unwritten = true;
             }
         }
         Err(e) => {
