@@ -168,6 +168,10 @@ pub struct ScenarioArgs {
     /// section must be in the scenario: the `heavy*` scenarios have all three).
     #[arg(long, value_enum)]
     pub controller: Option<ControllerArg>,
+    /// Ramp into the reference from the initial pose over S seconds, over the scenario's
+    /// `[reference] ramp_s` (0: none; a vehicle run's default is 10).
+    #[arg(long, value_name = "S")]
+    pub ramp: Option<f64>,
     /// Output directory (default: runs/<scenario>-<timestamp>). A directory that another
     /// run is writing, or that holds an earlier run's files, is refused.
     #[arg(long)]

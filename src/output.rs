@@ -90,6 +90,18 @@ pub fn colour_on_stderr() -> bool {
 /// lost its attitude.
 pub const LOST_ATTITUDE_RAD: f64 = 0.5;
 
+/// The worst attitude error and its axis, when it passed [`LOST_ATTITUDE_RAD`] (a NaN
+/// error counts as lost).
+pub fn lost_attitude(s: &auv_shared::summary::RunSummary) -> Option<(&str, f64)> {
+    let (axis, worst) = (3..6)
+        .filter_map(|i| s.metrics.max_error[i].map(|e| (s.axes[i], e)))
+        .fold(None, |w: Option<(&str, f64)>, (a, e)| match w {
+            Some((_, we)) if we >= e => w,
+            _ => Some((a, e)),
+        })?;
+    (!(worst <= LOST_ATTITUDE_RAD)).then_some((axis, worst))
+}
+
 /// A one-line note when the attitude error of `s` passed [`LOST_ATTITUDE_RAD`], with what
 /// flies the scenario where we know it.
 pub fn attitude_note(
@@ -97,15 +109,7 @@ pub fn attitude_note(
     scenario: &auv_shared::scenario::Scenario,
 ) -> Option<String> {
     use auv_shared::scenario::{ActuatorModel, ControllerKind};
-    let (axis, worst) = (3..6)
-        .filter_map(|i| s.metrics.max_error[i].map(|e| (s.axes[i], e)))
-        .fold(None, |w: Option<(&str, f64)>, (a, e)| match w {
-            Some((_, we)) if we >= e => w,
-            _ => Some((a, e)),
-        })?;
-    if !(worst > LOST_ATTITUDE_RAD) {
-        return None;
-    }
+    let (axis, worst) = lost_attitude(s)?;
     let why = if scenario.actuator.model == ActuatorModel::HeavyT200
         && scenario.controller.kind == ControllerKind::PidFtsmc
     {

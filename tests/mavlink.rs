@@ -109,11 +109,13 @@ fn pymavlink_finds_an_ardusub_in_the_sitl_and_cannot_move_it_with_garbage() {
     assert_eq!(r["heartbeat"]["base_mode"], 81);
     assert_eq!(r["heartbeat"]["custom_mode"], 19);
     assert_eq!(r["armed_heartbeat"]["base_mode"], 209);
-    // MAV_RESULT: 0 accepted, 2 denied.
+    // MAV_RESULT: 0 accepted, 2 denied. 400 Hz is denied, as ArduSub denies it (under
+    // 80 % of its loop period); 250 Hz is granted.
+    assert_eq!(r["too_fast_interval_ack"], 2);
     assert_eq!(r["interval_ack"], 0);
     assert_eq!(r["unknown_interval_ack"], 2);
     let hz = r["attitude_per_s"].as_u64().unwrap();
-    assert!((300..=450).contains(&hz), "ATTITUDE at {hz} Hz, 400 asked");
+    assert!((190..=300).contains(&hz), "ATTITUDE at {hz} Hz, 250 asked");
     assert_eq!(r["arm_ack"], 0);
     // Forward 0.5 (1700 us on channel 5, or MANUAL_CONTROL x = 1000 at the joystick gain
     // 0.5): ArduSub's Heavy mixer puts motors 1-4 at -+0.5.

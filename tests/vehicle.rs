@@ -10,16 +10,6 @@ use std::time::Duration;
 
 use common::*;
 
-fn mono_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes the timespec it is given.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
 struct Sitl {
     child: Child,
     port: u16,
@@ -52,6 +42,13 @@ impl Sitl {
             ])
             .arg(&events)
             .args(extra)
+            // ArduSub's EKF takes its position 10-20 s after boot (the sitl's default
+            // 10 s); here it is ready at once unless a test says otherwise.
+            .args(if extra.contains(&"--ekf-delay") {
+                &[][..]
+            } else {
+                &["--ekf-delay", "0"][..]
+            })
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(&log).unwrap())
             .spawn()
@@ -68,6 +65,19 @@ impl Sitl {
 
     fn link(&self) -> String {
         format!("udpout:127.0.0.1:{}", self.port)
+    }
+
+    /// Its motors have run: an event armed and off neutral.
+    fn flown(&self) -> bool {
+        std::fs::read_to_string(&self.events).is_ok_and(|t| {
+            t.lines().any(|l| {
+                let v = json(l);
+                v["armed"] == true
+                    && v["pwm"]
+                        .as_array()
+                        .is_some_and(|p| p.iter().any(|p| p != 1500))
+            })
+        })
     }
 
     fn stop(mut self) -> (Vec<Event>, String) {
@@ -90,9 +100,10 @@ impl Sitl {
     }
 }
 
-/// `auv args` (stdout and stderr piped), and the pid of its `name` service once it has
-/// run `secs` seconds.
-fn spawn_then(args: &[String], v: &str, name: &str, secs: u64) -> (Child, i32) {
+/// `auv args` (stdout and stderr piped), and the pid of its `name` service once the
+/// sitl has been flown (armed, a pulse off neutral) for `secs` seconds: the vehicle
+/// service's checks before it arms take their time.
+fn spawn_then(args: &[String], sitl: &Sitl, v: &str, name: &str, secs: u64) -> (Child, i32) {
     let run = auv()
         .args(strs(args))
         .stdout(Stdio::piped())
@@ -100,6 +111,14 @@ fn spawn_then(args: &[String], v: &str, name: &str, secs: u64) -> (Child, i32) {
         .spawn()
         .unwrap();
     let pid = wait_for_pid(v, name, Duration::from_secs(20));
+    let until = std::time::Instant::now() + Duration::from_secs(30);
+    while !sitl.flown() {
+        assert!(
+            std::time::Instant::now() < until,
+            "the sitl was never flown"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     std::thread::sleep(Duration::from_secs(secs));
     (run, pid)
 }
@@ -134,21 +153,6 @@ fn vehicle_run(v: &str, link: &str, seconds: &str, out: &Path, extra: &[&str]) -
     a.push(out.display().to_string());
     a.extend(extra.iter().map(|s| s.to_string()));
     a
-}
-
-/// RMS position and attitude error of trajectory.csv over [from, to] s.
-fn rms(dir: &Path, from: f64, to: f64) -> (f64, f64) {
-    let (mut p, mut a, mut n) = (0.0, 0.0, 0.0);
-    for line in csv_lines(&dir.join("trajectory.csv")) {
-        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
-        if v[0] < from || v[0] > to {
-            continue;
-        }
-        p += (0..3).map(|i| (v[1 + i] - v[13 + i]).powi(2)).sum::<f64>();
-        a += (3..6).map(|i| (v[1 + i] - v[13 + i]).powi(2)).sum::<f64>();
-        n += 1.0;
-    }
-    ((p / n).sqrt(), (a / n).sqrt())
 }
 
 #[test]
@@ -229,6 +233,7 @@ fn a_stopped_controller_gets_neutral_then_a_disarm_then_the_vehicle_back() {
             &dir,
             &["--arm", "--max-no-command", "0.5"],
         ),
+        &sitl,
         &v,
         "controller",
         3,
@@ -292,6 +297,7 @@ fn a_killed_vehicle_service_is_caught_by_the_pilot_input_failsafe() {
             &dir,
             &["--arm", "--restart", "never"],
         ),
+        &sitl,
         &v,
         "vehicle",
         3,
@@ -334,7 +340,7 @@ fn a_restarted_vehicle_service_never_arms_what_it_was_not_asked_to() {
     let mut args = vehicle_run(&v, &sitl.link(), "6", &dir, &["--max-no-command", "1"]);
     let at = args.iter().position(|a| a == "heavy-current").unwrap();
     args[at] = scenario.display().to_string();
-    let (run, pid) = spawn_then(&args, &v, "vehicle", 2);
+    let (run, pid) = spawn_then(&args, &sitl, &v, "vehicle", 2);
     let killed = mono_ns();
     signal(pid, libc::SIGKILL);
     let restarted = wait_for_pid_other_than(&v, "vehicle", pid, Duration::from_secs(10));
@@ -369,7 +375,7 @@ fn a_restarted_vehicle_service_never_arms_what_it_was_not_asked_to() {
         .collect::<Vec<_>>();
     assert!(
         !after.is_empty() && after.iter().all(|s| s & (1 << 8) != 0),
-        "{after:?}"
+        "{after:?}\n{all}"
     );
     assert_no_leftovers(&v);
 }
@@ -488,9 +494,11 @@ fn bad_links_and_absent_vehicles_are_refused_with_one_line_and_nothing_armed() {
     assert_no_leftovers(&v);
 }
 
-/// A vehicle without a position source (no DVL, `auv sitl --no-position`): x and y are
-/// held and flagged on every tick, and the surge and sway commands are zero (nothing
-/// pushes on an error it cannot see), while depth and attitude are flown.
+/// A vehicle without a position source (no DVL, `auv sitl --no-position`): the service
+/// waits for a position (`--position-wait`), then flies what is measured: depth from the
+/// depth sensor (`GLOBAL_POSITION_INT`; `VFR_HUD.alt` stays 0 there, as on ArduSub), the
+/// attitude. x and y are held and flagged on every tick, nothing pushes on them, and the
+/// run is degraded (exit 4), never a success.
 #[test]
 fn without_a_position_source_x_and_y_are_held_flagged_and_not_pushed_on() {
     let _g = serial();
@@ -498,15 +506,34 @@ fn without_a_position_source_x_and_y_are_held_flagged_and_not_pushed_on() {
     let v = vehicle("vnopos");
     let dir = tmp("vnopos");
     let out = auv()
-        .args(strs(&vehicle_run(&v, &sitl.link(), "3", &dir, &["--arm"])))
+        .args(strs(&vehicle_run(
+            &v,
+            &sitl.link(),
+            "3",
+            &dir,
+            &["--arm", "--position-wait", "1"],
+        )))
         .output()
         .unwrap();
     let _ = sitl.stop();
-    assert!(
-        matches!(out.status.code(), Some(0) | Some(4)),
-        "{}",
-        stderr_of(&out)
-    );
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(4), "{err}");
+    assert!(err.contains("without a position estimate"), "{err}");
+    assert!(err.contains("no position estimate from ArduSub"), "{err}");
+    // Depth measured: the vehicle dives toward its reference and never passes it by
+    // 0.5 m (the old service took VFR_HUD.alt, 0 on ArduSub without an origin, and dived
+    // away).
+    let zs: Vec<(f64, f64)> = csv_lines(&dir.join("trajectory.csv"))
+        .iter()
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[3], v[15])
+        })
+        .collect();
+    let past = zs.iter().map(|(z, r)| z - r).fold(f64::MIN, f64::max);
+    let deepest = zs.iter().map(|(z, _)| *z).fold(f64::MIN, f64::max);
+    assert!(past < 0.5, "depth past its reference by {past} m");
+    assert!(deepest > 0.3, "it never dived ({deepest} m)");
     let rows = csv_lines(&dir.join("status.csv"));
     assert!(rows.len() > 2900);
     assert!(
@@ -598,6 +625,7 @@ fn a_disarm_by_ardusubs_failsafe_is_never_undone_even_with_arm() {
             &dir,
             &["--arm", "--max-no-command", "1"],
         ),
+        &sitl,
         &v,
         "vehicle",
         2,

@@ -348,6 +348,27 @@ fn reference_actuator_disturbance_and_metrics_values_are_bounded() {
             "reference.eta",
         ),
         (
+            "[reference]\nkind = \"paper\"\nramp_s = -1.0",
+            "ramp_s",
+            "reference.ramp_s",
+        ),
+        (
+            "[reference]\nkind = \"paper\"\nsteps = [[1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]]",
+            "steps",
+            "reference.steps",
+        ),
+        (
+            // The second step starts inside the first one's ramp.
+            "[reference]\nkind = \"steps\"\neta = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]\nramp_s = 5.0\nsteps = [[10.0, 0.0, 0.0, 1.5, 0.0, 0.0, 0.0], [12.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]]",
+            "steps",
+            "reference.steps",
+        ),
+        (
+            "[reference]\nkind = \"steps\"\neta = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]\nsteps = [[10.0, 0.0, 0.0, 1.5, 0.0, 1.6, 0.0]]",
+            "steps",
+            "reference.steps",
+        ),
+        (
             "[actuator]\ntau_max = [113.0, 113.0, 1e300, 30.0, 30.0, 30.0]",
             "tau_max",
             "actuator.tau_max",

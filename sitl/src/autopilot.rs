@@ -16,16 +16,46 @@ pub const OVERRIDE_TIME_S: f64 = 3.0;
 /// `JS_GAIN_DEFAULT`: the joystick gain at boot.
 pub const JS_GAIN_DEFAULT: f64 = 0.5;
 
-/// Messages whose interval can be set, and their default intervals (s; 0: off), as the
-/// Sub's default stream rates (`GCS_MAVLink_Parameters.cpp`).
-pub const STREAMS: [(u32, f64); 7] = [
-    (0, 1.0),        // HEARTBEAT, 1 Hz
-    (30, 0.1),       // ATTITUDE, EXTRA1 10 Hz
-    (31, 0.0),       // ATTITUDE_QUATERNION, in no default stream
-    (32, 1.0 / 3.0), // LOCAL_POSITION_NED, POSITION 3 Hz
-    (74, 0.1),       // VFR_HUD, EXTRA2 10 Hz
-    (36, 0.5),       // SERVO_OUTPUT_RAW, RC_CHAN 2 Hz
-    (33, 1.0 / 3.0), // GLOBAL_POSITION_INT, POSITION 3 Hz
+/// Messages whose interval can be set, their default intervals (s; 0: off) and the
+/// stream parameter (`MAV1_*`) that sets that default, as ArduSub's SERIAL0 has them
+/// (measured on ArduSub's own SITL, 4.7.0-dev, `sub-6dof.parm`).
+pub const STREAMS: [(u32, f64, &str); 10] = [
+    (0, 1.0, ""),                     // HEARTBEAT, 1 Hz
+    (30, 0.1, "MAV1_EXTRA1"),         // ATTITUDE, 10 Hz
+    (31, 0.0, ""),                    // ATTITUDE_QUATERNION, in no default stream
+    (32, 1.0 / 3.0, "MAV1_POSITION"), // LOCAL_POSITION_NED, 3 Hz
+    (74, 0.1, "MAV1_EXTRA2"),         // VFR_HUD, 10 Hz
+    (36, 0.5, "MAV1_RC_CHAN"),        // SERVO_OUTPUT_RAW, 2 Hz
+    (33, 1.0 / 3.0, "MAV1_POSITION"), // GLOBAL_POSITION_INT, 3 Hz
+    (178, 1.0 / 3.0, "MAV1_EXTRA3"),  // AHRS2, 3 Hz
+    (137, 0.5, "MAV1_RAW_SENS"),      // SCALED_PRESSURE2 (the depth sensor), 2 Hz
+    (1, 0.5, "MAV1_EXT_STAT"),        // SYS_STATUS, 2 Hz
+];
+
+/// ArduSub's loop rate (`SCHED_LOOP_RATE`, Hz).
+pub const LOOP_RATE_HZ: f64 = 400.0;
+
+/// The shortest interval `SET_MESSAGE_INTERVAL` accepts (us): 80 % of the loop rate
+/// (`GCS_Common.cpp`), 3125 us at 400 Hz; shorter is DENIED.
+pub fn shortest_interval_us() -> f64 {
+    1e6 / (0.8 * LOOP_RATE_HZ)
+}
+
+/// The parameters it answers for, with their defaults.
+pub const PARAMS: [(&str, f32); 13] = [
+    ("FRAME_CONFIG", 2.0),
+    ("MAV_GCS_SYSID", 255.0),
+    ("FS_PILOT_TIMEOUT", PILOT_TIMEOUT_S as f32),
+    ("JS_GAIN_DEFAULT", JS_GAIN_DEFAULT as f32),
+    ("RC_OVERRIDE_TIME", OVERRIDE_TIME_S as f32),
+    ("MAV1_EXTRA1", 10.0),
+    ("MAV1_POSITION", 3.0),
+    ("MAV1_EXTRA2", 10.0),
+    ("MAV1_EXTRA3", 3.0),
+    ("MAV1_RC_CHAN", 2.0),
+    ("MAV1_RAW_SENS", 2.0),
+    ("MAV1_EXT_STAT", 2.0),
+    ("SCHED_LOOP_RATE", LOOP_RATE_HZ as f32),
 ];
 
 /// A parameter that must be a whole number (a mode, a message id): `None` for NaN,
@@ -47,12 +77,12 @@ pub struct Autopilot {
     /// The pilot-input failsafe has acted (until the next pilot input).
     pub failsafe: bool,
     /// Per stream: its interval (s, 0 off) and when it is next due.
-    pub streams: [(u32, f64, f64); 7],
+    pub streams: [(u32, f64, f64); STREAMS.len()],
     /// Pilot input accepted, and messages ignored (another system, another target).
     pub pilot_inputs: u64,
     pub ignored: u64,
     /// A line for `STATUSTEXT`, when something happened.
-    pub text: Option<&'static str>,
+    pub text: Option<String>,
     /// `FS_PILOT_TIMEOUT` (s, 0.1 to 3; ArduSub's default 3).
     pub pilot_timeout_s: f64,
     /// A heartbeat was asked for (`MAV_CMD_REQUEST_MESSAGE`).
@@ -61,8 +91,10 @@ pub struct Autopilot {
     armed_by_pilot: bool,
     /// `MOT_SPOOL_TIME`: neutral this long after arming (0 in lockstep).
     pub spool_time_s: f64,
-    /// The parameters it answers `PARAM_REQUEST_READ` for.
-    pub params: [(&'static str, f32); 5],
+    /// The parameters it answers `PARAM_REQUEST_READ` and `PARAM_SET` for.
+    pub params: [(&'static str, f32); PARAMS.len()],
+    /// Arm commands refused (sticks off centre).
+    pub arm_refused: u64,
 }
 
 impl Autopilot {
@@ -76,7 +108,7 @@ impl Autopilot {
             channels: [(1500, None); 8],
             last_pilot_input: None,
             failsafe: false,
-            streams: STREAMS.map(|(id, dt)| (id, dt, 0.0)),
+            streams: STREAMS.map(|(id, dt, _)| (id, dt, 0.0)),
             pilot_inputs: 0,
             ignored: 0,
             text: None,
@@ -84,14 +116,47 @@ impl Autopilot {
             heartbeat_now: false,
             armed_by_pilot: false,
             spool_time_s: SPOOL_TIME_S,
-            params: [
-                ("FRAME_CONFIG", 2.0),
-                ("MAV_GCS_SYSID", f32::from(GCS_SYSID)),
-                ("FS_PILOT_TIMEOUT", PILOT_TIMEOUT_S as f32),
-                ("JS_GAIN_DEFAULT", JS_GAIN_DEFAULT as f32),
-                ("RC_OVERRIDE_TIME", OVERRIDE_TIME_S as f32),
-            ],
+            params: PARAMS,
+            arm_refused: 0,
         }
+    }
+
+    /// A parameter's value, if it answers for it.
+    pub fn param(&self, name: &str) -> Option<f32> {
+        self.params.iter().find(|(n, _)| *n == name).map(|p| p.1)
+    }
+
+    /// Set a parameter it knows; a stream parameter (`MAV1_*`, Hz) sets the default rate
+    /// of its streams at once (ArduSub takes it on a reboot; `auv sitl` needs none).
+    pub fn set_param(&mut self, name: &str, value: f32) -> bool {
+        let Some(i) = self.params.iter().position(|(n, _)| *n == name) else {
+            return false;
+        };
+        if !value.is_finite() {
+            return false;
+        }
+        if name.starts_with("MAV1_") {
+            if !(0.0..=50.0 * LOOP_RATE_HZ as f32).contains(&value) {
+                return false;
+            }
+            let hz = f64::from(value).min(LOOP_RATE_HZ);
+            for (j, (_, _, p)) in STREAMS.iter().enumerate() {
+                if *p == name {
+                    self.streams[j].1 = if hz > 0.0 { 1.0 / hz } else { 0.0 };
+                }
+            }
+        }
+        self.params[i].1 = value;
+        true
+    }
+
+    /// `AP_Arming::rc_arm_checks`: roll, pitch and yaw must be centred to arm.
+    fn sticks_off_centre(&self) -> Option<&'static str> {
+        // Channels (0-based): roll RC2, pitch RC1, yaw RC4.
+        [(1, "Roll (RC2)"), (0, "Pitch (RC1)"), (3, "Yaw (RC4)")]
+            .into_iter()
+            .find(|(c, _)| self.channels[*c].0 != 1500)
+            .map(|(_, name)| name)
     }
 
     /// Armed in MANUAL from the start, as if a pilot had armed it (`auv sitl --armed`).
@@ -183,14 +248,22 @@ impl Autopilot {
                     .unwrap_or("")
                     .trim_end_matches('\0')
                     .to_string();
-                match self.params.iter().position(|(n, _)| *n == id) {
-                    Some(i) => reply(MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
-                        param_value: self.params[i].1,
-                        param_count: self.params.len() as u16,
-                        param_index: i as u16,
-                        param_id: self.params[i].0.into(),
-                        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-                    })),
+                match self.param_value(&id) {
+                    Some(v) => reply(v),
+                    None => self.ignored += 1,
+                }
+            }
+            // Answered with the value it has after the set (the old one if refused).
+            MavMessage::PARAM_SET(p) if from_gcs && self.for_us(p.target_system) => {
+                let id = p
+                    .param_id
+                    .to_str()
+                    .unwrap_or("")
+                    .trim_end_matches('\0')
+                    .to_string();
+                self.set_param(&id, p.param_value);
+                match self.param_value(&id) {
+                    Some(v) => reply(v),
                     None => self.ignored += 1,
                 }
             }
@@ -199,21 +272,40 @@ impl Autopilot {
         }
     }
 
+    fn param_value(&self, id: &str) -> Option<MavMessage> {
+        let i = self.params.iter().position(|(n, _)| *n == id)?;
+        Some(MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+            param_value: self.params[i].1,
+            param_count: self.params.len() as u16,
+            param_index: i as u16,
+            param_id: self.params[i].0.into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        }))
+    }
+
     fn command(&mut self, c: &COMMAND_LONG_DATA, now: f64) -> MavResult {
         match c.command {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => match c.param1 {
                 p if p == 1.0 => {
+                    let forced = c.param2 == auv_vehicle::ardusub::FORCE_ARM_DISARM;
+                    if let (false, false, Some(stick)) =
+                        (self.armed, forced, self.sticks_off_centre())
+                    {
+                        self.arm_refused += 1;
+                        self.text = Some(format!("Arm: {stick} is not neutral"));
+                        return MavResult::MAV_RESULT_FAILED;
+                    }
                     if !self.armed {
                         self.armed = true;
                         self.armed_at = now;
-                        self.text = Some("Arming motors");
+                        self.text = Some("Arming motors".into());
                     }
                     MavResult::MAV_RESULT_ACCEPTED
                 }
                 p if p == 0.0 => {
                     if self.armed {
                         self.armed = false;
-                        self.text = Some("Disarming motors");
+                        self.text = Some("Disarming motors".into());
                     }
                     MavResult::MAV_RESULT_ACCEPTED
                 }
@@ -249,6 +341,12 @@ impl Autopilot {
                 if c.param3 != 0.0 || !us.is_finite() || (us < 0.0 && us != -1.0) {
                     return MavResult::MAV_RESULT_DENIED;
                 }
+                if us > 0.0 && f64::from(us) < shortest_interval_us() {
+                    self.text = Some(format!(
+                        "Requested rate for message ID {id} too fast. Increase SCHED_LOOP_RATE"
+                    ));
+                    return MavResult::MAV_RESULT_DENIED;
+                }
                 self.streams[i].1 = match us {
                     u if u == -1.0 => 0.0,
                     u if u == 0.0 => STREAMS[i].1,
@@ -279,7 +377,7 @@ impl Autopilot {
             self.channels = [(1500, None); 8];
             self.armed = false;
             self.failsafe = true;
-            self.text = Some("Lost manual control");
+            self.text = Some("Lost manual control".into());
         }
         if !self.armed || self.mode != mode::MANUAL || now - self.armed_at < self.spool_time_s {
             return [1500; 8];

@@ -6,7 +6,7 @@
 //! `param1` (low 16 bits) and `param2` (high 16 bits), both exact in an `f32`. For tick
 //! `k + 1` (the next one) the sitl runs ArduSub's loop (at its 400 Hz ticks, on the
 //! simulated clock) and the plant's step, then sends the state of the new tick
-//! (`ATTITUDE`, `LOCAL_POSITION_NED`, `VFR_HUD`, `SERVO_OUTPUT_RAW`, `time_boot_ms` the
+//! (`ATTITUDE`, `LOCAL_POSITION_NED`, `GLOBAL_POSITION_INT`, `VFR_HUD`, `SERVO_OUTPUT_RAW`, `time_boot_ms` the
 //! tick) and a `COMMAND_ACK` whose `result_param2` is the tick. A request for the tick it
 //! is at (a lost reply, or tick 0 before the start) sends that state again; one further
 //! ahead is denied. The pilot-input failsafe and the override timeouts run on the
@@ -66,8 +66,8 @@ pub fn run(p: Parts, stop: &StopFlag) -> (u64, Option<f64>) {
     let mut next_heartbeat = Instant::now();
     let send_state = |k: u64, pwm: &[u16; 8], plant: &Plant, sender: &mut Sender| {
         let x = *plant.state();
-        for id in [30u32, 32, 74, 36] {
-            if let Some(m) = stream(id, &x, pwm, k as u32, now_ns(), no_position) {
+        for id in [30u32, 32, 33, 74, 36, 137] {
+            if let Some(m) = stream(id, &x, pwm, k as u32, now_ns(), !no_position) {
                 let _ = sender.send(&m);
             }
         }

@@ -24,9 +24,9 @@ use auv_vehicle::ardusub::mixer::thrusts;
 use auv_vehicle::ardusub::VEHICLE_COMPID;
 use auv_vehicle::link::{self, Counts, Frame, LinkUrl};
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavMessage, MavSeverity, MavState, MavType, ATTITUDE_DATA,
+    MavAutopilot, MavMessage, MavSeverity, MavState, MavType, AHRS2_DATA, ATTITUDE_DATA,
     ATTITUDE_QUATERNION_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,
-    SERVO_OUTPUT_RAW_DATA, STATUSTEXT_DATA, VFR_HUD_DATA,
+    SCALED_PRESSURE2_DATA, SERVO_OUTPUT_RAW_DATA, STATUSTEXT_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
 };
 use mavlink::MavHeader;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -40,6 +40,9 @@ pub struct Options {
     pub duration_s: Option<f64>,
     /// No position source (no DVL): `LOCAL_POSITION_NED` is never sent.
     pub no_position: bool,
+    /// Seconds from the start before the estimate has a position (ArduSub's EKF takes
+    /// its GPS 10-20 s after boot): no `LOCAL_POSITION_NED` and `VFR_HUD.alt` 0 before.
+    pub ekf_delay_s: f64,
     /// Write the motor pulses, arming and mode, at each change, as JSON lines.
     pub events: Option<std::path::PathBuf>,
     /// `FS_PILOT_TIMEOUT` (s).
@@ -121,8 +124,8 @@ pub fn run(scenario: &Scenario, opts: &Options, stop: &StopFlag) -> Result<Repor
 
     let mut ap = Autopilot::new(opts.sysid);
     ap.pilot_timeout_s = opts.pilot_timeout_s;
-    ap.params[0].1 = opts.frame_config as f32;
-    ap.params[2].1 = opts.pilot_timeout_s as f32;
+    ap.set_param("FRAME_CONFIG", opts.frame_config as f32);
+    ap.set_param("FS_PILOT_TIMEOUT", opts.pilot_timeout_s as f32);
     if opts.armed {
         ap = ap.armed_at_boot();
     }
@@ -159,6 +162,7 @@ pub fn run(scenario: &Scenario, opts: &Options, stop: &StopFlag) -> Result<Repor
     let mut last_event: Option<([u16; 8], bool, u32)> = None;
     let mut last_flush = 0.0;
     let mut diverged = None;
+    let mut had_position = false;
     let header_ns = epoch;
     while !stop.is_set() && ticks.is_none_or(|n| k < n) {
         let t = k as f64 * DT;
@@ -198,6 +202,11 @@ pub fn run(scenario: &Scenario, opts: &Options, stop: &StopFlag) -> Result<Repor
             diverged = Some(t);
             break;
         }
+        let position = !opts.no_position && now_s >= opts.ekf_delay_s;
+        if position && !had_position {
+            had_position = true;
+            ap.text = Some("EKF3 IMU0 is using GPS".into());
+        }
         // What goes out.
         if std::mem::take(&mut ap.heartbeat_now) {
             let _ = sender.send(&heartbeat(&ap));
@@ -216,7 +225,7 @@ pub fn run(scenario: &Scenario, opts: &Options, stop: &StopFlag) -> Result<Repor
             };
             if id == 0 {
                 let _ = sender.send(&heartbeat(&ap));
-            } else if let Some(m) = stream(id, &x, &pwm, boot_ms, now, opts.no_position) {
+            } else if let Some(m) = stream(id, &x, &pwm, boot_ms, now, position) {
                 let _ = sender.send(&m);
             }
         }
@@ -257,14 +266,18 @@ pub(crate) fn heartbeat(ap: &Autopilot) -> MavMessage {
     })
 }
 
-/// One of the state messages, from the plant's state `x`.
+/// One of the state messages, from the plant's state `x`; `position`: the estimate has a
+/// position source and an origin (else no `LOCAL_POSITION_NED`, and `VFR_HUD.alt` is 0:
+/// ArduSub's is the EKF origin's altitude plus the height above it). The depth sensor's
+/// depth is in `GLOBAL_POSITION_INT.relative_alt`, `AHRS2.altitude` and the pressure of
+/// `SCALED_PRESSURE2` either way.
 pub(crate) fn stream(
     id: u32,
     x: &State,
     pwm: &[u16; 8],
     boot_ms: u32,
     now: u64,
-    no_position: bool,
+    position: bool,
 ) -> Option<MavMessage> {
     let (phi, theta, psi) = (x.eta[3], x.eta[4], x.eta[5]);
     let r = rotation(phi, theta, psi);
@@ -294,7 +307,7 @@ pub(crate) fn stream(
                 ..Default::default()
             })
         }
-        32 if !no_position => MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        32 if position => MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             time_boot_ms: boot_ms,
             x: f(x.eta[0]),
             y: f(x.eta[1]),
@@ -304,7 +317,7 @@ pub(crate) fn stream(
             vz: f(v_ned[2]),
         }),
         74 => MavMessage::VFR_HUD(VFR_HUD_DATA {
-            alt: f(-x.eta[2]),
+            alt: if position { f(-x.eta[2]) } else { 0.0 },
             climb: f(-v_ned[2]),
             heading: (wrap(psi).to_degrees().rem_euclid(360.0)) as i16,
             throttle: 50,
@@ -313,7 +326,28 @@ pub(crate) fn stream(
         33 => MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
             time_boot_ms: boot_ms,
             relative_alt: (-x.eta[2] * 1000.0) as i32,
+            vz: (v_ned[2] * 100.0).clamp(-32768.0, 32767.0) as i16,
             hdg: (wrap(psi).to_degrees().rem_euclid(360.0) * 100.0) as u16,
+            ..Default::default()
+        }),
+        178 => MavMessage::AHRS2(AHRS2_DATA {
+            roll: f(phi),
+            pitch: f(theta),
+            yaw: f(wrap(psi)),
+            altitude: f(-x.eta[2]),
+            ..Default::default()
+        }),
+        // The Bar30 in fresh water: surface pressure plus rho g depth (hPa).
+        137 => MavMessage::SCALED_PRESSURE2(SCALED_PRESSURE2_DATA {
+            time_boot_ms: boot_ms,
+            press_abs: f(1013.25 + 1000.0 * 9.80665 * x.eta[2].max(0.0) / 100.0),
+            temperature: 1500,
+            ..Default::default()
+        }),
+        1 => MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+            voltage_battery: 15_800,
+            current_battery: -1,
+            battery_remaining: 90,
             ..Default::default()
         }),
         36 => MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {

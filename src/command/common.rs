@@ -6,11 +6,14 @@ use auv_shared::scenario::{self, ControllerKind, Scenario};
 
 use crate::cli::{ClockArg, ScenarioArgs};
 
-/// Load `--scenario` and apply `--duration` and `--controller`.
+/// Load `--scenario` and apply `--duration`, `--ramp` and `--controller`.
 pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
     let mut s = scenario::load(&args.scenario)?;
     if let Some(d) = args.duration {
         with_duration(&mut s, d)?;
+    }
+    if let Some(r) = args.ramp {
+        with_ramp(&mut s, r)?;
     }
     if let Some(c) = args.controller {
         with_controller(&mut s, c)?;
@@ -33,6 +36,12 @@ pub fn with_duration(s: &mut Scenario, d: f64) -> Result<()> {
     }
     s.duration_s = d;
     revalidated(s, &flag)
+}
+
+/// Apply `--ramp`.
+pub fn with_ramp(s: &mut Scenario, ramp_s: f64) -> Result<()> {
+    s.reference.ramp_s = ramp_s;
+    revalidated(s, &format!("--ramp {}", auv_shared::fmt::num(ramp_s)))
 }
 
 /// Apply `--controller`: its gains section must be in the scenario.

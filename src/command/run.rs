@@ -58,6 +58,11 @@ pub struct RunArgs {
     /// and the commands only move an armed vehicle someone else armed).
     #[arg(long, requires = "vehicle_link")]
     pub arm: bool,
+    /// With --vehicle-link: how long to wait for ArduSub's position estimate (its EKF
+    /// takes a GPS or DVL 10-20 s after boot) before flying without one: depth and
+    /// attitude controlled, x and y not, and the run degraded (s).
+    #[arg(long, value_name = "S", requires = "vehicle_link", default_value_t = auv_vehicle::service::POSITION_WAIT_S)]
+    pub position_wait: f64,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -76,6 +81,9 @@ impl From<RestartArg> for auv_shared::scenario::Restart {
         }
     }
 }
+
+/// The ramp into the reference of a vehicle run whose scenario has none (s).
+pub const VEHICLE_RAMP_S: f64 = 10.0;
 
 pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let scenario = with_vehicle(load_scenario(&args.common)?, &args.vehicle)?;
@@ -99,19 +107,66 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(url) = &args.vehicle_link {
         auv_vehicle::link::LinkUrl::parse(url)?;
         anyhow::ensure!(
+            args.position_wait.is_finite() && (0.0..=600.0).contains(&args.position_wait),
+            "--position-wait {}: 0 to 600 s",
+            auv_shared::fmt::num(args.position_wait)
+        );
+        anyhow::ensure!(
             scenario.actuator.actuator().heavy().is_some(),
-            "--vehicle-link: scenario {} is not a BlueROV2 Heavy ([actuator] model = \"heavy\"); the vehicle service flies ArduSub's 8-thruster frame",
+            "--vehicle-link: scenario {} is not a BlueROV2 Heavy ([actuator] model = \"heavy-t200\"); the vehicle service flies ArduSub's 8-thruster frame",
             scenario.name
         );
     }
+    // The paper's PID-FTSMC loses the Heavy's attitude on its lagging thrusters
+    // (docs/src/heavy.md): a vehicle run flies the lag-robust law unless told otherwise,
+    // and is never armed with the paper's.
+    use auv_shared::scenario::ControllerKind;
+    let mut controller_override = args
+        .common
+        .controller
+        .map(|c| c.kind().as_str().to_string());
+    if args.vehicle_link.is_some() && scenario.controller.kind == ControllerKind::PidFtsmc {
+        if args.common.controller.is_some() {
+            anyhow::ensure!(
+                !args.arm,
+                "--vehicle-link --arm --controller pid-ftsmc: the paper's PID-FTSMC loses the Heavy's attitude on its lagging thrusters (docs/src/heavy.md); nothing is armed with it (--controller pid-ftsmc-robust flies them)"
+            );
+        } else if scenario.controller.pid_ftsmc_robust.is_some() {
+            super::common::with_controller(
+                &mut scenario,
+                crate::cli::ControllerArg::PidFtsmcRobust,
+            )?;
+            controller_override = Some(ControllerKind::PidFtsmcRobust.as_str().to_string());
+            eprintln!(
+                "auv: a vehicle run of {}: flown with pid-ftsmc-robust, not the scenario's pid-ftsmc (the paper's law loses the Heavy's attitude; --controller to choose)",
+                scenario.name
+            );
+        } else {
+            anyhow::ensure!(
+                !args.arm,
+                "--vehicle-link --arm: scenario {} flies the paper's PID-FTSMC, which loses the Heavy's attitude on its lagging thrusters (docs/src/heavy.md), and has no [controller.pid_ftsmc_robust] gains: nothing is armed",
+                scenario.name
+            );
+        }
+    }
+    // A vehicle run ramps into its reference from where the vehicle is (its pose at the
+    // start is the scenario's `[initial] eta`): no sprint to the reference's start.
+    let ramp_override = match (&args.vehicle_link, args.common.ramp) {
+        (Some(_), None) if scenario.reference.ramp_s == 0.0 => {
+            super::common::with_ramp(&mut scenario, VEHICLE_RAMP_S)?;
+            eprintln!(
+                "auv: a vehicle run: the reference is ramped into over {VEHICLE_RAMP_S} s from where the vehicle starts (--ramp to change it)"
+            );
+            Some(VEHICLE_RAMP_S)
+        }
+        (_, r) => r,
+    };
     let out = output::OutDir::resolve(args.common.out.clone(), &scenario.name);
     let plan = supervisor::RunPlan {
         scenario_arg: args.common.scenario.clone(),
         duration_override: args.common.duration,
-        controller_override: args
-            .common
-            .controller
-            .map(|c| c.kind().as_str().to_string()),
+        ramp_override,
+        controller_override,
         clock: ClockMode::from(args.clock),
         out: out.path.clone(),
         grace: std::time::Duration::from_secs_f64(args.grace),
@@ -121,7 +176,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         restart: args.restart.map(Into::into),
         cli_faults: args.faults.faults.clone(),
         pm_qos: !args.no_pm_qos,
-        vehicle_link: args.vehicle_link.clone().map(|url| (url, args.arm)),
+        vehicle_link: args
+            .vehicle_link
+            .clone()
+            .map(|url| supervisor::VehicleLink {
+                url,
+                arm: args.arm,
+                position_wait_s: args.position_wait,
+            }),
         scenario,
     };
     supervisor::run(plan)

@@ -44,6 +44,7 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
             link: auv_vehicle::link::LinkUrl::parse(url)?,
             arm: args.arm,
             out: args.common.out.clone(),
+            position_wait_s: args.position_wait,
         }),
         (ServiceName::Vehicle, None) => anyhow::bail!(
             "the vehicle service needs --vehicle-link URL (udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD)"
@@ -101,6 +102,10 @@ pub struct ServiceArgs {
     /// The vehicle service: enter MANUAL and arm at the start (otherwise it never arms).
     #[arg(long)]
     pub arm: bool,
+    /// The vehicle service: how long to wait for ArduSub's position estimate before
+    /// flying without one (depth and attitude only; s).
+    #[arg(long, value_name = "S", default_value_t = auv_vehicle::service::POSITION_WAIT_S)]
+    pub position_wait: f64,
     /// Join a run that is going on (what `auv run` passes to a service it restarts): the
     /// run control and where the run was come from the supervisor.
     #[arg(long)]

@@ -25,6 +25,10 @@ pub struct SitlArgs {
     /// Simulate a vehicle without a position source (no DVL): no LOCAL_POSITION_NED.
     #[arg(long)]
     pub no_position: bool,
+    /// Seconds after the start before the estimate has a position (ArduSub's EKF takes its
+    /// GPS 10-20 s after boot): no LOCAL_POSITION_NED, and VFR_HUD.alt 0, before.
+    #[arg(long, value_name = "S", default_value = "10")]
+    pub ekf_delay: f64,
     /// Write every change of the motor pulses, arming and mode as JSON lines (CLOCK_MONOTONIC ns).
     #[arg(long)]
     pub events: Option<PathBuf>,
@@ -58,12 +62,18 @@ pub fn run(args: SitlArgs) -> anyhow::Result<ExitCode> {
         "--pilot-timeout {}: 0.1 to 3 s (ArduSub's FS_PILOT_TIMEOUT range)",
         auv_shared::fmt::num(args.pilot_timeout)
     );
+    anyhow::ensure!(
+        args.ekf_delay.is_finite() && (0.0..=600.0).contains(&args.ekf_delay),
+        "--ekf-delay {}: 0 to 600 s",
+        auv_shared::fmt::num(args.ekf_delay)
+    );
     let stop = StopFlag::install()?;
     let opts = auv_sitl::run::Options {
         link: link.clone(),
         sysid: args.sysid,
         duration_s: args.common.duration,
         no_position: args.no_position,
+        ekf_delay_s: args.ekf_delay,
         events: args.events,
         pilot_timeout_s: args.pilot_timeout,
         armed: args.armed,

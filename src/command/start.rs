@@ -33,6 +33,7 @@ pub fn run(args: StartArgs) -> anyhow::Result<ExitCode> {
         scenario: args.scenario.clone(),
         duration: args.duration,
         controller: None,
+        ramp: None,
         out: None,
         overwrite: false,
     };

@@ -36,11 +36,23 @@ use auv_shared::summary::RunSummary;
 pub use children::{Child, Exit};
 use monitor::Monitor;
 
+/// `--vehicle-link`: the vehicle service in the plant's place.
+#[derive(Clone, Debug)]
+pub struct VehicleLink {
+    pub url: String,
+    /// `--arm`.
+    pub arm: bool,
+    /// `--position-wait` (s).
+    pub position_wait_s: f64,
+}
+
 pub struct RunPlan {
     /// What to pass as `--scenario` to the services (a built-in name or a path).
     pub scenario_arg: String,
     pub scenario: Scenario,
     pub duration_override: Option<f64>,
+    /// `--ramp` (or a vehicle run's default), passed on to the services.
+    pub ramp_override: Option<f64>,
     /// `--controller`, passed on to the services.
     pub controller_override: Option<String>,
     pub clock: ClockMode,
@@ -60,7 +72,7 @@ pub struct RunPlan {
     /// Lockstep: hold PM QoS while the run lasts (`--no-pm-qos` clears it).
     pub pm_qos: bool,
     /// `--vehicle-link URL` (and `--arm`): the plant's place is the vehicle service's.
-    pub vehicle_link: Option<(String, bool)>,
+    pub vehicle_link: Option<VehicleLink>,
 }
 
 /// Exit status when a service died during the run.
@@ -70,6 +82,9 @@ pub const EXIT_DIVERGED: u8 = 2;
 /// Exit status when the run completed but the plant went without an admitted command
 /// (failsafe or refused) on more than `max_no_command` of its ticks.
 pub const EXIT_DEGRADED: u8 = 4;
+/// A vehicle run that flew more than this share of its ticks without a position estimate
+/// (x and y not controlled) is degraded.
+pub const MAX_NO_POSITION: f64 = 0.05;
 /// Exit status after Ctrl-C / SIGTERM.
 pub const EXIT_INTERRUPTED: u8 = 130;
 
@@ -191,13 +206,14 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
 
         // 1. Everyone ready.
         let with_bridge = kids.iter().any(|k| k.name == "bridge");
-        let ready = wait_ready(
-            &mut mon,
-            &stop,
-            Duration::from_secs(30),
-            with_bridge,
-            |mon| bridge_started(&mut kids).or_else(|| check_children(&mut kids, mon, None)),
-        );
+        // A vehicle service is ready once ArduSub's estimate is (it may wait for it).
+        let ready_within = Duration::from_secs(30)
+            + plan.vehicle_link.as_ref().map_or(Duration::ZERO, |v| {
+                Duration::from_secs_f64(v.position_wait_s)
+            });
+        let ready = wait_ready(&mut mon, &stop, ready_within, with_bridge, |mon| {
+            bridge_started(&mut kids).or_else(|| check_children(&mut kids, mon, None))
+        });
         // A bridge that the scenario does not require may fail: then the run goes on
         // without it.
         let ready = match ready {
@@ -206,7 +222,7 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
                 if let Some(b) = kids.iter().find(|k| k.name == "bridge") {
                     b.signal(libc::SIGKILL);
                 }
-                wait_ready(&mut mon, &stop, Duration::from_secs(30), false, |mon| {
+                wait_ready(&mut mon, &stop, ready_within, false, |mon| {
                     check_children(&mut kids, mon, None)
                 })
             }
@@ -410,19 +426,23 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
         if let Some(d) = plan.duration_override {
             args.extend(["--duration".to_string(), d.to_string()]);
         }
+        if let Some(r) = plan.ramp_override {
+            args.extend(["--ramp".to_string(), r.to_string()]);
+        }
         if let Some(c) = &plan.controller_override {
             args.extend(["--controller".to_string(), c.clone()]);
         }
         for f in &plan.cli_faults {
             args.extend(["--fault".to_string(), f.clone()]);
         }
-        if let (Some((url, arm)), "plant") = (&plan.vehicle_link, name) {
+        if let (Some(v), "plant") = (&plan.vehicle_link, name) {
             // The plant's role, the vehicle service's process.
             args[1] = "vehicle".to_string();
-            args.extend(["--vehicle-link".to_string(), url.clone()]);
-            if *arm {
+            args.extend(["--vehicle-link".to_string(), v.url.clone()]);
+            if v.arm {
                 args.push("--arm".to_string());
             }
+            args.extend(["--position-wait".to_string(), v.position_wait_s.to_string()]);
             // Where its `vehicle-link.json` goes.
             args.extend(["--out".to_string(), plan.out.display().to_string()]);
         }
@@ -924,6 +944,11 @@ fn completed_status(
     } else {
         excuse::excused(&excuse::status_column(out), &spans)
     };
+    if plan.vehicle_link.is_some() {
+        if let Some(said) = vehicle_degraded(sum) {
+            return (Ok(EXIT_DEGRADED), vec![said]);
+        }
+    }
     let fraction = no_command.saturating_sub(excused) as f64 / sum.ticks.max(1) as f64;
     if fraction > plan.max_no_command {
         let said = vec![format!(
@@ -934,6 +959,29 @@ fn completed_status(
         return (Ok(EXIT_DEGRADED), said);
     }
     (Ok(0), Vec::new())
+}
+
+/// A vehicle run that did not fly what it was asked to: a significant share of its ticks
+/// without a position estimate, or its attitude lost. Never a success.
+fn vehicle_degraded(sum: &RunSummary) -> Option<String> {
+    let no_position = sum
+        .inputs
+        .as_ref()
+        .and_then(|i| i.get("vehicle_no_position"))
+        .map_or(0, |e| e.ticks);
+    let share = no_position as f64 / sum.ticks.max(1) as f64;
+    if share > MAX_NO_POSITION {
+        return Some(format!(
+            "the vehicle flew {:.1}% of the ticks without a position estimate (x and y not controlled; limit {:.0}%): the run does not count as a success",
+            100.0 * share,
+            100.0 * MAX_NO_POSITION
+        ));
+    }
+    crate::output::lost_attitude(sum).map(|(axis, worst)| {
+        format!(
+            "the vehicle lost its attitude (error {worst:.2} rad in {axis}): the run does not count as a success"
+        )
+    })
 }
 
 /// The summary says exactly what the run did: `complete` only when the run ran to its
@@ -1078,7 +1126,7 @@ fn ending_code(ending: &Ending, started: bool) -> Result<u8> {
         Ending::Timeout if started => {
             bail!("the run did not finish in time; the stack was stopped")
         }
-        Ending::Timeout => bail!("the services were not all ready within 30 s{what}"),
+        Ending::Timeout => bail!("the services were not all ready in time{what}"),
         Ending::BridgeFailed(why) => {
             bail!("{why}{what} (--no-bridge, or [bridge] required = false, runs without it)")
         }

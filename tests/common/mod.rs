@@ -223,3 +223,29 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
         _ => false,
     }
 }
+
+/// RMS position and attitude error of trajectory.csv over [from, to] s.
+pub fn rms(dir: &Path, from: f64, to: f64) -> (f64, f64) {
+    let (mut p, mut a, mut n) = (0.0, 0.0, 0.0);
+    for line in csv_lines(&dir.join("trajectory.csv")) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        if v[0] < from || v[0] > to {
+            continue;
+        }
+        p += (0..3).map(|i| (v[1 + i] - v[13 + i]).powi(2)).sum::<f64>();
+        a += (3..6).map(|i| (v[1 + i] - v[13 + i]).powi(2)).sum::<f64>();
+        n += 1.0;
+    }
+    ((p / n).sqrt(), (a / n).sqrt())
+}
+
+/// CLOCK_MONOTONIC (ns), the clock the services and `auv sitl --events` stamp with.
+pub fn mono_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes the timespec it is given.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}

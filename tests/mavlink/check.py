@@ -56,8 +56,11 @@ def sitl(port):
     out["heartbeat"] = heartbeat(m)
     tgt = m.target_system = 1
     m.target_component = 1
-    # Message intervals: ATTITUDE at 400 Hz, SERVO_OUTPUT_RAW at 50 Hz; an unknown id.
+    # Message intervals: ATTITUDE at 400 Hz (too fast for ArduSub's 400 Hz loop: denied),
+    # then 250 Hz; SERVO_OUTPUT_RAW at 50 Hz; an unknown id.
     m.mav.command_long_send(tgt, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, 2500, 0, 0, 0, 0, 0)
+    out["too_fast_interval_ack"] = ack(m, mav.MAV_CMD_SET_MESSAGE_INTERVAL)
+    m.mav.command_long_send(tgt, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, 4000, 0, 0, 0, 0, 0)
     out["interval_ack"] = ack(m, mav.MAV_CMD_SET_MESSAGE_INTERVAL)
     m.mav.command_long_send(tgt, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 36, 20000, 0, 0, 0, 0, 0)
     ack(m, mav.MAV_CMD_SET_MESSAGE_INTERVAL)

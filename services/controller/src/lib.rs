@@ -7,9 +7,11 @@
 //!
 //! Each tick is split into [`Controller::evaluate`] (no side effects: it can be re-run at
 //! RK4 stages for the paper's stage scheme) and [`Controller::commit`] (the once-per-tick
-//! update of the integrator states). [`service`] wraps them as a 1 kHz process.
+//! update of the integrator states). [`service`] wraps them as a 1 kHz process;
+//! [`measured`] takes what a vehicle does not measure on the reference.
 
 pub mod ctc;
+pub mod measured;
 pub mod pid_ftsmc;
 pub mod pid_ftsmc_robust;
 pub mod service;

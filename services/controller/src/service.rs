@@ -95,6 +95,8 @@ pub fn run(
             let r = reference.sample(t);
             // What the sensors measured (the state itself with exact sensors).
             let state = State::new(Vector6::from(x.eta_meas), Vector6::from(x.nu_meas));
+            // A vehicle without a position source: only what it measures is controlled.
+            let state = crate::measured::measured_only(&state, &r, x.input_status);
             if last_tick.is_some_and(|t| x.tick != t.saturating_add(1)) {
                 controller.skipped();
             }

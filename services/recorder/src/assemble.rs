@@ -107,7 +107,6 @@ impl Assembler {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use auv_shared::reference::PaperTrajectory;
 
     fn state(tick: u64, status: u32) -> PlantState {
         PlantState {
@@ -121,7 +120,7 @@ mod tests {
 
     #[test]
     fn row_k_takes_the_inputs_from_state_k_plus_1() {
-        let mut a = Assembler::new(AnyReference::Paper(PaperTrajectory));
+        let mut a = Assembler::new(AnyReference::paper());
         assert!(a.push(&state(0, 0)).is_none());
         let (row, st) = a.push(&state(1, 0)).unwrap();
         assert_eq!(
@@ -135,7 +134,7 @@ mod tests {
 
     #[test]
     fn gaps_are_counted_and_no_row_spans_them() {
-        let mut a = Assembler::new(AnyReference::Paper(PaperTrajectory));
+        let mut a = Assembler::new(AnyReference::paper());
         a.push(&state(0, 0));
         assert!(a.push(&state(3, 0)).is_none());
         assert_eq!(a.gaps, 2);
@@ -145,7 +144,7 @@ mod tests {
 
     #[test]
     fn a_repeated_last_state_flagged_final_ends_the_recording() {
-        let mut a = Assembler::new(AnyReference::Paper(PaperTrajectory));
+        let mut a = Assembler::new(AnyReference::paper());
         a.push(&state(0, 0));
         a.push(&state(1, 0));
         assert!(!a.finished);

@@ -6,7 +6,9 @@
 //! - `LOCAL_POSITION_NED`: `x, y, z` (m, NED, from the EKF origin) and the NED velocity,
 //!   turned into the body frame, `(u, v, w) = R(Theta)^T v_ned` (eq. 2's `J_1` inverted).
 //!   Only with a position source (a DVL or an underwater GPS): without one ArduSub has
-//!   depth alone (`VFR_HUD.alt = -depth`), and `x, y, u, v` are not known.
+//!   the depth sensor's depth alone (`GLOBAL_POSITION_INT.relative_alt` and `vz`; not
+//!   `VFR_HUD.alt`, which is 0 without an EKF origin), and `x, y` and the horizontal
+//!   velocity are not known: `x, y` are held, the velocity is `R^T (0, 0, w_ned)`.
 
 use auv_shared::model::kinematics::rotation;
 use auv_shared::{State, Vector6};
@@ -21,8 +23,9 @@ pub struct Estimate {
     pub attitude: Option<(u64, [f64; 3], [f64; 3])>,
     /// `(received_ns, [x, y, z], [vx, vy, vz])`, NED.
     pub position: Option<(u64, [f64; 3], [f64; 3])>,
-    /// `(received_ns, depth)` from `VFR_HUD` (depth = -alt), when there is no position.
-    pub depth: Option<(u64, f64)>,
+    /// `(received_ns, depth, its rate)` from `GLOBAL_POSITION_INT` (m, m/s, down), when
+    /// there is no position.
+    pub depth: Option<(u64, f64, f64)>,
     /// The last `psi` published (for unwrapping).
     psi: Option<f64>,
 }
@@ -72,11 +75,11 @@ impl Estimate {
         true
     }
 
-    pub fn depth(&mut self, now_ns: u64, depth: f64) -> bool {
-        if !depth.is_finite() {
+    pub fn depth(&mut self, now_ns: u64, depth: f64, rate: f64) -> bool {
+        if !depth.is_finite() || !rate.is_finite() {
             return false;
         }
-        self.depth = Some((now_ns, depth));
+        self.depth = Some((now_ns, depth, rate));
         true
     }
 
@@ -116,8 +119,13 @@ impl Estimate {
             known.depth = true;
             known.received_ns = known.received_ns.max(t);
             known.oldest_ns = known.oldest_ns.min(t);
-        } else if let Some((t, z)) = self.depth {
+        } else if let Some((t, z, w)) = self.depth {
             eta[2] = z;
+            let r = rotation(rpy[0], rpy[1], rpy[2]);
+            let body = r.transpose() * Vector3::new(0.0, 0.0, w);
+            nu[0] = body[0];
+            nu[1] = body[1];
+            nu[2] = body[2];
             known.depth = true;
             known.received_ns = known.received_ns.max(t);
             known.oldest_ns = known.oldest_ns.min(t);
@@ -164,7 +172,7 @@ mod tests {
     fn without_a_position_source_x_and_y_are_held_and_depth_is_used() {
         let mut e = Estimate::default();
         e.attitude(5, [0.1, 0.0, 0.0], [0.0; 3]);
-        e.depth(7, 2.5);
+        e.depth(7, 2.5, 0.0);
         let mut last = State::default();
         last.eta[0] = 4.0;
         let (x, k) = e.state(&last).unwrap();
@@ -189,7 +197,8 @@ mod tests {
         assert!(!e.attitude(1, [f64::NAN, 0.0, 0.0], [0.0; 3]));
         assert!(!e.attitude(1, [0.0, 3.0, 0.0], [0.0; 3]));
         assert!(!e.position(1, [0.0, f64::INFINITY, 0.0], [0.0; 3]));
-        assert!(!e.depth(1, f64::NAN));
+        assert!(!e.depth(1, f64::NAN, 0.0));
+        assert!(!e.depth(1, 1.0, f64::INFINITY));
         assert!(e.state(&State::default()).is_none());
     }
 }

@@ -9,11 +9,14 @@
 //! - [`link`]: MAVLink URLs, transports and checked framing (counted, never panicking).
 //! - [`ardusub`]: ArduSub's input scaling and 6-DOF mixer, and their inverse.
 //! - [`estimate`]: ArduSub's estimate as `x = (eta, nu)`.
+//! - [`frame`]: the run's frame: the vehicle's start is the scenario's initial pose.
 //! - [`watchdog`]: what is sent when the commands stop.
 //! - [`service`]: the process (1 kHz tick, 400 Hz link).
 
 pub mod ardusub;
 pub mod estimate;
+pub mod frame;
 pub mod link;
 pub mod service;
 pub mod watchdog;
+pub use mavlink;

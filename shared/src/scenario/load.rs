@@ -44,6 +44,10 @@ const BUILTIN: &[(&str, &str)] = &[
         "heavy-slow",
         include_str!("../../../deploy/scenarios/heavy-slow.toml"),
     ),
+    (
+        "first-dive",
+        include_str!("../../../deploy/scenarios/first-dive.toml"),
+    ),
 ];
 
 pub fn builtin_names() -> Vec<&'static str> {

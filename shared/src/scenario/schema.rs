@@ -554,6 +554,8 @@ pub enum ReferenceKind {
     Paper,
     /// Hold the pose `eta`.
     Hold,
+    /// Hold `eta`, then move to each of `steps` at its time, over `ramp_s`.
+    Steps,
 }
 
 #[derive(Clone, Debug, PartialEq, Default, Deserialize)]
@@ -561,8 +563,14 @@ pub enum ReferenceKind {
 pub struct ReferenceSection {
     #[serde(default)]
     pub kind: ReferenceKind,
-    /// For `kind = "hold"`.
+    /// For `kind = "hold"` and `"steps"`.
     pub eta: Option<[f64; 6]>,
+    /// Ramp into the reference from `[initial] eta` over this long (s; 0: none), and,
+    /// for `kind = "steps"`, the time of each step.
+    #[serde(default)]
+    pub ramp_s: f64,
+    /// For `kind = "steps"`: `[at_s, x, y, z, phi, theta, psi]`, in time order.
+    pub steps: Option<Vec<[f64; 7]>>,
 }
 
 /// Initial state; all zeros in the paper.

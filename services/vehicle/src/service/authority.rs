@@ -18,6 +18,11 @@ use crate::watchdog::Verdict;
 pub const HEARTBEAT_LOST_NS: u64 = 3_000_000_000;
 /// No state this long: we fly blind (ns).
 pub const STATE_LOST_NS: u64 = 1_000_000_000;
+/// After a disarm the service did not send: neutral this many cycles (0.5 s at 400 Hz),
+/// then the channels released, then nothing. A pilot who re-arms gets centred sticks,
+/// never our last command (ArduSub also refuses to arm with roll, pitch or yaw off
+/// centre).
+pub const NEUTRAL_BEFORE_RELEASE: u32 = 200;
 
 /// What the sender knows this cycle.
 #[derive(Clone, Copy, Debug)]
@@ -82,6 +87,8 @@ pub struct Authority {
     last_armed: Option<bool>,
     arm_pending: bool,
     disarm_pending: bool,
+    /// Cycles of neutral still to send before the release, after someone else's disarm.
+    neutral_left: u32,
 }
 
 impl Authority {
@@ -94,7 +101,11 @@ impl Authority {
 
     /// Whether our commands fly the vehicle now.
     pub fn commanding(&self, s: &Seen) -> bool {
-        !self.given_up && !s.heartbeat_lost && s.armed && s.mode == mode::MANUAL
+        !self.given_up
+            && !self.disarmed_by_other
+            && !s.heartbeat_lost
+            && s.armed
+            && s.mode == mode::MANUAL
     }
 
     pub fn decide(&mut self, s: &Seen) -> Decision {
@@ -106,7 +117,8 @@ impl Authority {
             let ours = std::mem::take(&mut self.disarm_pending) && !s.failsafe;
             if !ours && !self.disarmed_by_other {
                 self.disarmed_by_other = true;
-                say = Some("ArduSub was disarmed by someone else (a pilot, or its failsafe): this service will not arm it again");
+                self.neutral_left = NEUTRAL_BEFORE_RELEASE;
+                say = Some("ArduSub was disarmed by someone else (a pilot, or its failsafe): this service sends neutral, releases its input, and will not arm it again");
             }
             self.armed_by_us = false;
         }
@@ -126,6 +138,23 @@ impl Authority {
             return Decision {
                 say,
                 ..Decision::send(Send::Nothing)
+            };
+        }
+        if self.disarmed_by_other {
+            // Neutral, then released once, then nothing: never a command again.
+            let send = match self.neutral_left {
+                0 => {
+                    self.given_up = true;
+                    Send::Release
+                }
+                _ => {
+                    self.neutral_left -= 1;
+                    Send::Neutral
+                }
+            };
+            return Decision {
+                say,
+                ..Decision::send(send)
             };
         }
         if s.mode == mode::MANUAL {
@@ -179,6 +208,11 @@ impl Authority {
         if want_armed && !s.armed && !d.disarm {
             d.arm = true;
             self.arm_pending = true;
+        }
+        // Armed on centred sticks (ArduSub refuses otherwise: "Arm: Roll (RC2) is not
+        // neutral"), and commanded only once armed.
+        if !s.armed {
+            d.send = Send::Neutral;
         }
         // Armed already when we came, with --arm: ours (the operator asked).
         if s.armed
@@ -237,6 +271,7 @@ mod tests {
         a.decide(&seen(true, M, Verdict::Fresh));
         let d = a.decide(&seen(false, M, Verdict::Fresh));
         assert!(d.say.is_some() && a.disarmed_by_other);
+        assert_eq!(d.send, Send::Neutral);
         for _ in 0..10 {
             assert!(!a.decide(&seen(false, M, Verdict::Fresh)).arm);
         }
@@ -262,6 +297,43 @@ mod tests {
         a.decide(&s);
         assert!(a.disarmed_by_other);
         assert!(!a.decide(&seen(false, M, Verdict::Fresh)).arm);
+    }
+
+    /// After a disarm it did not send (a second ground station's), fresh commands go on
+    /// coming: it sends neutral, then releases, then nothing, and never a command, even
+    /// when a pilot re-arms.
+    #[test]
+    fn after_someone_elses_disarm_neutral_then_released_and_never_a_command() {
+        for arm in [true, false] {
+            let mut a = Authority::new(arm);
+            a.decide(&seen(true, M, Verdict::Fresh));
+            let mut sent = Vec::new();
+            for k in 0..1000 {
+                // Re-armed by the pilot after 1.5 s.
+                let d = a.decide(&seen(k >= 600, M, Verdict::Fresh));
+                assert!(!d.arm, "arm {arm}: armed again at {k}");
+                sent.push(d.send);
+            }
+            let n = NEUTRAL_BEFORE_RELEASE as usize;
+            assert!(
+                sent[..n].iter().all(|s| *s == Send::Neutral),
+                "{:?}",
+                &sent[..n]
+            );
+            assert_eq!(sent[n], Send::Release);
+            assert!(sent[n + 1..].iter().all(|s| *s == Send::Nothing));
+            assert!(!a.commanding(&seen(true, M, Verdict::Fresh)));
+        }
+    }
+
+    /// It arms on centred sticks: while it is not armed nothing but neutral goes out.
+    #[test]
+    fn it_arms_on_neutral_and_commands_once_armed() {
+        let mut a = Authority::new(true);
+        let d = a.decide(&seen(false, M, Verdict::Fresh));
+        assert!(d.arm);
+        assert_eq!(d.send, Send::Neutral);
+        assert_eq!(a.decide(&seen(true, M, Verdict::Fresh)).send, Send::Command);
     }
 
     #[test]

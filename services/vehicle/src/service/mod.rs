@@ -16,6 +16,7 @@ pub mod report;
 pub mod rx;
 pub mod shared;
 pub mod slot;
+pub mod streams;
 pub mod ticker;
 pub mod tx;
 
@@ -49,6 +50,15 @@ use shared::Shared;
 pub const HEARTBEAT_TIMEOUT: Duration = Duration::from_secs(5);
 /// How long arming and entering MANUAL may take.
 pub const ARM_TIMEOUT: Duration = Duration::from_secs(5);
+/// How long ArduSub may take to answer for its streams.
+pub const STREAMS_TIMEOUT: Duration = Duration::from_secs(3);
+/// The slowest attitude, and position or depth, the controller is flown on (Hz): the
+/// 1 kHz tick holds the newest estimate between two, and one older than 100 ms is stale.
+pub const MIN_ATTITUDE_HZ: f64 = 40.0;
+pub const MIN_POSITION_HZ: f64 = 20.0;
+/// How long to wait for ArduSub's position estimate by default (s): its EKF takes a GPS
+/// or a DVL 10-20 s after boot.
+pub const POSITION_WAIT_S: f64 = 30.0;
 
 #[derive(Clone, Debug)]
 pub struct Options {
@@ -57,6 +67,8 @@ pub struct Options {
     pub arm: bool,
     /// The run directory: `vehicle-link.json` goes there at the end.
     pub out: Option<std::path::PathBuf>,
+    /// How long to wait for a position estimate before flying without one (s).
+    pub position_wait_s: f64,
 }
 
 /// Stops the link threads on every way out of [`run`]: the sender sends neutral and
@@ -101,6 +113,121 @@ fn wait_for(what: impl Fn() -> bool, timeout: Duration, stop: &StopFlag) -> bool
     what()
 }
 
+/// The rates of streams `ids` measured together over `over` (Hz).
+fn measure<const N: usize>(
+    shared: &Shared,
+    ids: [usize; N],
+    over: Duration,
+    stop: &StopFlag,
+) -> [f64; N] {
+    let n0 = ids.map(|i| shared.received[i].load(Ordering::Acquire));
+    let t0 = Instant::now();
+    wait_for(|| false, over, stop);
+    let dt = t0.elapsed().as_secs_f64();
+    std::array::from_fn(|k| {
+        shared.received[ids[k]]
+            .load(Ordering::Acquire)
+            .saturating_sub(n0[k]) as f64
+            / dt
+    })
+}
+
+/// Why stream `i` at `hz` is too slow to fly on, if it is.
+fn too_slow(shared: &Shared, i: usize, hz: f64, min: f64) -> Option<String> {
+    let s = shared.streams.lock().map(|s| s.clone()).unwrap_or_default();
+    streams::too_slow(i, hz, min, &s)
+}
+
+/// Before anything is armed: the streams as ArduSub grants them, fast enough to fly on;
+/// its position estimate (awaited: its EKF takes a position source 10-20 s after boot);
+/// without one, depth measured by its depth sensor, or no flight at all.
+fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<()> {
+    use shared::StateWords as W;
+    use streams::{ATTITUDE, GLOBAL_POSITION_INT, LOCAL_POSITION_NED};
+    // A read the receiver kept busy is tried again: a failed read is not "nothing yet".
+    let state = |i: usize| {
+        for _ in 0..1000 {
+            if let Some((_, w)) = shared.state.read() {
+                return w[i];
+            }
+            std::thread::yield_now();
+        }
+        0
+    };
+    let has_attitude = || state(W::ATT_NS) != 0;
+    if !wait_for(has_attitude, STREAMS_TIMEOUT, stop) {
+        if stop.is_set() {
+            return Ok(());
+        }
+        bail!(
+            "{}: ArduSub sends heartbeats but no ATTITUDE (it refused the message intervals?); nothing was armed",
+            opts.link
+        );
+    }
+    // A vehicle that steps (`auv sitl --lockstep`) sends its state when stepped, not at
+    // a rate.
+    let steps = shared.step_done.load(Ordering::Acquire) > 0;
+    let has_position = || state(W::POS_NS) != 0;
+    if !has_position() && !steps {
+        tracing::info!(
+            "{}: waiting up to {:.0} s for ArduSub's position estimate (LOCAL_POSITION_NED: its EKF takes a GPS or a DVL 10-20 s after boot); nothing is armed until then",
+            opts.link,
+            opts.position_wait_s
+        );
+        wait_for(
+            has_position,
+            Duration::from_secs_f64(opts.position_wait_s.max(0.0)),
+            stop,
+        );
+    }
+    let position = has_position();
+    let depth_sensor = || shared.depth_sensor.load(Ordering::Acquire);
+    if !position {
+        wait_for(
+            || depth_sensor() && state(W::DEPTH_NS) != 0,
+            STREAMS_TIMEOUT,
+            stop,
+        );
+        if !depth_sensor() || state(W::DEPTH_NS) == 0 {
+            bail!(
+                "{}: ArduSub has no position estimate after {:.0} s and reports no depth (no SCALED_PRESSURE2 from a depth sensor, or no GLOBAL_POSITION_INT): depth cannot be measured, so nothing was armed",
+                opts.link,
+                opts.position_wait_s
+            );
+        }
+    }
+    if stop.is_set() {
+        return Ok(());
+    }
+    if !steps {
+        let settled = || shared.streams.lock().is_ok_and(|s| s.settled());
+        wait_for(settled, STREAMS_TIMEOUT, stop);
+        let depth = if position {
+            LOCAL_POSITION_NED
+        } else {
+            GLOBAL_POSITION_INT
+        };
+        let [att_hz, depth_hz] =
+            measure(shared, [ATTITUDE, depth], Duration::from_millis(500), stop);
+        for (i, hz, min) in [
+            (ATTITUDE, att_hz, MIN_ATTITUDE_HZ),
+            (depth, depth_hz, MIN_POSITION_HZ),
+        ] {
+            if let Some(why) = too_slow(shared, i, hz, min) {
+                bail!("{}: {why}; nothing was armed", opts.link);
+            }
+        }
+    }
+    if !position {
+        tracing::warn!(
+            "{}: no position estimate from ArduSub within {:.0} s (no GPS or DVL): depth (its depth sensor) and attitude are controlled, x and y are not (held, and the run is degraded)",
+            opts.link,
+            opts.position_wait_s
+        );
+    }
+    Ok(())
+}
+
 pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> Result<()> {
     let actuator = scenario.actuator.actuator();
     let Some(heavy) = actuator.heavy() else {
@@ -135,6 +262,9 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         arm: opts.arm,
         ages: report::AgeHistogram::default(),
         started_ns: auv_shared::runtime::clock::now_ns(),
+        state: slot::Latest::default(),
+        command: slot::Latest::default(),
+        streams: streams::Streams::default(),
     };
     threads.tx = Some(
         std::thread::Builder::new()
@@ -186,6 +316,10 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             f - 1
         ),
     }
+    preflight(&shared, opts, stop)?;
+    if stop.is_set() {
+        return Ok(());
+    }
     shared.cleared.store(true, Ordering::Release);
     let was_armed = shared.armed.load(Ordering::Acquire);
     if opts.arm
@@ -222,22 +356,6 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         // the run starts when they answer.
         std::thread::sleep(Duration::from_secs_f64(crate::ardusub::SPOOL_TIME_S + 0.1));
     }
-    let has_attitude = || {
-        shared
-            .state
-            .read()
-            .is_some_and(|(_, w)| w[shared::StateWords::ATT_NS] != 0)
-    };
-    if !wait_for(has_attitude, Duration::from_secs(3), stop) {
-        if stop.is_set() {
-            return Ok(());
-        }
-        bail!(
-            "{}: ArduSub sends heartbeats but no ATTITUDE (it refused the message intervals?)",
-            opts.link
-        );
-    }
-
     let bus = &core.bus;
     let mut ticker = ticker::VehicleTicker {
         shared: shared.clone(),
@@ -259,6 +377,10 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         progress: auv_shared::runtime::input::ProgressInput::open_progress(bus)?,
         recorded: None,
         requested: 0,
+        frame: None,
+        frame_has_position: false,
+        last_published: State::default(),
+        initial: Vector6::from(scenario.initial.eta),
     };
     let start = core.await_start(stop)?;
     if start.mode == ClockMode::Lockstep {
@@ -270,14 +392,36 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
     ticker.ticks = start.ticks;
     let faults = resolve_all(&scenario.faults, scenario.duration_s).map_err(anyhow::Error::msg)?;
     let stats = &mut core.stats;
+    let frame_file = opts.out.as_ref().map(|d| d.join("vehicle-frame.json"));
     let first_tick = match join {
         Join::Start => {
             ticker.publish_first(stats);
+            // The run's frame, for a restarted vehicle service to go on in.
+            if let (Some(path), Some(f)) = (&frame_file, &ticker.frame) {
+                let text = serde_json::to_string_pretty(f).unwrap_or_default();
+                if let Err(e) = std::fs::write(path, text + "\n") {
+                    tracing::warn!("{}: {e}", path.display());
+                }
+            }
             1
         }
         // A restarted vehicle service: the vehicle went on without us; the clock says
         // where the run is.
         Join::Rejoin => {
+            match frame_file.as_ref().map(std::fs::read_to_string) {
+                Some(Ok(text)) => match serde_json::from_str::<crate::frame::RunFrame>(&text) {
+                    Ok(f) => {
+                        ticker.frame = Some(f);
+                        ticker.frame_has_position = true;
+                    }
+                    Err(e) => {
+                        tracing::warn!("vehicle-frame.json: {e}; the run's frame starts again here")
+                    }
+                },
+                _ => {
+                    tracing::warn!("no vehicle-frame.json of the run: its frame starts again here")
+                }
+            }
             let now = auv_shared::runtime::clock::now_ns();
             let k = now.saturating_sub(start.epoch_ns) / auv_shared::runtime::clock::TICK_NS;
             k.clamp(1, start.ticks.max(1))
@@ -308,12 +452,18 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             unknown: counts.unknown,
             unsupported: counts.unsupported,
             other_systems: counts.foreign,
+            before_heartbeat: shared.before_heartbeat.load(Ordering::Acquire),
             flood: counts.flood,
             garbage_bytes: counts.garbage_bytes,
             sent: tx.sender.sent,
             command_age: tx.ages.ages(),
             state_age: ticker.state_ages.ages(),
             error,
+            streams: report::stream_reports(&tx.streams, |i| shared.rate_hz(i)),
+            intervals_denied: tx.streams.denied,
+            arm_refused: shared.arm_refused.load(Ordering::Acquire),
+            arm_refusal: shared.refusal(),
+            frame: ticker.frame,
         };
         let us = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.0} us"));
         tracing::info!(

@@ -3,26 +3,24 @@
 //! (from the controller's publish to the datagram) and the state age at the publish (from
 //! the receipt of ArduSub's estimate to the plant state), as percentiles.
 
+use hdrhistogram::Histogram;
 use serde::Serialize;
 
-/// Ages in 10 us bins up to 40.96 ms, and a count beyond: fixed size, filled on the tick
-/// path without allocating.
+/// Ages from 1 us to an hour at 3 significant figures (hdrhistogram): true quantiles over
+/// the whole range, allocated once and filled on the tick path without allocating. An
+/// age beyond an hour is counted at an hour.
 pub struct AgeHistogram {
-    bins: Box<[u32; 4096]>,
-    over: u64,
-    n: u64,
-    max_ns: u64,
+    h: Histogram<u64>,
 }
 
-const BIN_NS: u64 = 10_000;
+/// The largest age recorded as itself (us).
+const MAX_US: u64 = 3_600_000_000;
 
 impl Default for AgeHistogram {
     fn default() -> Self {
         Self {
-            bins: Box::new([0; 4096]),
-            over: 0,
-            n: 0,
-            max_ns: 0,
+            // Bounds that are valid by construction: 1 <= 2 * 1, 3 significant figures.
+            h: Histogram::new_with_bounds(1, MAX_US, 3).expect("valid histogram bounds"),
         }
     }
 }
@@ -37,38 +35,17 @@ pub struct Ages {
 
 impl AgeHistogram {
     pub fn record(&mut self, age_ns: u64) {
-        let b = (age_ns / BIN_NS) as usize;
-        match self.bins.get_mut(b) {
-            Some(c) => *c = c.saturating_add(1),
-            None => self.over += 1,
-        }
-        self.n += 1;
-        self.max_ns = self.max_ns.max(age_ns);
-    }
-
-    /// The upper edge of the bin where the quantile `q` falls (an age beyond the range:
-    /// the largest seen).
-    fn quantile_us(&self, q: f64) -> Option<f64> {
-        if self.n == 0 {
-            return None;
-        }
-        let want = ((self.n as f64) * q).ceil().max(1.0) as u64;
-        let mut seen = 0u64;
-        for (i, c) in self.bins.iter().enumerate() {
-            seen += u64::from(*c);
-            if seen >= want {
-                return Some(((i as u64 + 1) * BIN_NS) as f64 / 1e3);
-            }
-        }
-        Some(self.max_ns as f64 / 1e3)
+        self.h.saturating_record((age_ns / 1000).clamp(1, MAX_US));
     }
 
     pub fn ages(&self) -> Ages {
+        let n = self.h.len();
+        let q = |q: f64| (n > 0).then(|| self.h.value_at_quantile(q) as f64);
         Ages {
-            n: self.n,
-            p50_us: self.quantile_us(0.5),
-            p99_us: self.quantile_us(0.99),
-            max_us: (self.n > 0).then(|| self.max_ns as f64 / 1e3),
+            n,
+            p50_us: q(0.5),
+            p99_us: q(0.99),
+            max_us: (n > 0).then(|| self.h.max() as f64),
         }
     }
 }
@@ -82,6 +59,8 @@ pub struct LinkReport {
     pub unknown: u64,
     pub unsupported: u64,
     pub other_systems: u64,
+    /// Frames from before the vehicle's first heartbeat (its system not known yet).
+    pub before_heartbeat: u64,
     pub flood: u64,
     pub garbage_bytes: u64,
     pub sent: u64,
@@ -91,25 +70,79 @@ pub struct LinkReport {
     pub state_age: Ages,
     /// The link broke during the run (why).
     pub error: Option<String>,
+    /// Each stream asked of ArduSub: the rate asked last, what it answered, and the rate
+    /// that came over the last second of the run.
+    pub streams: Vec<StreamReport>,
+    /// `SET_MESSAGE_INTERVAL`s ArduSub answered DENIED (each then asked at half the rate).
+    pub intervals_denied: u32,
+    /// Our arm commands ArduSub refused, and the last reason it gave.
+    pub arm_refused: u32,
+    pub arm_refusal: Option<String>,
+    /// The run's frame: where the vehicle was (NED) when the run started, and the
+    /// scenario's initial pose it stands for.
+    pub frame: Option<crate::frame::RunFrame>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct StreamReport {
+    pub message: &'static str,
+    pub asked_hz: f64,
+    /// `granted`, `refused`, `unanswered` or `pending`.
+    pub answer: &'static str,
+    pub measured_hz: f64,
+}
+
+/// The streams as the report has them.
+pub fn stream_reports(
+    s: &super::streams::Streams,
+    measured: impl Fn(usize) -> f64,
+) -> Vec<StreamReport> {
+    use super::streams::{Ask, WANTED};
+    WANTED
+        .iter()
+        .enumerate()
+        .map(|(i, w)| StreamReport {
+            message: w.name,
+            asked_hz: 1e6 / f64::from(s.asks[i].0),
+            answer: match s.asks[i].1 {
+                Ask::Granted => "granted",
+                Ask::Refused => "refused",
+                Ask::Unanswered => "unanswered",
+                Ask::Todo | Ask::Sent { .. } => "pending",
+            },
+            measured_hz: measured(i),
+        })
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// Quantiles over the whole range: the old histogram stopped at 40.96 ms and gave the
+    /// maximum for every quantile past it (p50 = p99 = max = 338 ms).
     #[test]
-    fn percentiles_are_the_bins_upper_edges_and_the_tail_is_kept() {
+    fn quantiles_are_true_beyond_tens_of_milliseconds() {
         let mut h = AgeHistogram::default();
         assert_eq!(h.ages().p50_us, None);
-        for _ in 0..98 {
-            h.record(1_234_000);
+        for _ in 0..60 {
+            h.record(120_000_000);
         }
-        h.record(3_000_000);
-        h.record(90_000_000);
+        for _ in 0..39 {
+            h.record(200_000_000);
+        }
+        h.record(338_000_000);
         let a = h.ages();
         assert_eq!(a.n, 100);
-        assert_eq!(a.p50_us, Some(1240.0));
-        assert_eq!(a.p99_us, Some(3010.0));
-        assert_eq!(a.max_us, Some(90_000.0));
+        let near = |v: Option<f64>, want: f64| (v.unwrap() - want).abs() <= want * 1e-3;
+        assert!(near(a.p50_us, 120_000.0), "{a:?}");
+        assert!(near(a.p99_us, 200_000.0), "{a:?}");
+        assert!(near(a.max_us, 338_000.0), "{a:?}");
+        // Small ones to the microsecond, and absurd ones counted, not lost.
+        let mut h = AgeHistogram::default();
+        h.record(1_234_000);
+        h.record(u64::MAX);
+        assert_eq!(h.ages().n, 2);
+        assert!(near(h.ages().p50_us, 1234.0));
     }
 }

@@ -9,7 +9,9 @@ use mavlink::dialects::ardupilotmega::{
 };
 
 use super::shared::{Shared, StateWords as W, STATE_WORDS};
+use super::streams::WANTED;
 use crate::link::{Counts, Frame, Receiver};
+use mavlink::Message;
 
 /// Run until `shared.done` (the sender's way out is over); returns the link's counts.
 pub fn run(mut rx: Receiver, shared: Arc<Shared>) -> (Counts, Option<String>) {
@@ -66,10 +68,21 @@ fn accept(frame: &Frame, shared: &Shared, words: &mut [u64; STATE_WORDS]) -> boo
             Ordering::Release,
         );
         shared.heartbeat_ns.store(now_ns(), Ordering::Release);
+        shared.received[super::streams::HEARTBEAT].fetch_add(1, Ordering::AcqRel);
         return true;
     }
-    if ours == 0 || sys != ours {
+    if ours == 0 {
+        // Before the vehicle's first heartbeat its system is not known: these frames
+        // are neither its own nor another system's.
+        shared.before_heartbeat.fetch_add(1, Ordering::AcqRel);
+        return true;
+    }
+    if sys != ours {
         return false;
+    }
+    let id = frame.message.message_id();
+    if let Some(i) = WANTED.iter().position(|w| w.id == id) {
+        shared.received[i].fetch_add(1, Ordering::AcqRel);
     }
     let now = now_ns();
     match &frame.message {
@@ -95,9 +108,33 @@ fn accept(frame: &Frame, shared: &Shared, words: &mut [u64; STATE_WORDS]) -> boo
                 words[W::POS + i] = f(v);
             }
         }
-        MavMessage::VFR_HUD(v) => {
+        // The depth sensor's reading: `relative_alt` (mm, up) is the height above home,
+        // measured by the Bar30 with or without a position source. `VFR_HUD.alt` is
+        // not: it is the EKF origin's altitude plus the height above it, and 0 without
+        // an origin (no GPS, no DVL), however deep the vehicle goes.
+        MavMessage::GLOBAL_POSITION_INT(g) => {
             words[W::DEPTH_NS] = now;
-            words[W::DEPTH] = (-f64::from(v.alt)).to_bits();
+            words[W::DEPTH] = (-f64::from(g.relative_alt) / 1000.0).to_bits();
+            words[W::DEPTH_RATE] = (f64::from(g.vz) / 100.0).to_bits();
+        }
+        MavMessage::SCALED_PRESSURE2(_) => {
+            shared.depth_sensor.store(true, Ordering::Release);
+            return true;
+        }
+        MavMessage::SYS_STATUS(b) => {
+            let mv = if b.voltage_battery == u16::MAX {
+                0
+            } else {
+                u32::from(b.voltage_battery)
+            };
+            shared.battery_mv.store(mv, Ordering::Release);
+            let pct = if (0..=100).contains(&b.battery_remaining) {
+                b.battery_remaining as u32 + 1
+            } else {
+                0
+            };
+            shared.battery_pct.store(pct, Ordering::Release);
+            return true;
         }
         MavMessage::SERVO_OUTPUT_RAW(s) => {
             words[W::SERVO_NS] = now;
@@ -128,8 +165,16 @@ fn accept(frame: &Frame, shared: &Shared, words: &mut [u64; STATE_WORDS]) -> boo
                     match (accepted, shared.arm_sent.swap(0, Ordering::AcqRel)) {
                         (true, 1) => shared.armed.store(true, Ordering::Release),
                         (true, 2) => shared.armed.store(false, Ordering::Release),
+                        (false, 1) => {
+                            shared.arm_refused.fetch_add(1, Ordering::AcqRel);
+                        }
                         _ => {}
                     }
+                }
+                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                    shared
+                        .interval_ack
+                        .store(a.result as u32 + 1, Ordering::Release);
                 }
                 MavCmd::MAV_CMD_USER_1 if accepted => {
                     let k = u64::try_from(a.result_param2).unwrap_or(0);
@@ -163,8 +208,14 @@ fn accept(frame: &Frame, shared: &Shared, words: &mut [u64; STATE_WORDS]) -> boo
             return true;
         }
         MavMessage::STATUSTEXT(t) => {
-            let text = t.text.to_str().unwrap_or("");
+            let text = t.text.to_str().unwrap_or("").trim_end_matches('\0');
             tracing::info!("ArduSub: {text}");
+            // Why an arm was refused: "Arm: Roll (RC2) is not neutral", "PreArm: ...".
+            if text.starts_with("Arm: ") || text.starts_with("PreArm: ") {
+                if let Ok(mut r) = shared.refusal.lock() {
+                    *r = Some(text.to_string());
+                }
+            }
             return true;
         }
         _ => return true,

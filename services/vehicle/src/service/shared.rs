@@ -6,15 +6,17 @@
 //! - the sending thread reads both at 400 Hz.
 
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::Mutex;
 
 use super::slot::Slot;
+use super::streams::WANTED;
 
 /// Command slot words: `tau` (6, f64 bits), when the tick thread admitted it (ns), the
 /// controller's publish time of it (ns), its tick.
 pub const CMD_WORDS: usize = 9;
 
 /// State slot words, see [`StateWords`].
-pub const STATE_WORDS: usize = 25;
+pub const STATE_WORDS: usize = 26;
 
 /// Indices into the state slot.
 pub struct StateWords;
@@ -25,11 +27,14 @@ impl StateWords {
     pub const POS_NS: usize = 7;
     /// x, y, z, vx, vy, vz (NED)
     pub const POS: usize = 8;
+    /// The depth sensor's depth (m, down), from `GLOBAL_POSITION_INT.relative_alt`.
     pub const DEPTH_NS: usize = 14;
     pub const DEPTH: usize = 15;
     pub const SERVO_NS: usize = 16;
     /// eight pulses (us, as integers)
     pub const SERVO: usize = 17;
+    /// The vertical rate (m/s, down) with the depth, `GLOBAL_POSITION_INT.vz`.
+    pub const DEPTH_RATE: usize = 25;
 }
 
 #[derive(Default)]
@@ -75,10 +80,41 @@ pub struct Shared {
     /// The vehicle answered a step request with other than ACCEPTED: it does not step
     /// (not `auv sitl --lockstep`). The result + 1.
     pub step_refused: AtomicU32,
+    /// Messages received per stream of [`WANTED`], and the rate measured over the last
+    /// second (mHz; the sender measures it).
+    pub received: [AtomicU64; WANTED.len()],
+    pub rate_mhz: [AtomicU64; WANTED.len()],
+    /// The answer to the last `SET_MESSAGE_INTERVAL` (MAV_RESULT + 1; 0: none new).
+    pub interval_ack: AtomicU32,
+    /// Arming refused by ArduSub (acks other than ACCEPTED to our arm), and why it said
+    /// (its last "Arm: ..." or "PreArm: ..." line).
+    pub arm_refused: AtomicU32,
+    pub refusal: Mutex<Option<String>>,
+    /// Frames from the vehicle's system before its first heartbeat was heard (not
+    /// "other systems").
+    pub before_heartbeat: AtomicU64,
+    /// The vehicle reports a depth sensor (`SCALED_PRESSURE2`, the Bar30).
+    pub depth_sensor: AtomicBool,
+    /// `SYS_STATUS`: battery voltage (mV, 0: unknown) and remaining (%, +1; 0 unknown).
+    pub battery_mv: AtomicU32,
+    pub battery_pct: AtomicU32,
+    /// The sender's streams as last answered (it writes on each change; read before
+    /// arming and at the end).
+    pub streams: Mutex<super::streams::Streams>,
 }
 
 impl Shared {
     pub fn heard(&self) -> bool {
         self.heartbeat_ns.load(Ordering::Acquire) != 0
+    }
+
+    /// The measured rate of stream `i` (Hz).
+    pub fn rate_hz(&self, i: usize) -> f64 {
+        self.rate_mhz[i].load(Ordering::Acquire) as f64 / 1e3
+    }
+
+    /// What ArduSub last said when it refused to arm.
+    pub fn refusal(&self) -> Option<String> {
+        self.refusal.lock().ok().and_then(|r| r.clone())
     }
 }

@@ -60,6 +60,35 @@ impl<const N: usize> Slot<N> {
     }
 }
 
+/// A reader that keeps the last consistent copy: a read the writer kept busy (preempted
+/// mid-write) gives the copy before it, never "nothing since the start". What a reader
+/// acts on is always a value the writer wrote whole.
+pub struct Latest<const N: usize> {
+    last: (u64, [u64; N]),
+    /// Reads that found the writer busy and gave the copy before.
+    pub busy: u64,
+}
+
+impl<const N: usize> Default for Latest<N> {
+    fn default() -> Self {
+        Self {
+            last: (0, [0; N]),
+            busy: 0,
+        }
+    }
+}
+
+impl<const N: usize> Latest<N> {
+    /// The newest whole copy and its sequence (0: never written).
+    pub fn read(&mut self, slot: &Slot<N>) -> (u64, [u64; N]) {
+        match slot.read() {
+            Some(v) => self.last = v,
+            None => self.busy += 1,
+        }
+        self.last
+    }
+}
+
 /// `f64`s as words.
 pub fn pack<const N: usize>(v: &[f64; N]) -> [u64; N] {
     std::array::from_fn(|i| v[i].to_bits())
@@ -73,6 +102,39 @@ pub fn unpack<const N: usize>(w: &[u64; N]) -> [f64; N] {
 mod tests {
     use super::*;
     use std::sync::Arc;
+
+    impl<const N: usize> Slot<N> {
+        /// A writer preempted mid-write: the sequence left odd.
+        fn stall_mid_write(&self) {
+            self.seq.fetch_add(1, Ordering::AcqRel);
+        }
+        fn resume_write(&self, words: &[u64; N]) {
+            for (w, v) in self.words.iter().zip(words) {
+                w.store(*v, Ordering::Relaxed);
+            }
+            self.seq.fetch_add(1, Ordering::Release);
+        }
+    }
+
+    /// The writer preempted between its two sequence stores: a plain read fails, and the
+    /// reader that acts on the state keeps the copy before (the spurious "no state for
+    /// 1 s" of a real ArduSub link was a failed read taken for "never written").
+    #[test]
+    fn a_writer_preempted_mid_write_leaves_the_last_whole_copy() {
+        let slot = Slot::<4>::default();
+        let mut latest = Latest::default();
+        assert_eq!(latest.read(&slot), (0, [0; 4]));
+        slot.write(&[7; 4]);
+        assert_eq!(latest.read(&slot), (1, [7; 4]));
+        slot.stall_mid_write();
+        assert_eq!(slot.read(), None, "a busy writer fails a plain read");
+        for _ in 0..100 {
+            assert_eq!(latest.read(&slot), (1, [7; 4]));
+        }
+        assert_eq!(latest.busy, 100);
+        slot.resume_write(&[9; 4]);
+        assert_eq!(latest.read(&slot), (2, [9; 4]));
+    }
 
     #[test]
     fn a_reader_never_sees_a_torn_write() {

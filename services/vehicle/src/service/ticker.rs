@@ -20,6 +20,7 @@ use super::shared::{Shared, StateWords as W, CMD_WORDS};
 use super::slot::pack;
 use crate::ardusub::mixer;
 use crate::estimate::{Estimate, STALE_NS};
+use crate::frame::RunFrame;
 use auv_plant::service::recorder_keeps_up;
 
 pub struct VehicleTicker {
@@ -46,6 +47,14 @@ pub struct VehicleTicker {
     pub progress: ProgressInput,
     pub recorded: Option<u64>,
     pub requested: u64,
+    /// The run's frame ([`crate::frame`]): set by the first state (or a rejoined run's
+    /// file), re-based once when a position comes after a start without one.
+    pub frame: Option<RunFrame>,
+    pub frame_has_position: bool,
+    /// The last NED state put into the run's frame.
+    pub last_published: State,
+    /// The scenario's `[initial] eta`: where the vehicle's start is in the run's frame.
+    pub initial: Vector6,
 }
 
 impl VehicleTicker {
@@ -149,7 +158,8 @@ impl VehicleTicker {
                 );
             }
             if w[W::DEPTH_NS] != 0 {
-                self.estimate.depth(w[W::DEPTH_NS], g(W::DEPTH));
+                self.estimate
+                    .depth(w[W::DEPTH_NS], g(W::DEPTH), g(W::DEPTH_RATE));
             }
             if w[W::SERVO_NS] != 0 {
                 let pwm: [u16; 8] = std::array::from_fn(|i| w[W::SERVO + i].min(3000) as u16);
@@ -158,9 +168,11 @@ impl VehicleTicker {
                 self.msg.tau_applied = (self.b * f).into();
             }
         }
+        let mut published = None;
         match self.estimate.state(&self.last) {
             Some((x, known)) => {
                 self.last = x;
+                published = Some(self.in_run_frame(&x, known.position));
                 let age = now.saturating_sub(known.oldest_ns);
                 // The age of the estimate is that of its oldest part used.
                 self.msg.state_age_ns = age;
@@ -177,7 +189,8 @@ impl VehicleTicker {
                 self.msg.state_age_ns = u64::MAX;
             }
         }
-        let x = self.last;
+        // No attitude yet: the held state, flagged stale (no frame is set from it).
+        let x = published.unwrap_or(self.last);
         self.msg.tick = k;
         self.msg.eta = x.eta.into();
         self.msg.nu = x.nu.into();
@@ -190,6 +203,31 @@ impl VehicleTicker {
             status |= input_status::VEHICLE_NOT_COMMANDED;
         }
         status
+    }
+
+    /// A NED state in the run's frame, the frame set by the first one.
+    fn in_run_frame(&mut self, x: &State, position: bool) -> State {
+        let frame = match self.frame {
+            None => {
+                self.frame_has_position = position;
+                *self.frame.insert(RunFrame::at_start(x, &self.initial))
+            }
+            // A position after a start without one: x and y go on from where they were
+            // held, no jump.
+            Some(f) if position && !self.frame_has_position => {
+                self.frame_has_position = true;
+                let held = f.apply(&self.last_published);
+                let mut g = f;
+                g.vehicle_xy = [x.eta[0], x.eta[1]];
+                g.initial_xy = [held.eta[0], held.eta[1]];
+                g.vehicle_psi = x.eta[5];
+                g.initial_psi = x.eta[5] + f.dpsi();
+                *self.frame.insert(g)
+            }
+            Some(f) => f,
+        };
+        self.last_published = *x;
+        frame.apply(x)
     }
 
     /// The first state (tick 0), before the loop.

@@ -13,8 +13,9 @@ use mavlink::dialects::ardupilotmega::{
 };
 
 use super::authority::{Authority, Seen, Send, HEARTBEAT_LOST_NS, STATE_LOST_NS};
-use super::shared::Shared;
-use super::slot::unpack;
+use super::shared::{Shared, CMD_WORDS, STATE_WORDS};
+use super::slot::{unpack, Latest};
+use super::streams::{Answer, Streams, WANTED};
 use crate::ardusub::input::{override_message, Axes, NEUTRAL};
 use crate::ardusub::mode;
 use crate::ardusub::wrench::WrenchToAxes;
@@ -28,18 +29,6 @@ pub const PERIOD_NS: u64 = 2_500_000;
 pub const SELF_PACED_NS: u64 = 3_000_000;
 const SECOND: u64 = 1_000_000_000;
 
-/// The message intervals requested (id, us): the state at ArduSub's loop rate, the rest
-/// slower.
-pub const INTERVALS: [(u32, f32); 5] = [
-    // HEARTBEAT at 10 Hz, not 1: a mode a pilot sets is seen within 100 ms (in any
-    // other mode ArduSub reads our overrides as a pilot's sticks).
-    (0, 100000.0),
-    (30, 2500.0),  // ATTITUDE
-    (32, 2500.0),  // LOCAL_POSITION_NED
-    (74, 20000.0), // VFR_HUD (depth)
-    (36, 10000.0), // SERVO_OUTPUT_RAW
-];
-
 pub struct Tx {
     pub sender: Sender,
     pub shared: Arc<Shared>,
@@ -50,14 +39,24 @@ pub struct Tx {
     pub ages: super::report::AgeHistogram,
     /// When the sender started (ns): a state never received is lost from then on.
     pub started_ns: u64,
+    /// The last whole copies of the state and the command (a read the writer kept busy
+    /// gives the one before, never "no state").
+    pub state: Latest<STATE_WORDS>,
+    pub command: Latest<CMD_WORDS>,
+    /// The streams asked of ArduSub and what it granted.
+    pub streams: Streams,
 }
 
 struct Timers {
     heartbeat: u64,
     params: u64,
     request: u64,
-    intervals: u64,
     arming: u64,
+    /// The rate window: when it started and the counts then.
+    window: u64,
+    counts: [u64; WANTED.len()],
+    /// When a granted stream last had to be asked again.
+    renewed: u64,
 }
 
 impl Tx {
@@ -158,13 +157,47 @@ impl Tx {
         *sent = (want, now);
     }
 
-    fn request_intervals(&mut self) {
-        for (id, us) in INTERVALS {
+    /// The streams: ArduSub's answer to the request outstanding, the next request, and
+    /// each stream's rate over the last second; a granted stream that comes at under a
+    /// quarter of its rate (the vehicle rebooted) is asked again, at most every 5 s.
+    fn streams(&mut self, now: u64, t: &mut Timers) {
+        let before = self.streams.asks;
+        match self.shared.interval_ack.swap(0, Ordering::AcqRel) {
+            0 => {}
+            r => self.streams.answer(match r - 1 {
+                0 => Answer::Accepted,
+                3 => Answer::Unsupported,
+                _ => Answer::Denied,
+            }),
+        }
+        let next = self.streams.next(now);
+        if before != self.streams.asks {
+            if let Ok(mut s) = self.shared.streams.lock() {
+                *s = self.streams.clone();
+            }
+        }
+        if let Some((id, us)) = next {
             self.command_long(
                 MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
                 [id as f32, us, 0.0, 0.0, 0.0, 0.0, 0.0],
             );
         }
+        let dt = now.saturating_sub(t.window);
+        if dt < SECOND {
+            return;
+        }
+        for i in 0..WANTED.len() {
+            let n = self.shared.received[i].load(Ordering::Acquire);
+            let hz = n.saturating_sub(t.counts[i]) as f64 * 1e9 / dt as f64;
+            self.shared.rate_mhz[i].store((hz * 1e3) as u64, Ordering::Release);
+            t.counts[i] = n;
+            let lapsed = self.streams.granted_hz(i).is_some_and(|g| hz < g / 4.0);
+            if lapsed && t.window != 0 && now.saturating_sub(t.renewed) > 5 * SECOND {
+                t.renewed = now;
+                self.streams.renew(i);
+            }
+        }
+        t.window = now;
     }
 
     /// `PARAM_REQUEST_READ` of `FRAME_CONFIG`: the mixer's inverse is the Heavy's (2).
@@ -204,12 +237,14 @@ impl Tx {
             heartbeat: 0,
             params: 0,
             request: 0,
-            intervals: 0,
             arming: 0,
+            window: 0,
+            counts: [0; WANTED.len()],
+            renewed: 0,
         };
         let mut last_seq = 0;
         let mut axes = NEUTRAL;
-        let mut requested = false;
+        let mut refused_said = 0;
         let mut authority = Authority::new(self.arm);
         let mut step_sent = (0u64, 0u64);
         while !shared.quit.load(Ordering::Acquire) {
@@ -242,30 +277,22 @@ impl Tx {
                 }
                 continue;
             }
-            let state = shared.state.read().map(|(_, w)| w);
-            let att_ns = state.map_or(0, |w| w[super::shared::StateWords::ATT_NS]);
+            let (_, state) = self.state.read(&shared.state);
+            let att_ns = state[super::shared::StateWords::ATT_NS];
             let state_fresh = att_ns != 0 && now.saturating_sub(att_ns) < STALE_NS;
-            // Asked for at once, and again each second while ATTITUDE comes slower than
-            // asked (ArduSub answers a rate it cannot keep with DENIED, or a datagram
-            // was lost).
             if att_ns == 0 && now >= timers.request {
                 // A vehicle that steps (lockstep) sends its state only when asked: ask
                 // for tick 0 (ArduSub answers UNSUPPORTED, harmlessly).
                 timers.request = now + SECOND / 5;
                 self.step(0);
             }
-            let slow = now.saturating_sub(att_ns) > 8 * PERIOD_NS;
-            if (!requested || slow) && now >= timers.intervals {
-                timers.intervals = now + SECOND;
-                requested = true;
-                self.request_intervals();
-            }
+            self.streams(now, &mut timers);
             let armed = shared.armed.load(Ordering::Acquire);
             let m = shared.mode.load(Ordering::Acquire);
             // The command and the watchdog's verdict on its age.
-            let cmd = shared.command.read();
+            let cmd = self.command.read(&shared.command);
             let (verdict, seq, tau, publish_ns) = match cmd {
-                Some((seq, w)) if seq > 0 => {
+                (seq, w) if seq > 0 => {
                     let v = unpack(&w);
                     let age = now.saturating_sub(w[6]);
                     (judge(Some(age)), seq, Vector6::from_fn(|i, _| v[i]), w[7])
@@ -285,6 +312,16 @@ impl Tx {
             let d = authority.decide(&seen);
             if let Some(line) = d.say {
                 tracing::warn!("{line}");
+            }
+            let refused = shared.arm_refused.load(Ordering::Acquire);
+            if refused != refused_said {
+                refused_said = refused;
+                tracing::warn!(
+                    "ArduSub refused to arm ({refused} time(s) so far): {}",
+                    shared
+                        .refusal()
+                        .unwrap_or_else(|| "it said no reason".to_string())
+                );
             }
             shared
                 .not_commanded
@@ -306,7 +343,10 @@ impl Tx {
             if d.disarm {
                 self.arm_disarm(false);
             }
-            match d.send {
+            // Before the start's checks passed nothing of ours is pilot input: a pilot
+            // may be flying the vehicle we have not decided to fly.
+            let send = if cleared { d.send } else { Send::Nothing };
+            match send {
                 Send::Nothing => {}
                 Send::Release => {
                     for _ in 0..3 {

@@ -25,7 +25,9 @@
 //! | `controller.pid_ftsmc.alpha` / `gamma` / `eps` | 1 < alpha <= 10 / 0 < gamma < 1 / 0 < eps <= 1 |
 //! | `controller.pid_ftsmc_robust.*` | gains as above, 1 < alpha < 2, 0 < gamma < 1; `e0` 0 to 100, `v_max` 0 to 1e3, `phi` 0 to 1e6 (all > 0); `observer` 0 to 500 rad/s; `s_dot_filter_s` 0 to 10 s; `lead_s` 0 to 1 s; `lead_filter_s` 0 < t <= 10 s |
 //! | `disturbance.wrench` | \|w\| <= 1e6 N, N m |
-//! | `reference.eta`, `initial.eta` | \|x\|, \|y\|, \|z\| <= 1e4 m, \|phi\| <= pi, \|theta\| < pi/2 (T(phi, theta) is singular at +-90 deg), \|psi\| <= 2 pi |
+//! | `reference.eta`, `reference.steps` poses, `initial.eta` | \|x\|, \|y\|, \|z\| <= 1e4 m, \|phi\| <= pi, \|theta\| < pi/2 (T(phi, theta) is singular at +-90 deg), \|psi\| <= 2 pi |
+//! | `reference.ramp_s` | 0 to 3600 s (0: no ramp) |
+//! | `reference.steps` | 1 to 16 of `[at_s, x, y, z, phi, theta, psi]`, `at_s` after the start and after the last step's ramp, at most 1e6 s |
 //! | `initial.nu` | \|u\|, \|v\|, \|w\| <= 100 m/s, \|p\|, \|q\|, \|r\| <= 100 rad/s |
 //! | `metrics.window_s` | 0 <= start < end <= 1e6 s |
 //! | `metrics.settle_band` | 0 < band <= 1e3 (m or rad) |

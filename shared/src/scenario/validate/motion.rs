@@ -279,15 +279,68 @@ fn pose(key: &str, eta: &[f64; 6]) -> Check {
 }
 
 pub(super) fn reference(r: &ReferenceSection) -> Check {
-    match (r.kind, &r.eta) {
-        (ReferenceKind::Hold, None) => fail(
-            "reference",
-            "kind = \"hold\" needs eta = [x, y, z, phi, theta, psi]",
-        ),
-        (ReferenceKind::Hold, Some(e)) => pose("reference.eta", e),
-        (_, Some(_)) => fail("reference.eta", "eta is only for kind = \"hold\""),
-        _ => Ok(()),
+    if !(r.ramp_s.is_finite() && (0.0..=MAX_RAMP_S).contains(&r.ramp_s)) {
+        return fail(
+            "reference.ramp_s",
+            format!("{}: expected 0 to 3600 s", num(r.ramp_s)),
+        );
     }
+    match (r.kind, &r.eta, &r.steps) {
+        (ReferenceKind::Paper | ReferenceKind::Hold, _, Some(_)) => {
+            fail("reference.steps", "steps are only for kind = \"steps\"")
+        }
+        (ReferenceKind::Hold | ReferenceKind::Steps, None, _) => fail(
+            "reference",
+            "kind = \"hold\" and \"steps\" need eta = [x, y, z, phi, theta, psi]",
+        ),
+        (ReferenceKind::Paper, Some(_), _) => fail(
+            "reference.eta",
+            "eta is only for kind = \"hold\" and \"steps\"",
+        ),
+        (ReferenceKind::Steps, _, None) => fail(
+            "reference",
+            "kind = \"steps\" needs steps = [[at_s, x, y, z, phi, theta, psi], ...]",
+        ),
+        (_, Some(e), steps) => {
+            pose("reference.eta", e)?;
+            match steps {
+                Some(st) => reference_steps(st, r.ramp_s),
+                None => Ok(()),
+            }
+        }
+        (ReferenceKind::Paper, None, None) => Ok(()),
+    }
+}
+
+/// The longest ramp (s).
+const MAX_RAMP_S: f64 = 3600.0;
+
+fn reference_steps(steps: &[[f64; 7]], ramp_s: f64) -> Check {
+    use crate::reference::MAX_STEPS;
+    if steps.is_empty() || steps.len() > MAX_STEPS {
+        return fail(
+            "reference.steps",
+            format!("{} steps: expected 1 to {MAX_STEPS}", steps.len()),
+        );
+    }
+    let mut after = 0.0;
+    for (i, st) in steps.iter().enumerate() {
+        let at = st[0];
+        if !(at.is_finite() && at > after && at <= 1e6) {
+            return fail(
+                "reference.steps",
+                format!(
+                    "step {i}: at_s {}: expected after the start, after the last step's ramp ({} s) and at most 1e6 s",
+                    num(at),
+                    num(after)
+                ),
+            );
+        }
+        let p: [f64; 6] = std::array::from_fn(|k| st[k + 1]);
+        pose("reference.steps", &p).map_err(|(k, m)| (k, format!("step {i}: {m}")))?;
+        after = at + ramp_s;
+    }
+    Ok(())
 }
 
 pub(super) fn initial(i: &InitialSection) -> Check {

@@ -1,0 +1,391 @@
+//! The vehicle service against ArduSub itself: ArduPilot's own SITL
+//! (`../shared/ardusub/ardusub`, ArduSub 4.7.0-dev as a BlueROV2 Heavy), on its default
+//! parameters unless a test says otherwise. Each test boots its own SITL in a scratch
+//! directory and instance, waits for its EKF, and flies through a recording TCP relay; the
+//! verdicts are the wire's ([`Proxy`]: what went each way) and ArduSub's own account on a
+//! second link ([`Witness`]: its heartbeats, motor pulses, depth and texts), not the
+//! service's counters.
+//!
+//! Skipped without the binary, unless `AUV_REQUIRE_ARDUSUB=1` (`.ci/run`). The SITLs boot
+//! in parallel; the flights take turns (each would be measured by the others' load).
+
+#[path = "common/ardusub.rs"]
+mod ardusub;
+mod common;
+
+use std::path::Path;
+use std::time::Duration;
+
+use ardusub::{ArduSub, Gcs, Proxy, Way, Witness};
+use auv_vehicle::mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult};
+use common::*;
+
+/// Boot a SITL with `extra` parameters, and wait for its estimate.
+fn boot(name: &str, instance: u16, extra: &[&str], position: bool) -> Option<(ArduSub, Witness)> {
+    let bin = ardusub::binary()?;
+    let sub = ArduSub::start(&bin, name, instance, extra);
+    let witness = Witness::start(&sub);
+    witness.wait_ready(position, Duration::from_secs(60));
+    Some((sub, witness))
+}
+
+fn flight(v: &str, link: &str, seconds: &str, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a = run_args(v, "realtime", seconds, &[]);
+    a.extend(
+        [
+            "--scenario",
+            "heavy-current",
+            "--controller",
+            "pid-ftsmc-robust",
+            "--vehicle-link",
+            link,
+            "--arm",
+            "--out",
+        ]
+        .map(String::from),
+    );
+    a.push(out.display().to_string());
+    a.extend(extra.iter().map(|s| s.to_string()));
+    a
+}
+
+/// What we sent: `SET_MESSAGE_INTERVAL`s and ArduSub's answers, `(t_ns, result)`.
+fn interval_answers(frames: &[(Way, ardusub::Seen)]) -> Vec<(u64, MavResult)> {
+    frames
+        .iter()
+        .filter_map(|(w, s)| match (&s.message, w) {
+            (MavMessage::COMMAND_ACK(a), Way::FromVehicle)
+                if a.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL =>
+            {
+                Some((s.t_ns, a.result))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// Our overrides on the wire: `(t_ns, channels 1-6)`.
+fn overrides(frames: &[(Way, ardusub::Seen)]) -> Vec<(u64, [u16; 6])> {
+    frames
+        .iter()
+        .filter_map(|(w, s)| match (&s.message, w) {
+            (MavMessage::RC_CHANNELS_OVERRIDE(o), Way::ToVehicle) => Some((
+                s.t_ns,
+                [
+                    o.chan1_raw,
+                    o.chan2_raw,
+                    o.chan3_raw,
+                    o.chan4_raw,
+                    o.chan5_raw,
+                    o.chan6_raw,
+                ],
+            )),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Our arm commands on the wire (param1 1).
+fn arms_sent(frames: &[(Way, ardusub::Seen)]) -> Vec<u64> {
+    frames
+        .iter()
+        .filter_map(|(w, s)| match (&s.message, w) {
+            (MavMessage::COMMAND_LONG(c), Way::ToVehicle)
+                if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM && c.param1 == 1.0 =>
+            {
+                Some(s.t_ns)
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// ArduSub's default parameters (nothing raised by hand): the `heavy-current` flight asks
+/// for what ArduSub grants, exits 0 with stale-state ticks under 2 %, ends disarmed, and
+/// the wire shows no DENIED after the first second; the RMS error is within 2x of the
+/// same flight against `auv sitl`.
+#[test]
+fn on_ardusubs_defaults_the_heavy_flies_and_ends_disarmed() {
+    let Some((sub, witness)) = boot("defaults", 31, &[], true) else {
+        return;
+    };
+    let _g = serial();
+    let proxy = Proxy::start(&sub);
+    let v = vehicle("ardu-defaults");
+    let dir = tmp("ardu-defaults");
+    let out = auv()
+        .args(strs(&flight(&v, &proxy.link(), "30", &dir, &[])))
+        .output()
+        .unwrap();
+    let err = stderr_of(&out);
+    eprintln!("{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let s = summary(&dir);
+    let ticks = s["ticks"].as_f64().unwrap();
+    let stale = s["inputs"]["vehicle_stale"]["ticks"]
+        .as_f64()
+        .unwrap_or(0.0);
+    assert!(
+        stale < 0.02 * ticks,
+        "state stale on {stale} of {ticks} ticks"
+    );
+    // The wire: every interval asked was granted past the first second.
+    let frames = proxy.frames();
+    let answers = interval_answers(&frames);
+    assert!(!answers.is_empty(), "no SET_MESSAGE_INTERVAL answered");
+    let first = answers[0].0;
+    let late_denied: Vec<_> = answers
+        .iter()
+        .filter(|(t, r)| *t > first + 1_000_000_000 && *r != MavResult::MAV_RESULT_ACCEPTED)
+        .collect();
+    assert!(
+        late_denied.is_empty(),
+        "refused after the first second: {late_denied:?}"
+    );
+    let att = proxy.attitude_per_s.lock().unwrap().clone();
+    let flying = &att[att.len().saturating_sub(25)..att.len().saturating_sub(2)];
+    assert!(
+        flying.iter().all(|n| *n >= 150),
+        "ATTITUDE per second while flying: {flying:?}"
+    );
+    // ArduSub's own account: armed during the flight, disarmed at its end.
+    let hb = witness.heartbeats();
+    assert!(hb.iter().any(|h| h.1), "ArduSub never armed");
+    assert!(
+        !hb.last().unwrap().1,
+        "ArduSub is still armed after the run"
+    );
+    let texts = witness.texts();
+    assert!(
+        !texts.iter().any(|t| t.contains("not neutral")),
+        "an arm refused: {texts:?}"
+    );
+    // Against `auv sitl`, the same flight.
+    drop(_g);
+    let ours = against_auv_sitl("ardu-defaults-sitl");
+    let got = rms(&dir, 10.0, 30.0);
+    eprintln!("RMS over [10, 30] s: ArduSub {got:?}, auv sitl {ours:?}");
+    assert!(
+        got.0 < 2.0 * ours.0 + 0.02 && got.1 < 2.0 * ours.1 + 0.01,
+        "ArduSub {got:?}, auv sitl {ours:?}"
+    );
+}
+
+/// The same 30 s flight against `auv sitl`: its RMS (position, attitude) over [10, 30] s.
+fn against_auv_sitl(name: &str) -> (f64, f64) {
+    let _g = serial();
+    let port = free_udp_port();
+    let mut sitl = auv()
+        .args([
+            "sitl",
+            "--scenario",
+            "heavy-current",
+            "--ekf-delay",
+            "0",
+            "--link",
+            &format!("udpin:127.0.0.1:{port}"),
+        ])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let v = vehicle(name);
+    let dir = tmp(name);
+    let out = auv()
+        .args(strs(&flight(
+            &v,
+            &format!("udpout:127.0.0.1:{port}"),
+            "30",
+            &dir,
+            &[],
+        )))
+        .output()
+        .unwrap();
+    signal(sitl.id() as i32, libc::SIGINT);
+    let _ = sitl.wait();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr_of(&out));
+    rms(&dir, 10.0, 30.0)
+}
+
+/// No GPS, no DVL (`GPS1_TYPE 0`; `RC_PROTOCOLS 0`, a BlueROV2 without an RC receiver):
+/// ArduSub sends no position and `VFR_HUD.alt` stays 0 while the vehicle dives. The
+/// service waits for a position, then flies depth from the depth sensor: ArduSub's own
+/// depth never passes the deepest reference by more than 0.5 m, and the run is degraded
+/// (exit 4), never 0.
+#[test]
+fn without_a_position_source_depth_is_measured_and_the_run_is_degraded() {
+    let Some((sub, witness)) = boot("nopos", 32, &["GPS1_TYPE 0", "RC_PROTOCOLS 0"], false) else {
+        return;
+    };
+    let _g = serial();
+    let proxy = Proxy::start(&sub);
+    let v = vehicle("ardu-nopos");
+    let dir = tmp("ardu-nopos");
+    let out = auv()
+        .args(strs(&flight(
+            &v,
+            &proxy.link(),
+            "15",
+            &dir,
+            &["--position-wait", "3"],
+        )))
+        .output()
+        .unwrap();
+    let err = stderr_of(&out);
+    eprintln!("{err}");
+    assert_eq!(out.status.code(), Some(4), "{err}");
+    assert!(err.contains("without a position estimate"), "{err}");
+    let deepest_ref = csv_lines(&dir.join("trajectory.csv"))
+        .iter()
+        .map(|l| l.split(',').nth(15).unwrap().parse::<f64>().unwrap())
+        .fold(f64::MIN, f64::max);
+    let deepest = witness
+        .depths()
+        .iter()
+        .map(|d| d.1)
+        .fold(f64::MIN, f64::max);
+    eprintln!("ArduSub's deepest {deepest:.2} m, the reference's {deepest_ref:.2} m");
+    assert!(
+        deepest < deepest_ref + 0.5,
+        "ArduSub went to {deepest:.2} m, the reference to {deepest_ref:.2} m"
+    );
+    assert!(deepest > 1.0, "it never dived ({deepest:.2} m)");
+    assert!(!witness.heartbeats().last().unwrap().1, "still armed");
+}
+
+/// The controller killed mid-flight (and restarted by `auv run`): the watchdog sends
+/// neutral and disarms, and arms again on centred sticks when commands come back:
+/// ArduSub never refuses the arm ("Arm: Roll (RC2) is not neutral"), and ends disarmed.
+#[test]
+fn a_killed_controller_is_disarmed_and_rearmed_on_neutral_sticks() {
+    let Some((sub, witness)) = boot("ctlkill", 33, &[], true) else {
+        return;
+    };
+    let _g = serial();
+    let proxy = Proxy::start(&sub);
+    let v = vehicle("ardu-ctlkill");
+    let dir = tmp("ardu-ctlkill");
+    let out = auv()
+        .args(strs(&flight(
+            &v,
+            &proxy.link(),
+            "14",
+            &dir,
+            &["--fault", "controller:kill@6s"],
+        )))
+        .output()
+        .unwrap();
+    let err = stderr_of(&out);
+    eprintln!("{err}");
+    assert!(matches!(out.status.code(), Some(0) | Some(4)), "{err}");
+    // ArduSub: armed, disarmed (the watchdog), armed again, disarmed at the end.
+    let hb = witness.heartbeats();
+    let changes: Vec<bool> = hb
+        .windows(2)
+        .filter(|w| w[0].1 != w[1].1)
+        .map(|w| w[1].1)
+        .collect();
+    assert!(
+        changes.starts_with(&[true, false, true]) && !hb.last().unwrap().1,
+        "armed changes {changes:?}"
+    );
+    let texts = witness.texts();
+    assert!(
+        !texts.iter().any(|t| t.contains("not neutral")),
+        "an arm refused: {texts:?}"
+    );
+    // On the wire: each arm went out with neutral sticks before it.
+    let frames = proxy.frames();
+    let ov = overrides(&frames);
+    for t in arms_sent(&frames) {
+        let before = ov.iter().rev().find(|o| o.0 < t);
+        assert!(
+            before.is_none_or(|o| o.1 == [1500; 6]),
+            "armed with the sticks at {before:?}"
+        );
+    }
+    let link = json(&std::fs::read_to_string(dir.join("vehicle-link.json")).unwrap());
+    assert_eq!(link["arm_refused"], 0, "{link}");
+}
+
+/// A second ground station (system 255, QGroundControl beside us) disarms mid-flight:
+/// the service sends neutral, releases its input, and never commands again, though a
+/// pilot re-arms. Then, in a second flight, the pilot's mode change (ALT_HOLD): released,
+/// nothing more sent, and the vehicle left to the pilot.
+#[test]
+fn a_second_ground_stations_disarm_and_mode_change_take_the_vehicle_for_good() {
+    let Some((sub, witness)) = boot("gcs", 34, &[], true) else {
+        return;
+    };
+    let _g = serial();
+    let mut gcs = Gcs::connect(&sub);
+    for (n, (what, at_s)) in [("disarm", 6u64), ("mode", 6)].into_iter().enumerate() {
+        let proxy = Proxy::start(&sub);
+        let v = vehicle(&format!("ardu-gcs{n}"));
+        let dir = tmp(&format!("ardu-gcs{n}"));
+        let run = auv()
+            .args(strs(&flight(&v, &proxy.link(), "14", &dir, &[])))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Flying once ArduSub says armed, then `at_s` seconds.
+        let until = std::time::Instant::now() + Duration::from_secs(60);
+        while !witness.heartbeats().last().is_some_and(|h| h.1) {
+            assert!(std::time::Instant::now() < until, "never armed");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        std::thread::sleep(Duration::from_secs(at_s));
+        let taken = mono_ns();
+        match what {
+            "disarm" => gcs.disarm(),
+            _ => gcs.mode(2),
+        }
+        if what == "disarm" {
+            // The pilot re-arms 2 s later (our input released by then).
+            std::thread::sleep(Duration::from_secs(2));
+            gcs.arm();
+        }
+        let out = run.wait_with_output().unwrap();
+        let err = stderr_of(&out);
+        eprintln!("{what}: {err}");
+        let frames = proxy.frames();
+        let ov = overrides(&frames);
+        // ArduSub's heartbeat said so at:
+        let seen = witness
+            .heartbeats()
+            .into_iter()
+            .find(|h| h.0 > taken && if what == "disarm" { !h.1 } else { h.2 == 2 })
+            .unwrap_or_else(|| panic!("{what}: ArduSub never said so"))
+            .0;
+        let after: Vec<_> = ov.iter().filter(|o| o.0 > seen + 20_000_000).collect();
+        // Neutral or released, nothing else; and over within a second.
+        assert!(
+            after.iter().all(|o| o.1 == [1500; 6] || o.1 == [0; 6]),
+            "{what}: a command after it: {:?}",
+            after.iter().find(|o| o.1 != [1500; 6] && o.1 != [0; 6])
+        );
+        assert!(
+            after.iter().all(|o| o.0 < seen + 1_500_000_000),
+            "{what}: still sending 1.5 s after it ({} overrides)",
+            after.len()
+        );
+        if what == "disarm" {
+            assert!(
+                after.iter().any(|o| o.1 == [0; 6]),
+                "{what}: never released"
+            );
+        }
+        assert!(
+            arms_sent(&frames).iter().all(|t| *t < taken),
+            "{what}: armed again by us"
+        );
+        // The pilot's: leave it disarmed and in MANUAL for the next flight.
+        gcs.disarm();
+        gcs.mode(19);
+        std::thread::sleep(Duration::from_secs(2));
+        let hb = witness.heartbeats();
+        let last = hb.last().unwrap();
+        assert!(!last.1 && last.2 == 19, "{what}: ArduSub at {last:?}");
+    }
+}
