@@ -155,7 +155,7 @@ fn kept(m: &MavMessage) -> bool {
 
 impl Witness {
     /// On SERIAL1, as system 250 (not a ground station ArduSub takes pilot input from),
-    /// with the motor pulses and the position at 20 Hz, the heartbeat at 10 Hz, asked for
+    /// with the motor pulses and the position at 20 Hz, the heartbeat at 50 Hz, asked for
     /// this link.
     pub fn start(sub: &ArduSub) -> Witness {
         let (mut rx, mut tx) = sub.connect(1, 250, 1);

@@ -34,11 +34,12 @@ pub const SCALED_PRESSURE2: usize = 5;
 pub const SYS_STATUS: usize = 6;
 
 pub const WANTED: [Want; 7] = [
-    // HEARTBEAT at 10 Hz, not 1: a mode a pilot sets is seen within 100 ms (in any other
-    // mode ArduSub reads our overrides as a pilot's sticks).
+    // HEARTBEAT at 50 Hz, not 1: a disarm or a mode a pilot sets is seen within 20 ms (in
+    // any other mode ArduSub reads our overrides as a pilot's sticks; a disarmed vehicle
+    // must get no command).
     Want {
         id: 0,
-        us: 100_000.0,
+        us: 20_000.0,
         slowest_us: 1_000_000.0,
         name: "HEARTBEAT",
         param: "-",
@@ -239,7 +240,7 @@ mod tests {
     #[test]
     fn one_request_at_a_time_and_a_refusal_is_asked_at_half_the_rate() {
         let mut s = Streams::default();
-        assert_eq!(s.next(0), Some((0, 100_000.0)));
+        assert_eq!(s.next(0), Some((0, 20_000.0)));
         assert_eq!(s.next(MS), None, "one outstanding at a time");
         s.answer(Answer::Accepted);
         assert_eq!(s.next(2 * MS), Some((30, 5_000.0)));
