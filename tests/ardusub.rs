@@ -13,7 +13,8 @@
 mod ardusub;
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::Output;
 use std::time::Duration;
 
 use ardusub::{ArduSub, Gcs, Proxy, Way, Witness};
@@ -29,24 +30,25 @@ fn boot(name: &str, instance: u16, extra: &[&str], position: bool) -> Option<(Ar
     Some((sub, witness))
 }
 
+/// The flights: [`vehicle_run`] with `--arm`.
 fn flight(v: &str, link: &str, seconds: &str, out: &Path, extra: &[&str]) -> Vec<String> {
-    let mut a = run_args(v, "realtime", seconds, &[]);
-    a.extend(
-        [
-            "--scenario",
-            "heavy-current",
-            "--controller",
-            "pid-ftsmc-robust",
-            "--vehicle-link",
-            link,
-            "--arm",
-            "--out",
-        ]
-        .map(String::from),
-    );
-    a.push(out.display().to_string());
-    a.extend(extra.iter().map(|s| s.to_string()));
+    let mut a = vehicle_run(v, link, seconds, out, extra);
+    a.push("--arm".to_string());
     a
+}
+
+/// One flight of `seconds` through a recording relay (the caller holds [`serial`]): the
+/// relay, the run directory, the run's output (its stderr printed).
+fn fly(sub: &ArduSub, name: &str, seconds: &str, extra: &[&str]) -> (Proxy, PathBuf, Output) {
+    let proxy = Proxy::start(sub);
+    let v = vehicle(name);
+    let dir = tmp(name);
+    let out = auv()
+        .args(strs(&flight(&v, &proxy.link(), seconds, &dir, extra)))
+        .output()
+        .unwrap();
+    eprintln!("{}", stderr_of(&out));
+    (proxy, dir, out)
 }
 
 /// What we sent: `SET_MESSAGE_INTERVAL`s and ArduSub's answers, `(t_ns, result)`.
@@ -110,21 +112,8 @@ fn on_ardusubs_defaults_the_heavy_flies_and_ends_disarmed() {
         return;
     };
     let _g = serial();
-    let proxy = Proxy::start(&sub);
-    let v = vehicle("ardu-defaults");
-    let dir = tmp("ardu-defaults");
-    let out = auv()
-        .args(strs(&flight(
-            &v,
-            &proxy.link(),
-            "30",
-            &dir,
-            &["--ramp", "5"],
-        )))
-        .output()
-        .unwrap();
+    let (proxy, dir, out) = fly(&sub, "ardu-defaults", "30", &["--ramp", "5"]);
     let err = stderr_of(&out);
-    eprintln!("{err}");
     assert_eq!(out.status.code(), Some(0), "{err}");
     let s = summary(&dir);
     let ticks = s["ticks"].as_f64().unwrap();
@@ -155,12 +144,12 @@ fn on_ardusubs_defaults_the_heavy_flies_and_ends_disarmed() {
         "ATTITUDE per second while flying: {flying:?}"
     );
     // ArduSub's own account: armed during the flight, disarmed at its end.
+    assert!(
+        witness.disarmed_within(Duration::from_secs(1)),
+        "ArduSub is still armed 1 s after the run"
+    );
     let hb = witness.heartbeats();
     assert!(hb.iter().any(|h| h.1), "ArduSub never armed");
-    assert!(
-        !hb.last().unwrap().1,
-        "ArduSub is still armed after the run"
-    );
     let texts = witness.texts();
     assert!(
         !texts.iter().any(|t| t.contains("not neutral")),
@@ -228,21 +217,8 @@ fn without_a_position_source_depth_is_measured_and_the_run_is_degraded() {
         return;
     };
     let _g = serial();
-    let proxy = Proxy::start(&sub);
-    let v = vehicle("ardu-nopos");
-    let dir = tmp("ardu-nopos");
-    let out = auv()
-        .args(strs(&flight(
-            &v,
-            &proxy.link(),
-            "15",
-            &dir,
-            &["--position-wait", "3"],
-        )))
-        .output()
-        .unwrap();
+    let (_proxy, dir, out) = fly(&sub, "ardu-nopos", "15", &["--position-wait", "3"]);
     let err = stderr_of(&out);
-    eprintln!("{err}");
     assert_eq!(out.status.code(), Some(4), "{err}");
     assert!(err.contains("without a position estimate"), "{err}");
     let deepest_ref = csv_lines(&dir.join("trajectory.csv"))
@@ -260,7 +236,10 @@ fn without_a_position_source_depth_is_measured_and_the_run_is_degraded() {
         "ArduSub went to {deepest:.2} m, the reference to {deepest_ref:.2} m"
     );
     assert!(deepest > 1.0, "it never dived ({deepest:.2} m)");
-    assert!(!witness.heartbeats().last().unwrap().1, "still armed");
+    assert!(
+        witness.disarmed_within(Duration::from_secs(1)),
+        "still armed 1 s after the run"
+    );
 }
 
 /// The controller killed mid-flight (restarted by `auv run` within tens of ms: the
@@ -273,28 +252,24 @@ fn a_killed_then_stopped_controller_is_disarmed_and_rearmed_on_neutral_sticks() 
         return;
     };
     let _g = serial();
-    let proxy = Proxy::start(&sub);
-    let v = vehicle("ardu-ctlkill");
-    let dir = tmp("ardu-ctlkill");
-    let out = auv()
-        .args(strs(&flight(
-            &v,
-            &proxy.link(),
-            "14",
-            &dir,
-            &[
-                "--fault",
-                "controller:kill@4s",
-                "--fault",
-                "controller:stop@8s+1s",
-            ],
-        )))
-        .output()
-        .unwrap();
+    let (proxy, dir, out) = fly(
+        &sub,
+        "ardu-ctlkill",
+        "14",
+        &[
+            "--fault",
+            "controller:kill@4s",
+            "--fault",
+            "controller:stop@8s+1s",
+        ],
+    );
     let err = stderr_of(&out);
-    eprintln!("{err}");
     assert!(matches!(out.status.code(), Some(0) | Some(4)), "{err}");
     // ArduSub: armed, disarmed (the watchdog), armed again, disarmed at the end.
+    assert!(
+        witness.disarmed_within(Duration::from_secs(1)),
+        "still armed 1 s after the run"
+    );
     let hb = witness.heartbeats();
     let changes: Vec<bool> = hb
         .windows(2)

@@ -186,6 +186,45 @@ fn a_duration_option_shorter_than_a_tick_is_refused() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--ramp`, `--position-wait` and `auv sitl --ekf-delay` out of range or not finite:
+/// one line naming the flag, nothing made.
+#[test]
+fn a_ramp_a_position_wait_or_an_ekf_delay_out_of_range_is_refused() {
+    let dir = tmp("validation-ramp");
+    std::fs::create_dir_all(&dir).unwrap();
+    for bad in ["-1", "nan", "inf", "1e9"] {
+        let out = run_in(&dir, &["sim", &format!("--ramp={bad}")]);
+        assert_refused(&dir, &out, "key reference.ramp_s: ");
+    }
+    let v = vehicle("ramp-wait");
+    for bad in ["-1", "nan", "1e9"] {
+        let out = run_in(
+            &dir,
+            &[
+                "run",
+                "--no-bridge",
+                "--vehicle",
+                &v,
+                "--scenario",
+                "heavy",
+                "--vehicle-link",
+                "udpout:127.0.0.1:9",
+                &format!("--position-wait={bad}"),
+            ],
+        );
+        assert_refused(&dir, &out, "--position-wait");
+    }
+    for bad in ["-1", "nan", "1e9"] {
+        let out = auv()
+            .current_dir(&dir)
+            .args(["sitl", "--scenario", "heavy", &format!("--ekf-delay={bad}")])
+            .output()
+            .unwrap();
+        assert_refused(&dir, &out, "--ekf-delay");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn usage_errors_exit_64_and_help_exits_0() {
     for args in [&["sim", "--bogus"][..], &["run", "--clock", "never"]] {

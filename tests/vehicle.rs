@@ -4,7 +4,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Stdio};
 use std::time::Duration;
 
@@ -134,25 +134,6 @@ impl Drop for Sitl {
 /// The first event at or after `t_ns` that `pred` holds for.
 fn first_after(ev: &[Event], t_ns: u64, pred: impl Fn(&Event) -> bool) -> Option<Event> {
     ev.iter().copied().find(|e| e.t_ns >= t_ns && pred(e))
-}
-
-fn vehicle_run(v: &str, link: &str, seconds: &str, out: &Path, extra: &[&str]) -> Vec<String> {
-    let mut a = run_args(v, "realtime", seconds, &[]);
-    a.extend(
-        [
-            "--scenario",
-            "heavy-current",
-            "--controller",
-            "pid-ftsmc-robust",
-            "--vehicle-link",
-            link,
-            "--out",
-        ]
-        .map(String::from),
-    );
-    a.push(out.display().to_string());
-    a.extend(extra.iter().map(|s| s.to_string()));
-    a
 }
 
 #[test]

@@ -253,6 +253,21 @@ impl Witness {
             .collect()
     }
 
+    /// Whether ArduSub says it is disarmed within `within` (a disarm sent as a run ends
+    /// reaches this link's heartbeat some milliseconds after the run has exited).
+    pub fn disarmed_within(&self, within: Duration) -> bool {
+        let until = Instant::now() + within;
+        loop {
+            if self.heartbeats().last().is_some_and(|h| !h.1) {
+                return true;
+            }
+            if Instant::now() >= until {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     pub fn texts(&self) -> Vec<String> {
         self.snapshot()
             .iter()

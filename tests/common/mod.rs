@@ -249,3 +249,24 @@ pub fn mono_ns() -> u64 {
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
+
+/// `auv run` of `heavy-current` on the robust law, realtime, against the vehicle at
+/// `link`, into `out`, with `extra` options.
+pub fn vehicle_run(v: &str, link: &str, seconds: &str, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a = run_args(v, "realtime", seconds, &[]);
+    a.extend(
+        [
+            "--scenario",
+            "heavy-current",
+            "--controller",
+            "pid-ftsmc-robust",
+            "--vehicle-link",
+            link,
+            "--out",
+        ]
+        .map(String::from),
+    );
+    a.push(out.display().to_string());
+    a.extend(extra.iter().map(|s| s.to_string()));
+    a
+}

@@ -23,8 +23,6 @@ use crate::estimate::STALE_NS;
 use crate::link::Sender;
 use crate::watchdog::judge;
 
-/// ArduSub's loop period (ns): 400 Hz.
-pub const PERIOD_NS: u64 = 2_500_000;
 /// Without the tick thread's wake-up, the sender goes on at this period (ns).
 pub const SELF_PACED_NS: u64 = 3_000_000;
 const SECOND: u64 = 1_000_000_000;
