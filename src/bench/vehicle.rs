@@ -27,7 +27,8 @@ pub fn measure(seconds: f64, vehicle: &str, scratch: &Path) -> Result<serde_json
         .local_addr()?
         .port();
     let mut sitl = auv()?
-        .args(["sitl", "--scenario", "heavy-current", "--link"])
+        // The estimate ready at once: the link is measured here, not the EKF's start.
+        .args(["sitl", "--scenario", "heavy-current", "--ekf-delay", "0", "--link"])
         .arg(format!("udpin:127.0.0.1:{port}"))
         .stderr(Stdio::null())
         .spawn()
