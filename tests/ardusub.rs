@@ -381,3 +381,46 @@ fn a_second_ground_stations_disarm_and_mode_change_take_the_vehicle_for_good() {
         assert!(!last.1 && last.2 == 19, "{what}: ArduSub at {last:?}");
     }
 }
+
+/// The first dive (`first-dive`, as the book's advice has it) on ArduSub's physics: from
+/// where it is armed at the surface, 1 m down, 0.5 m more, a 0.3 rad turn; past the ramp
+/// every axis held within 5 cm and 0.05 rad of the reference (ArduSub's own estimate),
+/// exit 0, disarmed.
+#[test]
+fn a_first_dive_holds_within_centimetres() {
+    let Some((sub, witness)) = boot("firstdive", 35, &[], true) else {
+        return;
+    };
+    let _g = serial();
+    let proxy = Proxy::start(&sub);
+    let v = vehicle("ardu-firstdive");
+    let dir = tmp("ardu-firstdive");
+    let mut args = run_args(&v, "realtime", "30", &[]);
+    args.extend(["--scenario", "first-dive", "--arm", "--vehicle-link"].map(String::from));
+    args.push(proxy.link());
+    args.push("--out".to_string());
+    args.push(dir.display().to_string());
+    let out = auv().args(strs(&args)).output().unwrap();
+    let err = stderr_of(&out);
+    eprintln!("{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    // From the ramp's end (5 s): before it the vehicle floats a few centimetres above
+    // its start's depth (the depth is absolute).
+    let worst = csv_lines(&dir.join("trajectory.csv"))
+        .iter()
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap())
+                .collect::<Vec<f64>>()
+        })
+        .filter(|v| v[0] >= 5.0)
+        .map(|v| std::array::from_fn::<f64, 6, _>(|i| (v[1 + i] - v[13 + i]).abs()))
+        .fold([0.0f64; 6], |w, e| std::array::from_fn(|i| w[i].max(e[i])));
+    eprintln!("worst errors: {worst:?}");
+    assert!(worst[..3].iter().all(|e| *e < 0.05), "{worst:?}");
+    assert!(worst[3..].iter().all(|e| *e < 0.05), "{worst:?}");
+    assert!(
+        witness.disarmed_within(Duration::from_secs(1)),
+        "still armed 1 s after the run"
+    );
+}

@@ -627,3 +627,34 @@ fn a_disarm_by_ardusubs_failsafe_is_never_undone_even_with_arm() {
     assert!(err.contains("will not arm it again"), "{err}");
     assert_no_leftovers(&v);
 }
+
+/// ArduSub's estimate takes longer than the services' usual 30 s to the start (its SITL's
+/// EKF took up to 40 s from a cold boot): the whole stack waits for it (the other services
+/// got `--wait-start` as long as the vehicle service may wait), then flies with a position.
+#[test]
+fn an_estimate_later_than_thirty_seconds_is_waited_for_by_the_whole_stack() {
+    let _g = serial();
+    let sitl = Sitl::start("late-ekf", &["--ekf-delay", "32"]);
+    let v = vehicle("vlate");
+    let dir = tmp("vlate");
+    let out = auv()
+        .env("AUV_LOG", "info,zenoh=error")
+        .args(strs(&vehicle_run(&v, &sitl.link(), "2", &dir, &["--arm"])))
+        .output()
+        .unwrap();
+    let (ev, _) = sitl.stop();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("waiting up to 60 s for ArduSub's position estimate"),
+        "{err}"
+    );
+    let s = summary(&dir);
+    assert!(
+        s["inputs"]["vehicle_no_position"].is_null(),
+        "{}",
+        s["inputs"]
+    );
+    assert!(ev.iter().any(|e| e.armed && !e.neutral), "never flown");
+    assert_no_leftovers(&v);
+}

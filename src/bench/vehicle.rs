@@ -28,7 +28,14 @@ pub fn measure(seconds: f64, vehicle: &str, scratch: &Path) -> Result<serde_json
         .port();
     let mut sitl = auv()?
         // The estimate ready at once: the link is measured here, not the EKF's start.
-        .args(["sitl", "--scenario", "heavy-current", "--ekf-delay", "0", "--link"])
+        .args([
+            "sitl",
+            "--scenario",
+            "heavy-current",
+            "--ekf-delay",
+            "0",
+            "--link",
+        ])
         .arg(format!("udpin:127.0.0.1:{port}"))
         .stderr(Stdio::null())
         .spawn()

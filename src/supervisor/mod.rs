@@ -36,6 +36,15 @@ use auv_shared::summary::RunSummary;
 pub use children::{Child, Exit};
 use monitor::Monitor;
 
+/// How long the services may take to be ready: 30 s, and on a vehicle run as long again
+/// as the vehicle service may wait for ArduSub's estimate, and its checks.
+fn ready_within(plan: &RunPlan) -> Duration {
+    Duration::from_secs(30)
+        + plan.vehicle_link.as_ref().map_or(Duration::ZERO, |v| {
+            Duration::from_secs_f64(v.position_wait_s) + Duration::from_secs(15)
+        })
+}
+
 /// `--vehicle-link`: the vehicle service in the plant's place.
 #[derive(Clone, Debug)]
 pub struct VehicleLink {
@@ -206,11 +215,7 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
 
         // 1. Everyone ready.
         let with_bridge = kids.iter().any(|k| k.name == "bridge");
-        // A vehicle service is ready once ArduSub's estimate is (it may wait for it).
-        let ready_within = Duration::from_secs(30)
-            + plan.vehicle_link.as_ref().map_or(Duration::ZERO, |v| {
-                Duration::from_secs_f64(v.position_wait_s)
-            });
+        let ready_within = ready_within(&plan);
         let ready = wait_ready(&mut mon, &stop, ready_within, with_bridge, |mon| {
             bridge_started(&mut kids).or_else(|| check_children(&mut kids, mon, None))
         });
@@ -428,6 +433,14 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
         }
         if let Some(r) = plan.ramp_override {
             args.extend(["--ramp".to_string(), r.to_string()]);
+        }
+        if plan.vehicle_link.is_some() {
+            // The vehicle service may wait for ArduSub's estimate before it is ready:
+            // the others wait for the run as long as the supervisor does.
+            args.extend([
+                "--wait-start".to_string(),
+                ready_within(plan).as_secs_f64().to_string(),
+            ]);
         }
         if let Some(c) = &plan.controller_override {
             args.extend(["--controller".to_string(), c.clone()]);

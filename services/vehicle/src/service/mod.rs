@@ -57,8 +57,8 @@ pub const STREAMS_TIMEOUT: Duration = Duration::from_secs(3);
 pub const MIN_ATTITUDE_HZ: f64 = 40.0;
 pub const MIN_POSITION_HZ: f64 = 20.0;
 /// How long to wait for ArduSub's position estimate by default (s): its EKF takes a GPS
-/// or a DVL 10-20 s after boot.
-pub const POSITION_WAIT_S: f64 = 30.0;
+/// or a DVL 10-20 s after boot (up to 40 s measured on ArduSub's SITL from a cold boot).
+pub const POSITION_WAIT_S: f64 = 60.0;
 
 #[derive(Clone, Debug)]
 pub struct Options {
