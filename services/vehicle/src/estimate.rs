@@ -46,6 +46,12 @@ fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
+/// An attitude the estimate takes: finite, `|phi| <= 4`, `|theta| <= 2` rad. The receiver
+/// keeps no other (a refused one is not fresh: nothing is flown on it).
+pub fn attitude_ok(rpy: &[f64; 3], rates: &[f64; 3]) -> bool {
+    finite(rpy) && finite(rates) && rpy[0].abs() <= 4.0 && rpy[1].abs() <= 2.0
+}
+
 /// `a - b` wrapped to (-pi, pi].
 fn wrap(d: f64) -> f64 {
     let tau = std::f64::consts::TAU;
@@ -60,7 +66,7 @@ fn wrap(d: f64) -> f64 {
 impl Estimate {
     /// `ATTITUDE` received at `now_ns`; non-finite values are refused.
     pub fn attitude(&mut self, now_ns: u64, rpy: [f64; 3], rates: [f64; 3]) -> bool {
-        if !finite(&rpy) || !finite(&rates) || rpy[0].abs() > 4.0 || rpy[1].abs() > 2.0 {
+        if !attitude_ok(&rpy, &rates) {
             return false;
         }
         self.attitude = Some((now_ns, rpy, rates));

@@ -453,6 +453,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             unsupported: counts.unsupported,
             other_systems: counts.foreign,
             before_heartbeat: shared.before_heartbeat.load(Ordering::Acquire),
+            state_refused: shared.state_refused.load(Ordering::Acquire),
             flood: counts.flood,
             garbage_bytes: counts.garbage_bytes,
             sent: tx.sender.sent,

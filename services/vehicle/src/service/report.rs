@@ -61,6 +61,8 @@ pub struct LinkReport {
     pub other_systems: u64,
     /// Frames from before the vehicle's first heartbeat (its system not known yet).
     pub before_heartbeat: u64,
+    /// The vehicle's `ATTITUDE`s refused (non-finite or absurd): never flown on.
+    pub state_refused: u64,
     pub flood: u64,
     pub garbage_bytes: u64,
     pub sent: u64,

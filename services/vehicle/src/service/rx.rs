@@ -87,8 +87,7 @@ fn accept(frame: &Frame, shared: &Shared, words: &mut [u64; STATE_WORDS]) -> boo
     let now = now_ns();
     match &frame.message {
         MavMessage::ATTITUDE(a) => {
-            words[W::ATT_NS] = now;
-            for (i, v) in [
+            let v = [
                 a.roll,
                 a.pitch,
                 a.yaw,
@@ -96,10 +95,16 @@ fn accept(frame: &Frame, shared: &Shared, words: &mut [u64; STATE_WORDS]) -> boo
                 a.pitchspeed,
                 a.yawspeed,
             ]
-            .into_iter()
-            .enumerate()
-            {
-                words[W::ATT + i] = f(v);
+            .map(f64::from);
+            // Refused here as the estimate refuses it: its time is not the state's, so
+            // the sender never takes a refused attitude for a fresh state.
+            if !crate::estimate::attitude_ok(&[v[0], v[1], v[2]], &[v[3], v[4], v[5]]) {
+                shared.state_refused.fetch_add(1, Ordering::AcqRel);
+                return true;
+            }
+            words[W::ATT_NS] = now;
+            for (i, v) in v.into_iter().enumerate() {
+                words[W::ATT + i] = v.to_bits();
             }
         }
         MavMessage::LOCAL_POSITION_NED(p) => {
@@ -222,4 +227,63 @@ fn accept(frame: &Frame, shared: &Shared, words: &mut [u64; STATE_WORDS]) -> boo
     }
     shared.state.write(words);
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::{MavModeFlag, ATTITUDE_DATA, HEARTBEAT_DATA};
+    use mavlink::MavHeader;
+
+    fn frame(message: MavMessage) -> Frame {
+        Frame {
+            header: MavHeader {
+                system_id: 1,
+                component_id: 1,
+                sequence: 0,
+            },
+            message,
+        }
+    }
+
+    /// An `ATTITUDE` the estimate would refuse (NaN, a roll of 5 rad) never becomes the
+    /// state's time: the sender judges freshness by the attitudes taken, not by any.
+    #[test]
+    fn a_refused_attitude_is_not_a_fresh_state() {
+        let shared = Shared::default();
+        let mut words = [0u64; STATE_WORDS];
+        accept(
+            &frame(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                mavtype: MavType::MAV_TYPE_SUBMARINE,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                custom_mode: 19,
+                ..Default::default()
+            })),
+            &shared,
+            &mut words,
+        );
+        let att = |roll: f32| {
+            frame(MavMessage::ATTITUDE(ATTITUDE_DATA {
+                roll,
+                ..Default::default()
+            }))
+        };
+        accept(&att(0.1), &shared, &mut words);
+        let (_, w) = shared.state.read().unwrap();
+        let taken = w[W::ATT_NS];
+        assert_ne!(taken, 0);
+        std::thread::sleep(std::time::Duration::from_millis(2));
+        for bad in [f32::NAN, 5.0, f32::INFINITY] {
+            accept(&att(bad), &shared, &mut words);
+        }
+        let (_, w) = shared.state.read().unwrap();
+        assert_eq!(
+            w[W::ATT_NS],
+            taken,
+            "a refused attitude made the state fresh"
+        );
+        assert_eq!(f64::from_bits(w[W::ATT]), f64::from(0.1f32));
+        assert_eq!(shared.state_refused.load(Ordering::Acquire), 3);
+    }
 }

@@ -93,6 +93,8 @@ pub struct Shared {
     /// Frames from the vehicle's system before its first heartbeat was heard (not
     /// "other systems").
     pub before_heartbeat: AtomicU64,
+    /// `ATTITUDE`s refused (non-finite or absurd): never the state.
+    pub state_refused: AtomicU64,
     /// The vehicle reports a depth sensor (`SCALED_PRESSURE2`, the Bar30).
     pub depth_sensor: AtomicBool,
     /// `SYS_STATUS`: battery voltage (mV, 0: unknown) and remaining (%, +1; 0 unknown).
