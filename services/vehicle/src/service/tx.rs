@@ -26,6 +26,8 @@ use crate::watchdog::judge;
 /// Without the tick thread's wake-up, the sender goes on at this period (ns).
 pub const SELF_PACED_NS: u64 = 3_000_000;
 const SECOND: u64 = 1_000_000_000;
+/// How long the way out repeats its disarm until ArduSub says disarmed (ns).
+pub const FINAL_DISARM_NS: u64 = 2_000_000_000;
 
 pub struct Tx {
     pub sender: Sender,
@@ -111,6 +113,29 @@ impl Tx {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             [if arm { 1.0 } else { 0.0 }, p2, 0.0, 0.0, 0.0, 0.0, 0.0],
         );
+    }
+
+    /// The last disarm: sent again every 50 ms until ArduSub says disarmed (its ack or
+    /// heartbeat; the receiver still reads), for at most [`FINAL_DISARM_NS`], else said
+    /// loudly. A disarm written just before the process exits can be lost: a TCP socket
+    /// closed with unread state in it is reset, and the reset drops what the other end had
+    /// not read yet.
+    fn disarm_until_disarmed(&mut self) {
+        let until = now_ns() + FINAL_DISARM_NS;
+        loop {
+            self.arm_disarm(false);
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            if !self.shared.armed.load(Ordering::Acquire) {
+                return;
+            }
+            if now_ns() >= until {
+                tracing::error!(
+                    "ArduSub still says armed {} s after our disarms: disarm it from the ground station",
+                    FINAL_DISARM_NS / SECOND
+                );
+                return;
+            }
+        }
     }
 
     /// `MAV_CMD_DO_SET_MODE` (ArduSub acks it; `SET_MODE` is deprecated and unacked).
@@ -379,10 +404,10 @@ impl Tx {
                 || (self.arm
                     && !authority.disarmed_by_other
                     && shared.armed.load(Ordering::Acquire));
-            for _ in 0..3 {
-                if ours {
-                    self.arm_disarm(false);
-                } else {
+            if ours {
+                self.disarm_until_disarmed();
+            } else {
+                for _ in 0..3 {
                     self.release();
                 }
             }
