@@ -463,7 +463,11 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             streams: report::stream_reports(&tx.streams, |i| shared.rate_hz(i)),
             intervals_denied: tx.streams.denied,
             arm_refused: shared.arm_refused.load(Ordering::Acquire),
-            arm_refusal: shared.refusal(),
+            // A "PreArm: ..." line of ArduSub's is no refusal of ours: a reason only for
+            // an arm that was refused.
+            arm_refusal: (shared.arm_refused.load(Ordering::Acquire) > 0)
+                .then(|| shared.refusal())
+                .flatten(),
             frame: ticker.frame,
         };
         let us = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.0} us"));
