@@ -68,6 +68,10 @@ pub enum Command {
     /// wake-up floor, a raw iceoryx2 ring, lockstep, realtime at each scheduling; one
     /// markdown table with the targets.
     Bench(crate::command::bench::BenchArgs),
+    /// The head-to-head on ArduSub's own SITL: a scenario (depth-hold) flown at once by auv,
+    /// by ArduSub's GUIDED and by its ALT_HOLD, each on a SITL of its own; the table and
+    /// a figure.
+    Versus(crate::command::versus::VersusArgs),
     /// One node of `auv bench`'s iceoryx2 ring (spawned by `auv bench`, not for users).
     #[command(name = "bench-ring-node", hide = true)]
     BenchRingNode(crate::command::bench::RingNodeArgs),

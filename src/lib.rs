@@ -17,3 +17,4 @@ pub mod run_dir_read;
 pub mod sim;
 pub mod study;
 pub mod supervisor;
+pub mod versus;

@@ -55,6 +55,7 @@ fn main() -> ExitCode {
         Command::Faults(args) => command::faults::run(args),
         Command::Doctor(args) => command::doctor::run(args),
         Command::Bench(args) => command::bench::run(args),
+        Command::Versus(args) => command::versus::run(args),
         Command::BenchRingNode(args) => command::bench::ring_node(args),
     };
     match result {

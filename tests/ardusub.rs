@@ -424,3 +424,51 @@ fn a_first_dive_holds_within_centimetres() {
         "still armed 1 s after the run"
     );
 }
+
+/// The head-to-head (`auv versus`), short: `depth-hold` for 30 s, flown at once by auv,
+/// ArduSub's GUIDED and its ALT_HOLD, each on a cold-booted SITL of its own (-I36..38).
+/// Each of the three reached 5 m and held it (ArduSub's own estimate), the table has a row
+/// each and says ALT_HOLD holds no x and y, and the figure is drawn.
+#[test]
+fn versus_flies_auv_guided_and_alt_hold_on_the_same_reference() {
+    let Some(bin) = ardusub::binary() else {
+        return;
+    };
+    let _g = serial();
+    let dir = tmp("ardu-versus");
+    let out = auv()
+        .args(["versus", "--ardusub"])
+        .arg(&bin)
+        .args(["--duration", "30", "--instance", "36", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let rows: Vec<Vec<String>> = csv_lines(&dir.join("head-to-head.csv"))
+        .iter()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    eprintln!("{}", String::from_utf8_lossy(&out.stdout));
+    let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(names, ["auv", "GUIDED", "ALT_HOLD"]);
+    for r in &rows {
+        // Held at 5 m over [25, 30) s: each within 5 cm RMS, judged by samples.
+        let z: f64 = r[3].parse().unwrap();
+        assert!(z < 0.05, "{}: RMS e_z {z} m", r[0]);
+        assert!(r[7].parse::<usize>().unwrap() > 100, "{r:?}");
+    }
+    assert!(rows[2][1].is_empty(), "ALT_HOLD judged on x: {:?}", rows[2]);
+    let md = std::fs::read_to_string(dir.join("head-to-head.md")).unwrap();
+    assert!(md.contains("not held / not held"), "{md}");
+    let png = std::fs::read(dir.join("depth.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG") && png.len() > 20_000);
+    // auv's own run is a whole run directory; each flight's samples are kept.
+    assert_eq!(summary(&dir.join("runs/auv"))["complete"], true);
+    for f in ["auv", "guided", "alt_hold"] {
+        assert!(
+            csv_lines(&dir.join(format!("flights/{f}.csv"))).len() > 1000,
+            "{f}"
+        );
+    }
+}

@@ -630,3 +630,81 @@ async fn axis_labels_differ_on_a_1_mrad_range() {
     c.close().await.unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A vehicle run's status on the page: armed, mode, link and state rates, battery, depth
+/// source; a disarmed vehicle's box turns red, and a run without a vehicle shows none.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_run_shows_what_the_vehicle_says_of_itself() {
+    if !browser_present() {
+        return;
+    }
+    use auv_bridge::envelope::{Payload, VehicleView};
+    use auv_bridge::zenoh::Wait;
+    let (port, http, dir) = (free_port(), free_port(), tmp("dvehicle"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let v = vehicle("rov-status");
+    let peer = page::peer(port);
+    let _dash = page::dashboard(http, &["--connect", &endpoint(port)], &dir.join("dash.log"));
+    let (_driver, c) = webdriver(&dir.join("chromium")).await;
+    c.goto(&format!("http://127.0.0.1:{http}/")).await.unwrap();
+    let put = |topic: &str, bytes: Vec<u8>| {
+        let _ = peer.put(format!("auv/{v}/{topic}"), bytes).wait();
+    };
+    let view = |armed: bool| VehicleView {
+        heard: true,
+        armed,
+        mode: "MANUAL".into(),
+        commanded: armed,
+        heartbeat_age_ms: Some(12.0),
+        state_age_ms: Some(4.0),
+        rates_hz: vec![
+            ("HEARTBEAT".into(), 50.0),
+            ("ATTITUDE".into(), 199.0),
+            ("LOCAL_POSITION_NED".into(), 200.0),
+        ],
+        battery_v: Some(15.87),
+        battery_pct: Some(87),
+        depth_sensor: true,
+        depth_source: "position estimate (LOCAL_POSITION_NED)".into(),
+        ..VehicleView::default()
+    };
+    const BOX: &str = "const b = document.getElementById('vehicle'); return b && [b.hidden, b.className, b.textContent];";
+    let mut tick = 0;
+    let mut seen: serde_json::Value;
+    for armed in [true, false] {
+        let want = if armed { "good" } else { "bad" };
+        loop {
+            tick += 1;
+            put("state", page::state(&v, tick));
+            put(
+                "vehicle",
+                page::forged(&v, tick, Payload::Vehicle(view(armed))),
+            );
+            seen = c.execute(BOX, vec![]).await.unwrap();
+            if seen[0] == false && seen[1].as_str().is_some_and(|k| k.ends_with(want)) {
+                break;
+            }
+            assert!(
+                tick < 600,
+                "the page never showed the vehicle {want}: {seen}"
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        let text = seen[2].as_str().unwrap_or("");
+        for part in [
+            if armed {
+                "ARMED  MANUAL  flown by auv"
+            } else {
+                "DISARMED  MANUAL  not flown by auv"
+            },
+            "heartbeat 12 ms ago, state 4 ms old",
+            "ATTITUDE 199 Hz, LOCAL_POSITION_NED 200 Hz",
+            "15.87 V, 87 %",
+            "position estimate (LOCAL_POSITION_NED)",
+        ] {
+            assert!(text.contains(part), "{part:?} not in {text:?}");
+        }
+    }
+    c.close().await.unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}

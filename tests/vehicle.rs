@@ -15,6 +15,9 @@ struct Sitl {
     port: u16,
     events: PathBuf,
     log: PathBuf,
+    /// The sitl sends to the service's `udpin` port (as ArduSub and MAVProxy do with
+    /// `udpout`), instead of listening.
+    sends: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -27,10 +30,18 @@ struct Event {
 
 impl Sitl {
     fn start(name: &str, extra: &[&str]) -> Sitl {
+        Self::start_with(name, extra, false)
+    }
+
+    fn start_with(name: &str, extra: &[&str], sends: bool) -> Sitl {
         let port = free_udp_port();
         let events = tmp(&format!("{name}-events.jsonl"));
         let log = tmp(&format!("{name}-sitl.log"));
-        let link = format!("udpin:127.0.0.1:{port}");
+        let link = if sends {
+            format!("udpout:127.0.0.1:{port}")
+        } else {
+            format!("udpin:127.0.0.1:{port}")
+        };
         let child = auv()
             .args([
                 "sitl",
@@ -60,11 +71,16 @@ impl Sitl {
             port,
             events,
             log,
+            sends,
         }
     }
 
     fn link(&self) -> String {
-        format!("udpout:127.0.0.1:{}", self.port)
+        if self.sends {
+            format!("udpin:127.0.0.1:{}", self.port)
+        } else {
+            format!("udpout:127.0.0.1:{}", self.port)
+        }
     }
 
     /// Its motors have run: an event armed and off neutral.
@@ -656,5 +672,164 @@ fn an_estimate_later_than_thirty_seconds_is_waited_for_by_the_whole_stack() {
         s["inputs"]
     );
     assert!(ev.iter().any(|e| e.armed && !e.neutral), "never flown");
+    assert_no_leftovers(&v);
+}
+
+/// On a vehicle run the operator sees the vehicle: `auv monitor` (through the bridge and
+/// Zenoh) gets what the sitl's ArduSub says of itself: armed, MANUAL, flown by auv, the
+/// state streams at the rates asked, the battery, and where the depth comes from; and
+/// a plain run (no vehicle) publishes no such topic.
+#[test]
+fn the_monitor_shows_armed_mode_link_rates_battery_and_depth_source() {
+    let _g = serial();
+    let sitl = Sitl::start("status", &[]);
+    let v = vehicle("vstatus");
+    let dir = tmp("vstatus");
+    let port = free_port();
+    let mut args = vehicle_run(&v, &sitl.link(), "12", &dir, &["--arm"]);
+    args.retain(|a| a != "--no-bridge");
+    args.extend(["--zenoh-listen".to_string(), endpoint(port)]);
+    let run = auv()
+        .args(strs(&args))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mon = auv()
+        .args(["monitor", "--connect", &endpoint(port), "--vehicle", &v])
+        .args(["--json", "80", "--topic", "vehicle", "--timeout", "40"])
+        .output()
+        .unwrap();
+    let out = run.wait_with_output().unwrap();
+    drop(sitl);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr_of(&out));
+    assert_ok(&mon);
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&mon.stdout)
+        .lines()
+        .map(json)
+        .collect();
+    assert_eq!(lines.len(), 80);
+    let flying: Vec<&serde_json::Value> = lines
+        .iter()
+        .map(|l| &l["payload"]["vehicle"])
+        .filter(|x| x["armed"] == true && x["commanded"] == true)
+        .collect();
+    assert!(flying.len() > 20, "{:?}", lines.last());
+    let x = flying.last().unwrap();
+    assert_eq!(x["heard"], true);
+    assert_eq!(x["mode"], "MANUAL");
+    assert_eq!(x["depth_sensor"], true);
+    assert_eq!(x["depth_source"], "position estimate (LOCAL_POSITION_NED)");
+    assert!(x["battery_v"].as_f64().is_some_and(|b| b > 10.0), "{x}");
+    assert!(
+        x["heartbeat_age_ms"].as_f64().is_some_and(|a| a < 1000.0),
+        "{x}"
+    );
+    let rate = |name: &str| {
+        x["rates_hz"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r[0] == name)
+            .and_then(|r| r[1].as_f64())
+            .unwrap()
+    };
+    // Asked at 200 Hz: measured over a second, within what a loaded host gives.
+    assert!(rate("ATTITUDE") > 100.0, "{x}");
+    assert!(rate("LOCAL_POSITION_NED") > 100.0, "{x}");
+    assert!(rate("HEARTBEAT") > 20.0, "{x}");
+    // The ticks the status is of: 10 Hz of the run's.
+    assert!(lines.iter().all(|l| l["tick"].as_u64().unwrap() % 100 == 0));
+    assert_no_leftovers(&v);
+}
+
+/// Anyone who can reach a `udpin` port is not the vehicle: while the sitl sends to the
+/// service's `udpin` port (as ArduSub's `udpout` does), a forger on another address sends
+/// system 1's heartbeats saying ALT_HOLD (once enough to make the service let go of the
+/// vehicle for good) and attitudes of roll 1 rad at 250 Hz. The sitl's own record (its
+/// `--events`) is the witness: flown, armed, to the end, never released; the service counts
+/// the forged datagrams and never rolled the vehicle.
+#[test]
+fn a_forger_on_another_address_is_never_taken_for_the_vehicle() {
+    use auv_vehicle::link::{self, LinkUrl};
+    use auv_vehicle::mavlink::dialects::ardupilotmega::{
+        MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, ATTITUDE_DATA, HEARTBEAT_DATA,
+    };
+    let _g = serial();
+    let sitl = Sitl::start_with("forged", &[], true);
+    let v = vehicle("vforged");
+    let dir = tmp("vforged");
+    let run = auv()
+        .args(strs(&vehicle_run(&v, &sitl.link(), "10", &dir, &["--arm"])))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let until = std::time::Instant::now() + Duration::from_secs(30);
+    while !sitl.flown() {
+        assert!(
+            std::time::Instant::now() < until,
+            "the sitl was never flown"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let url = LinkUrl::parse(&format!("udpout:127.0.0.1:{}", sitl.port)).unwrap();
+    let (_rx, mut forger) = link::open(&url, 1, 1).unwrap();
+    let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 2,
+        mavtype: MavType::MAV_TYPE_SUBMARINE,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    });
+    let roll = MavMessage::ATTITUDE(ATTITUDE_DATA {
+        roll: 1.0,
+        ..Default::default()
+    });
+    let forged_from = mono_ns();
+    let mut sent = 0;
+    for k in 0..1000 {
+        if k % 5 == 0 {
+            forger.send(&heartbeat).unwrap();
+        }
+        forger.send(&roll).unwrap();
+        sent += 1;
+        std::thread::sleep(Duration::from_millis(4));
+    }
+    let forged_until = mono_ns();
+    let out = run.wait_with_output().unwrap();
+    let (ev, _) = sitl.stop();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("another address than the vehicle's"), "{err}");
+    // The sitl flown armed through the forgery and after it, to the end of the run.
+    assert!(
+        ev.iter()
+            .any(|e| e.t_ns > forged_until && e.armed && !e.neutral),
+        "not flown after the forgery"
+    );
+    assert!(
+        !ev.iter()
+            .any(|e| e.t_ns > forged_from && e.t_ns < forged_until && !e.armed),
+        "disarmed during the forgery"
+    );
+    // Never flown on the forged roll of 1 rad: past the ramp the roll the service saw
+    // (the sitl's) stays on its reference (the scenario's), as it does without a forger.
+    let worst = csv_lines(&dir.join("trajectory.csv"))
+        .iter()
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap())
+                .collect::<Vec<f64>>()
+        })
+        .filter(|r| r[0] > 3.0)
+        .map(|r| (r[4] - r[16]).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.1, "roll off its reference by {worst} rad");
+    let link = json(&std::fs::read_to_string(dir.join("vehicle-link.json")).unwrap());
+    let forged = link["forged_datagrams"].as_u64().unwrap();
+    assert!(forged >= sent * 9 / 10, "{forged} of {sent} counted forged");
     assert_no_leftovers(&v);
 }

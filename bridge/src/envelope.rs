@@ -13,8 +13,8 @@
 use serde::{Deserialize, Serialize};
 
 /// Bump on any change of [`Envelope`], [`Payload`] or the trailer. 2: `run_id`, the
-/// signature trailer, roster and info payloads.
-pub const FORMAT_VERSION: u16 = 3;
+/// signature trailer, roster and info payloads. 4: the vehicle payload.
+pub const FORMAT_VERSION: u16 = 4;
 
 /// The first bytes of the signer's public key: says which key signed, so a verifier can
 /// tell "another key" from "a bad signature". Not a security property in itself.
@@ -81,6 +81,65 @@ pub enum Payload {
     },
     /// The answer of the `auv/<id>/info` queryable.
     Info(Info),
+    /// `auv/<id>/vehicle`, a vehicle run only (10 Hz): what the vehicle says of itself,
+    /// as a ground station shows it first.
+    Vehicle(VehicleView),
+}
+
+/// What ArduSub says of itself on a vehicle run (from `messages::VehicleStatus`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+pub struct VehicleView {
+    /// A vehicle has been heard; before, the rest says nothing.
+    pub heard: bool,
+    pub armed: bool,
+    /// ArduSub's mode by name ("" before a heartbeat).
+    pub mode: String,
+    /// ArduSub's heartbeat says a failsafe is on.
+    pub failsafe: bool,
+    /// Our commands are flying the vehicle (armed, in the mode we set).
+    pub commanded: bool,
+    /// We stopped commanding for good: a pilot took the vehicle.
+    pub given_up: bool,
+    /// The age of ArduSub's last heartbeat and of the state at this tick (ms; none: never).
+    pub heartbeat_age_ms: Option<f64>,
+    pub state_age_ms: Option<f64>,
+    /// The rate of each stream over the last second (Hz), by MAVLink message name.
+    pub rates_hz: Vec<(String, f64)>,
+    /// `SYS_STATUS`: volts and percent remaining (none: unknown).
+    pub battery_v: Option<f64>,
+    pub battery_pct: Option<i32>,
+    /// The vehicle reports a depth sensor; where the depth flown on comes from.
+    pub depth_sensor: bool,
+    pub depth_source: String,
+    /// `ATTITUDE`s refused as absurd (never flown on).
+    pub state_refused: u64,
+}
+
+impl VehicleView {
+    pub fn of(s: &auv_shared::messages::VehicleStatus) -> Self {
+        use auv_shared::messages::{depth_source, vehicle_flags as f, VEHICLE_STREAMS};
+        let ms = |us: u64| (us != u64::MAX).then_some(us as f64 / 1e3);
+        Self {
+            heard: s.flags & f::HEARD != 0,
+            armed: s.flags & f::ARMED != 0,
+            mode: s.mode_name().to_string(),
+            failsafe: s.flags & f::FAILSAFE != 0,
+            commanded: s.flags & f::HEARD != 0 && s.flags & f::NOT_COMMANDED == 0,
+            given_up: s.flags & f::GIVEN_UP != 0,
+            heartbeat_age_ms: ms(s.heartbeat_age_us),
+            state_age_ms: ms(s.state_age_us),
+            rates_hz: VEHICLE_STREAMS
+                .iter()
+                .zip(s.rate_hz)
+                .map(|(n, r)| (n.to_string(), f64::from(r)))
+                .collect(),
+            battery_v: (s.battery_mv != 0).then_some(f64::from(s.battery_mv) / 1e3),
+            battery_pct: (s.battery_pct >= 0).then_some(s.battery_pct),
+            depth_sensor: s.flags & f::DEPTH_SENSOR != 0,
+            depth_source: depth_source::name(s.depth_source).to_string(),
+            state_refused: s.state_refused,
+        }
+    }
 }
 
 /// What the `auv/<id>/info` queryable answers.
@@ -116,6 +175,7 @@ impl Payload {
             Payload::Health { .. } => "health",
             Payload::Roster { .. } => "roster",
             Payload::Info(_) => "info",
+            Payload::Vehicle(_) => "vehicle",
         }
     }
 }

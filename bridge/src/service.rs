@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use auv_shared::messages::{
     phase, Command, DisturbanceWrench, Heartbeat, PlantState, RunControl, ServiceKind, Telemetry,
+    VehicleStatus,
 };
 use auv_shared::runtime::bus::{self, publish, Bus};
 use auv_shared::runtime::clock::now_ns;
@@ -29,7 +30,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
 use crate::auth::Signer;
-use crate::envelope::{encode_into, Envelope, Payload, FORMAT_VERSION, TRAILER_LEN};
+use crate::envelope::{encode_into, Envelope, Payload, VehicleView, FORMAT_VERSION, TRAILER_LEN};
 use crate::keys;
 use crate::rate::forward;
 use crate::ros2::{Gateway, RosIn};
@@ -59,7 +60,7 @@ enum Out {
 /// How often the bridge lists iceoryx2's nodes (liveliness).
 const NODE_LIST_EVERY: Duration = Duration::from_millis(200);
 
-const TOPICS: [&str; 4] = ["state", "command", "disturbance", "telemetry"];
+const TOPICS: [&str; 5] = ["state", "command", "disturbance", "telemetry", "vehicle"];
 
 /// The vehicle's key, or an ephemeral one with the one warning that says what that means.
 fn signer(opts: &mut BridgeOptions) -> Result<Signer> {
@@ -110,6 +111,8 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
     let dist_sub = bus.subscriber::<DisturbanceWrench>(names::DISTURBANCE, 2048)?;
     let tel_sub = bus.subscriber::<Telemetry>(names::TELEMETRY, 2048)?;
     let hb_sub = bus.subscriber::<Heartbeat>(names::HEARTBEAT, 256)?;
+    // A vehicle run's status (10 Hz, every sample forwarded); nobody publishes it otherwise.
+    let vehicle_sub = bus.subscriber::<VehicleStatus>(names::VEHICLE, 64)?;
     let control_sub = bus.subscriber::<RunControl>(names::CONTROL, 2)?;
     let hb_pub = bus.publisher::<Heartbeat>(names::HEARTBEAT)?;
     let mut stats = TickStats::new();
@@ -314,6 +317,16 @@ pub fn run(mut opts: BridgeOptions, stop: &StopFlag) -> Result<()> {
                     },
                 );
             }
+        }
+        while let Ok(Some(s)) = vehicle_sub.receive() {
+            let x = s.payload();
+            send(
+                &tx,
+                Out::Put {
+                    topic: 4,
+                    bytes: env(x.tick, Payload::Vehicle(VehicleView::of(x))),
+                },
+            );
         }
         while let Ok(Some(s)) = hb_sub.receive() {
             let hb = *s.payload();

@@ -19,7 +19,7 @@ use ratatui::text::Line;
 use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, Paragraph, Row, Table};
 use ratatui::Frame;
 
-use crate::envelope::Payload;
+use crate::envelope::{Payload, VehicleView};
 use crate::monitor::{Event, Feed};
 
 const DOF: [&str; 6] = ["x", "y", "z", "phi", "theta", "psi"];
@@ -53,6 +53,8 @@ struct View {
     seen: [bool; 3],
     errors: VecDeque<(f64, f64, f64)>,
     samples: u64,
+    /// A vehicle run: what the vehicle last said of itself.
+    vehicle: Option<VehicleView>,
 }
 
 impl View {
@@ -111,6 +113,7 @@ impl View {
                             (ticks, tick_rate_hz, deadline_misses, lateness_p99_us),
                         );
                     }
+                    Payload::Vehicle(v) => self.vehicle = Some(v),
                     Payload::Disturbance { .. } | Payload::Roster { .. } | Payload::Info(_) => {}
                 }
             }
@@ -128,12 +131,22 @@ impl View {
             );
             return;
         }
-        let [top, mid, bottom] = Layout::vertical([
+        let [top, vehicle_area, mid, bottom] = Layout::vertical([
             Constraint::Length(9),
+            Constraint::Length(if self.vehicle.is_some() { 5 } else { 0 }),
             Constraint::Length(8),
             Constraint::Min(8),
         ])
         .areas(f.area());
+        if let Some(v) = &self.vehicle {
+            let (lines, colour) = vehicle_lines(v);
+            f.render_widget(
+                Paragraph::new(lines.join("\n"))
+                    .style(Style::default().fg(colour))
+                    .block(Block::bordered().title(" vehicle (what ArduSub says) ")),
+                vehicle_area,
+            );
+        }
         let [state, tel, cmd] = self.seen;
         let or_none = |seen: bool, text: String| if seen { text } else { format!("{:>10}", "-") };
         let rows = (0..6).map(|i| {
@@ -292,6 +305,78 @@ impl View {
     }
 }
 
+/// Age (ms) of ArduSub's last heartbeat past which the link is called lost.
+const HEARTBEAT_LOST_MS: f64 = 1000.0;
+
+/// The vehicle's lines (what a ground station shows first: armed, mode, link and state
+/// rates, battery, depth source) and their colour: red when the vehicle is not being
+/// flown by us or the link is lost, yellow when a stream is missing, green otherwise.
+fn vehicle_lines(v: &VehicleView) -> (Vec<String>, Color) {
+    if !v.heard {
+        return (vec!["no heartbeat from the vehicle yet".into()], Color::Red);
+    }
+    let rate = |name: &str| {
+        v.rates_hz
+            .iter()
+            .find(|(n, _)| n == name)
+            .map_or(0.0, |(_, r)| *r)
+    };
+    let ms = |x: Option<f64>| x.map_or("never".to_string(), |m| format!("{m:.0} ms"));
+    let lost = v.heartbeat_age_ms.is_none_or(|m| m > HEARTBEAT_LOST_MS);
+    let first = format!(
+        "{}  {}  {}{}",
+        if v.armed { "ARMED" } else { "DISARMED" },
+        if v.mode.is_empty() { "?" } else { &v.mode },
+        if v.given_up {
+            "given up: a pilot took the vehicle"
+        } else if v.commanded {
+            "flown by auv"
+        } else {
+            "not flown by auv"
+        },
+        if v.failsafe { "  FAILSAFE" } else { "" },
+    );
+    let link = format!(
+        "link: heartbeat {} ago{}, state {} old{} | ATTITUDE {:.0} Hz, LOCAL_POSITION_NED {:.0} Hz, GLOBAL_POSITION_INT {:.0} Hz",
+        ms(v.heartbeat_age_ms),
+        if lost { " (LOST)" } else { "" },
+        ms(v.state_age_ms),
+        if v.state_refused > 0 {
+            format!(", {} refused", v.state_refused)
+        } else {
+            String::new()
+        },
+        rate("ATTITUDE"),
+        rate("LOCAL_POSITION_NED"),
+        rate("GLOBAL_POSITION_INT"),
+    );
+    let battery = match (v.battery_v, v.battery_pct) {
+        (Some(volts), Some(p)) => format!("battery {volts:.2} V, {p} %"),
+        (Some(volts), None) => format!("battery {volts:.2} V"),
+        _ => "battery unknown".to_string(),
+    };
+    let third = format!(
+        "{battery} | depth from {}{} | SERVO_OUTPUT_RAW {:.0} Hz, HEARTBEAT {:.0} Hz",
+        v.depth_source,
+        if v.depth_sensor {
+            ""
+        } else {
+            ", NO depth sensor"
+        },
+        rate("SERVO_OUTPUT_RAW"),
+        rate("HEARTBEAT"),
+    );
+    let missing = rate("ATTITUDE") < 1.0 || v.depth_source == "none";
+    let colour = if lost || v.failsafe || v.given_up || !v.armed || !v.commanded {
+        Color::Red
+    } else if missing {
+        Color::Yellow
+    } else {
+        Color::Green
+    };
+    (vec![first, link, third], colour)
+}
+
 /// The whole decades that hold `log10` values: at least two and an even number, within
 /// 1e-10..1e6.
 fn decades(logs: impl Iterator<Item = f64>) -> (i32, i32) {
@@ -412,6 +497,66 @@ mod tests {
             "even: 1e-1, 1e1, 1e3"
         );
         assert_eq!(power_of_ten(-3), "1e-3");
+    }
+
+    fn status(armed: bool, heartbeat_age_us: u64) -> auv_shared::messages::VehicleStatus {
+        use auv_shared::messages::{depth_source, vehicle_flags as f, VehicleStatus};
+        let mut mode_name = [0u8; 20];
+        mode_name[..6].copy_from_slice(b"MANUAL");
+        VehicleStatus {
+            tick: 1000,
+            heartbeat_age_us,
+            state_age_us: 4_200,
+            flags: f::HEARD | f::DEPTH_SENSOR | if armed { f::ARMED } else { f::NOT_COMMANDED },
+            mode: 19,
+            depth_source: depth_source::SENSOR,
+            battery_mv: 15_870,
+            battery_pct: 87,
+            rate_hz: [50.0, 199.0, 0.0, 201.0, 100.0, 5.0, 2.0],
+            mode_name,
+            ..Default::default()
+        }
+    }
+
+    /// On a vehicle run the operator sees what a ground station shows first; a lost
+    /// heartbeat or a disarmed vehicle is red, and a run without one shows no block.
+    #[test]
+    fn a_vehicle_run_shows_armed_mode_link_battery_and_depth_source() {
+        let mut v = View::default();
+        v.apply(sample(
+            1000,
+            Payload::Vehicle(VehicleView::of(&status(true, 12_000))),
+        ));
+        let s = screen(&v);
+        for want in [
+            "ARMED  MANUAL  flown by auv",
+            "heartbeat 12 ms ago",
+            "state 4 ms old",
+            "ATTITUDE 199 Hz",
+            "LOCAL_POSITION_NED 0 Hz",
+            "battery 15.87 V, 87 %",
+            "depth from depth sensor only",
+        ] {
+            assert!(s.contains(want), "{want:?} not in\n{s}");
+        }
+        let (_, colour) = vehicle_lines(&VehicleView::of(&status(true, 12_000)));
+        assert_eq!(colour, Color::Green);
+        let (lines, colour) = vehicle_lines(&VehicleView::of(&status(false, 3_000_000)));
+        assert_eq!(colour, Color::Red);
+        assert!(
+            lines[0].starts_with("DISARMED") && lines[1].contains("(LOST)"),
+            "{lines:?}"
+        );
+        let never = VehicleView::of(&auv_shared::messages::VehicleStatus::default());
+        assert_eq!(
+            vehicle_lines(&never).0,
+            ["no heartbeat from the vehicle yet"]
+        );
+        let s = screen(&View {
+            samples: 1,
+            ..View::default()
+        });
+        assert!(!s.contains("vehicle (what ArduSub says)"), "{s}");
     }
 
     #[test]

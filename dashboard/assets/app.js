@@ -103,6 +103,8 @@ function onSample(m) {
     v.health[p.service] = env; dirtyList = true;
   } else if (kind === "info") {
     v.info = p; dirtyList = true;
+  } else if (kind === "vehicle") {
+    v.vehicle = p; v.vehicleAt = Date.now(); dirtyList = true;
   }
   dirtyPlots = true;
 }
@@ -290,11 +292,45 @@ function renderDetail() {
       el("td", {}, h ? count(h.deadline_misses) : ""), el("td", {}, h ? `${fixed(h.lateness_p99_us, 1)} us` : ""));
     return tr;
   }));
+  renderVehicle(v);
   document.getElementById("plantflags").textContent =
     `plant: failsafe in ${count(v.failsafe_states)}, stale command in ${count(v.stale_states)} of the states received`;
   document.getElementById("sat").textContent = data[id] && data[id].saturated ? "SATURATED" : "";
   document.getElementById("sat").className = "warn";
   renderSummary(id);
+}
+
+// A vehicle run: what ArduSub says of itself, as a ground station shows it first. Red when
+// the vehicle is not flown by auv or the link is lost (no heartbeat for 1 s, or no status
+// from the bridge for 2 s), yellow when a state stream is missing.
+function renderVehicle(v) {
+  const box = document.getElementById("vehicle"), x = v.vehicle;
+  if (!x || typeof x !== "object") { box.hidden = true; return; }
+  box.hidden = false;
+  const rates = Array.isArray(x.rates_hz) ? x.rates_hz : [];
+  const rate = (n) => { const r = rates.find((e) => Array.isArray(e) && e[0] === n); return r ? num(r[1]) : null; };
+  const hz = (n) => { const r = rate(n); return r === null ? "-" : `${r.toFixed(0)} Hz`; };
+  const ms = (m) => num(m) === null ? "never" : `${num(m).toFixed(0)} ms`;
+  const quiet = Date.now() - (v.vehicleAt || 0) > 2000;
+  const lost = quiet || num(x.heartbeat_age_ms) === null || num(x.heartbeat_age_ms) > 1000;
+  const who = x.given_up ? "given up: a pilot took the vehicle" : x.commanded ? "flown by auv" : "not flown by auv";
+  const battery = num(x.battery_v) !== null
+    ? `${num(x.battery_v).toFixed(2)} V` + (num(x.battery_pct) !== null ? `, ${num(x.battery_pct)} %` : "")
+    : "unknown";
+  const rows = x.heard ? [
+    ["vehicle", `${x.armed ? "ARMED" : "DISARMED"}  ${String(x.mode || "?")}  ${who}${x.failsafe ? "  FAILSAFE" : ""}`],
+    ["link", `heartbeat ${ms(x.heartbeat_age_ms)} ago${lost ? " (LOST)" : ""}, state ${ms(x.state_age_ms)} old` +
+      (num(x.state_refused) ? `, ${count(x.state_refused)} refused` : "")],
+    ["state rates", `ATTITUDE ${hz("ATTITUDE")}, LOCAL_POSITION_NED ${hz("LOCAL_POSITION_NED")}, GLOBAL_POSITION_INT ${hz("GLOBAL_POSITION_INT")}`],
+    ["other rates", `SERVO_OUTPUT_RAW ${hz("SERVO_OUTPUT_RAW")}, HEARTBEAT ${hz("HEARTBEAT")}, SYS_STATUS ${hz("SYS_STATUS")}`],
+    ["battery", battery],
+    ["depth from", `${String(x.depth_source || "none")}${x.depth_sensor ? "" : ", NO depth sensor"}`],
+  ] : [["vehicle", "no heartbeat from the vehicle yet"]];
+  const missing = (rate("ATTITUDE") || 0) < 1 || x.depth_source === "none";
+  box.className = "vstatus " + (!x.heard || lost || x.failsafe || x.given_up || !x.armed || !x.commanded ? "bad" : missing ? "warn" : "good");
+  const tab = el("table", { id: "vehicle-table" });
+  for (const [k, text] of rows) { const tr = el("tr"); tr.append(el("th", {}, k), el("td", {}, text)); tab.append(tr); }
+  box.replaceChildren(tab);
 }
 
 function stats(a) {

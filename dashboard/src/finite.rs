@@ -38,6 +38,12 @@ pub fn has_non_finite(p: &Payload) -> bool {
                 || i.tau_max.is_some_and(|t| bad(&t))
                 || i.thrust_limits.is_some_and(|t| bad(&t))
         }
+        Payload::Vehicle(v) => {
+            v.rates_hz.iter().any(|(_, r)| !r.is_finite())
+                || [v.heartbeat_age_ms, v.state_age_ms, v.battery_v]
+                    .iter()
+                    .any(|x| x.is_some_and(|x| !x.is_finite()))
+        }
     }
 }
 

@@ -329,3 +329,87 @@ pub mod resume_valid {
     pub const STATE: u32 = 1 << 0;
     pub const COMMAND: u32 = 1 << 1;
 }
+
+/// The streams a vehicle run asks of ArduSub, in the order of [`VehicleStatus::rate_hz`].
+pub const VEHICLE_STREAMS: [&str; 7] = [
+    "HEARTBEAT",
+    "ATTITUDE",
+    "LOCAL_POSITION_NED",
+    "GLOBAL_POSITION_INT",
+    "SERVO_OUTPUT_RAW",
+    "SCALED_PRESSURE2",
+    "SYS_STATUS",
+];
+
+/// Bits of [`VehicleStatus::flags`].
+pub mod vehicle_flags {
+    /// ArduSub's heartbeat says armed.
+    pub const ARMED: u32 = 1 << 0;
+    /// ArduSub's heartbeat says a failsafe is on (`MAV_STATE_CRITICAL`).
+    pub const FAILSAFE: u32 = 1 << 1;
+    /// Our commands are not flying the vehicle (disarmed, or a mode we did not set).
+    pub const NOT_COMMANDED: u32 = 1 << 2;
+    /// We stopped commanding for good (a pilot took the vehicle).
+    pub const GIVEN_UP: u32 = 1 << 3;
+    /// The vehicle reports a depth sensor (`SCALED_PRESSURE2`).
+    pub const DEPTH_SENSOR: u32 = 1 << 4;
+    /// A vehicle has been heard (before: every other field is "unknown").
+    pub const HEARD: u32 = 1 << 5;
+}
+
+/// Values of [`VehicleStatus::depth_source`].
+pub mod depth_source {
+    pub const NONE: u32 = 0;
+    /// ArduSub's position estimate (`LOCAL_POSITION_NED.z`).
+    pub const ESTIMATE: u32 = 1;
+    /// The depth sensor alone (`GLOBAL_POSITION_INT.relative_alt`): no position source.
+    pub const SENSOR: u32 = 2;
+
+    pub fn name(s: u32) -> &'static str {
+        match s {
+            ESTIMATE => "position estimate (LOCAL_POSITION_NED)",
+            SENSOR => "depth sensor only (GLOBAL_POSITION_INT)",
+            _ => "none",
+        }
+    }
+}
+
+/// What a vehicle says of itself, as a ground station shows it first (armed, mode, link
+/// health and the state rates, battery, depth source): from the vehicle service on a
+/// vehicle run, every [`VEHICLE_STATUS_EVERY`] ticks. Atomics read in the tick, no lock.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("auv::VehicleStatus::v7")]
+pub struct VehicleStatus {
+    pub tick: u64,
+    /// The age of ArduSub's last heartbeat (us; `u64::MAX`: never heard).
+    pub heartbeat_age_us: u64,
+    /// The age of the state published at this tick (us; `u64::MAX`: none yet).
+    pub state_age_us: u64,
+    /// `ATTITUDE`s refused as absurd (never flown on).
+    pub state_refused: u64,
+    /// [`vehicle_flags`] bits.
+    pub flags: u32,
+    /// ArduSub's custom mode (`u32::MAX`: unknown).
+    pub mode: u32,
+    /// [`depth_source`].
+    pub depth_source: u32,
+    /// `SYS_STATUS` battery voltage (mV; 0: unknown) and remaining (%; -1: unknown).
+    pub battery_mv: u32,
+    pub battery_pct: i32,
+    pub _reserved: u32,
+    /// Each stream's rate over the last second (Hz), in [`VEHICLE_STREAMS`] order.
+    pub rate_hz: [f32; 7],
+    /// The mode's name, NUL-padded ASCII.
+    pub mode_name: [u8; 20],
+}
+
+/// Ticks between two [`VehicleStatus`] (10 Hz at 1 kHz).
+pub const VEHICLE_STATUS_EVERY: u64 = 100;
+
+impl VehicleStatus {
+    pub fn mode_name(&self) -> &str {
+        let n = self.mode_name.iter().position(|b| *b == 0).unwrap_or(20);
+        std::str::from_utf8(&self.mode_name[..n]).unwrap_or("?")
+    }
+}

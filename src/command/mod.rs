@@ -19,3 +19,4 @@ pub mod sitl;
 pub mod start;
 pub mod sweep;
 pub mod tune;
+pub mod versus;

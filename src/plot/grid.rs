@@ -315,7 +315,10 @@ pub fn panel(
         ));
     } else {
         let mut chart = b.build_cartesian_2d(t.0..t.1, y0..y1).map_err(err)?;
-        fill_chart!(chart, p, t, last_row, (y0, y1), &|v: &f64| tick(*v));
+        // A tick at 0 computed as 7e-18 is a 0.
+        let zero = (y1 - y0).abs() * 1e-9;
+        let label = move |v: &f64| tick(if v.abs() < zero { 0.0 } else { *v });
+        fill_chart!(chart, p, t, last_row, (y0, y1), &label);
     }
     Ok(())
 }

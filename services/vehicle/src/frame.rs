@@ -52,6 +52,19 @@ impl RunFrame {
         eta[5] = x.eta[5] + self.dpsi();
         State::new(eta, x.nu)
     }
+
+    /// A pose of the run's frame in NED: `(x, y, psi)` (the inverse of [`Self::apply`]
+    /// in the plane; depth is the same in both). What a position target to ArduSub is.
+    pub fn to_ned(&self, eta: &Vector6) -> (f64, f64, f64) {
+        let (s, c) = self.dpsi().sin_cos();
+        let dx = eta[0] - self.initial_xy[0];
+        let dy = eta[1] - self.initial_xy[1];
+        (
+            self.vehicle_xy[0] + c * dx + s * dy,
+            self.vehicle_xy[1] - s * dx + c * dy,
+            eta[5] - self.dpsi(),
+        )
+    }
 }
 
 #[cfg(test)]
@@ -59,6 +72,27 @@ mod tests {
     use super::*;
     use auv_shared::model::kinematics::rotation;
     use nalgebra::Vector3;
+
+    /// `to_ned` undoes `apply`: a target in the run's frame is where ArduSub must go.
+    #[test]
+    fn to_ned_is_the_inverse_of_apply() {
+        let start = State::new(
+            Vector6::new(12.0, -3.0, 0.4, 0.0, 0.0, 1.0),
+            Vector6::zeros(),
+        );
+        let f = RunFrame::at_start(&start, &Vector6::new(2.0, 1.0, 0.0, 0.0, 0.0, -0.5));
+        let ned = State::new(
+            Vector6::new(14.5, 0.25, 3.0, 0.0, 0.0, 2.2),
+            Vector6::zeros(),
+        );
+        let run = f.apply(&ned);
+        let (x, y, psi) = f.to_ned(&run.eta);
+        assert!(
+            (x - 14.5).abs() < 1e-12 && (y - 0.25).abs() < 1e-12,
+            "{x} {y}"
+        );
+        assert!((psi - 2.2).abs() < 1e-12, "{psi}");
+    }
 
     #[test]
     fn the_start_lands_on_the_initial_pose_and_motion_keeps_its_shape() {

@@ -52,3 +52,5 @@ pub const CONTROL: &str = "control";
 pub const PROGRESS: &str = "progress";
 /// From the supervisor to a restarted service: where the run was (see `messages::Resume`).
 pub const RESUME: &str = "resume";
+/// From the vehicle service (a vehicle run): what the vehicle says of itself, 10 Hz.
+pub const VEHICLE: &str = "vehicle";

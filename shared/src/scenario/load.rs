@@ -48,6 +48,10 @@ const BUILTIN: &[(&str, &str)] = &[
         "first-dive",
         include_str!("../../../deploy/scenarios/first-dive.toml"),
     ),
+    (
+        "depth-hold",
+        include_str!("../../../deploy/scenarios/depth-hold.toml"),
+    ),
 ];
 
 pub fn builtin_names() -> Vec<&'static str> {

@@ -31,12 +31,16 @@ pub struct Counts {
     pub unsupported: u64,
     /// Frames from a system or component we do not listen to.
     pub foreign: u64,
-    /// Frames dropped because the link received more than its budget per second.
+    /// Frames dropped because their source sent more than its budget per second (the
+    /// vehicle's own budget is separate from everyone else's).
     pub flood: u64,
+    /// UDP datagrams from another address than the one the vehicle's first heartbeat came
+    /// from: never decoded, never acted on (anyone can send to a `udpin` port).
+    pub forged_datagrams: u64,
 }
 
 impl Counts {
-    /// Everything received that was not acted on.
+    /// Everything received that was not acted on (frames; forged datagrams apart).
     pub fn ignored(&self) -> u64 {
         self.bad_crc + self.unknown + self.unsupported + self.foreign + self.flood
     }

@@ -17,8 +17,13 @@ pub use url::LinkUrl;
 use frame::{Decoder, MAX_FRAME};
 use transport::{RxHalf, TxHalf};
 
-/// Frames a receiver acts on per second at most; the rest of a flood is counted, not read.
+/// Frames a receiver acts on per second at most from the vehicle (the system whose first
+/// heartbeat pinned the link), and before it is known from anyone; the rest of a flood is
+/// counted, not read.
 pub const FRAMES_PER_S_MAX: u64 = 20_000;
+/// Frames per second at most from every other system together, once the vehicle is known:
+/// a flood from another system never takes the vehicle's own frames' place.
+pub const OTHER_FRAMES_PER_S_MAX: u64 = 2_000;
 
 pub fn open(url: &LinkUrl, system_id: u8, component_id: u8) -> io::Result<(Receiver, Sender)> {
     let (rx, tx) = transport::open(url)?;
@@ -29,6 +34,8 @@ pub fn open(url: &LinkUrl, system_id: u8, component_id: u8) -> io::Result<(Recei
             buf: [0; 4096],
             second: Instant::now(),
             in_second: 0,
+            others_in_second: 0,
+            vehicle: None,
         },
         Sender {
             tx,
@@ -49,38 +56,71 @@ pub struct Receiver {
     buf: [u8; 4096],
     second: Instant,
     in_second: u64,
+    others_in_second: u64,
+    /// The system whose heartbeat `accept` took first: the vehicle (its budget is its
+    /// own; on UDP its address is pinned then, see [`RxHalf::pin`]).
+    vehicle: Option<u32>,
 }
 
 impl Receiver {
     /// Wait up to [`transport::RECV_TIMEOUT`] for bytes; every good frame goes to
     /// `accept`, which says whether it was from whom we listen to (else it is counted
-    /// foreign). Returns whether anything arrived.
+    /// foreign). The first `HEARTBEAT` it takes pins the link: its system is the vehicle,
+    /// and on UDP its address is the only one heard from then on (a datagram from any
+    /// other is counted forged, never decoded). Returns whether anything arrived.
     pub fn poll(&mut self, mut accept: impl FnMut(&Frame) -> bool) -> io::Result<bool> {
         let Some(got) = self.rx.recv(&mut self.buf)? else {
             return Ok(false);
         };
+        if let Some(from) = got.from {
+            if !self.rx.is_pinned_to(from) {
+                self.decoder.counts.forged_datagrams += 1;
+                return Ok(true);
+            }
+        }
         let now = Instant::now();
         if now.duration_since(self.second).as_secs() >= 1 {
             self.second = now;
             self.in_second = 0;
+            self.others_in_second = 0;
         }
         let (mut any_good, mut foreign, mut flood) = (false, 0, 0);
-        let in_second = &mut self.in_second;
+        let mut pin = None;
+        let vehicle = self.vehicle;
+        let (in_second, others) = (&mut self.in_second, &mut self.others_in_second);
         self.decoder.push(&self.buf[..got.len], |f| {
-            if *in_second >= FRAMES_PER_S_MAX {
+            // The vehicle's own frames (or anyone's before it is known) on one budget,
+            // every other system's on a smaller one of their own.
+            let sys = f.header.system_id;
+            let (count, max) = match vehicle {
+                Some(v) if v != sys => (&mut *others, OTHER_FRAMES_PER_S_MAX),
+                _ => (&mut *in_second, FRAMES_PER_S_MAX),
+            };
+            if *count >= max {
                 flood += 1;
                 return;
             }
-            *in_second += 1;
+            *count += 1;
             if accept(&f) {
                 any_good = true;
+                if vehicle.is_none()
+                    && pin.is_none()
+                    && matches!(f.message, MavMessage::HEARTBEAT(_))
+                {
+                    pin = Some(sys);
+                }
             } else {
                 foreign += 1;
             }
         });
+        if pin.is_some() {
+            self.vehicle = pin;
+        }
         if let Some(from) = got.from {
             self.decoder.end_datagram();
-            if any_good {
+            if pin.is_some() {
+                self.rx.pin(from);
+            } else if any_good {
                 self.rx.learn(from);
             }
         }
@@ -169,5 +209,124 @@ mod tests {
             })
             .unwrap();
         assert_eq!(stolen, 0, "a forged sender took the link");
+    }
+
+    fn udpin() -> (Receiver, Sender, u16) {
+        let (rx, tx) = open(&LinkUrl::parse("udpin:127.0.0.1:0").unwrap(), 255, 190)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let port = match &rx.rx {
+            RxHalf::Udp { socket, .. } => socket.local_addr().unwrap().port(),
+            _ => unreachable!(),
+        };
+        (rx, tx, port)
+    }
+
+    /// Frames of `system` in one datagram, from `socket`.
+    fn datagram(socket: &std::net::UdpSocket, port: u16, system: u8, m: &MavMessage, n: usize) {
+        let mut bytes = Vec::new();
+        let mut buf = [0u8; MAX_FRAME];
+        for k in 0..n {
+            let h = MavHeader {
+                system_id: system.into(),
+                component_id: 1,
+                sequence: k as u8,
+            };
+            let len = frame::encode(h, m, &mut buf);
+            bytes.extend_from_slice(&buf[..len]);
+        }
+        socket.send_to(&bytes, ("127.0.0.1", port)).unwrap();
+    }
+
+    use mavlink::Message as _;
+
+    /// Read until nothing comes for a receive timeout.
+    fn drain(rx: &mut Receiver, got: &mut Vec<(u32, u32)>) {
+        while rx
+            .poll(|f| {
+                got.push((f.header.system_id, f.message.message_id()));
+                true
+            })
+            .unwrap()
+        {}
+    }
+
+    /// Once the vehicle's first heartbeat came, its address is the vehicle's: the same
+    /// system's heartbeats and attitudes from another address are never handed on
+    /// (counted forged), and our replies still go to the vehicle.
+    #[test]
+    fn after_the_first_heartbeat_another_address_is_never_the_vehicle() {
+        let (mut rx, mut tx, port) = udpin();
+        let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let forger = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        vehicle
+            .set_read_timeout(Some(std::time::Duration::from_millis(200)))
+            .unwrap();
+        forger
+            .set_read_timeout(Some(std::time::Duration::from_millis(50)))
+            .unwrap();
+        let mut got = Vec::new();
+        datagram(&vehicle, port, 1, &heartbeat(), 1);
+        drain(&mut rx, &mut got);
+        assert_eq!(got, [(1, 0)]);
+        let attitude = MavMessage::ATTITUDE(mavlink::dialects::ardupilotmega::ATTITUDE_DATA {
+            roll: 1.0,
+            ..Default::default()
+        });
+        for _ in 0..3 {
+            datagram(&forger, port, 1, &heartbeat(), 1);
+            datagram(&forger, port, 1, &attitude, 4);
+        }
+        drain(&mut rx, &mut got);
+        assert_eq!(got, [(1, 0)], "a forged frame was handed on");
+        assert_eq!(rx.counts().forged_datagrams, 6);
+        // The real one goes on being heard, and answered.
+        datagram(&vehicle, port, 1, &attitude, 1);
+        drain(&mut rx, &mut got);
+        assert_eq!(got.last(), Some(&(1, attitude.message_id())));
+        tx.send(&heartbeat()).unwrap();
+        let mut buf = [0u8; 512];
+        assert!(
+            vehicle.recv_from(&mut buf).is_ok(),
+            "our reply went elsewhere"
+        );
+        assert!(
+            forger.recv_from(&mut buf).is_err(),
+            "our reply went to the forger"
+        );
+    }
+
+    /// A flood of another system's valid frames through the vehicle's own address (a
+    /// router forwarding both) is held to its own budget: the vehicle's frames in the same
+    /// second are all handed on.
+    #[test]
+    fn a_flood_from_another_system_never_takes_the_vehicles_budget() {
+        let (mut rx, _tx, port) = udpin();
+        let router = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut got = Vec::new();
+        datagram(&router, port, 1, &heartbeat(), 1);
+        drain(&mut rx, &mut got);
+        let mut flooded = 0;
+        let mut ours = 1;
+        // 30 000 frames: more than the one budget of 20 000 a second the link had.
+        for k in 0..300 {
+            datagram(&router, port, 77, &heartbeat(), 100);
+            flooded += 100;
+            if k % 10 == 0 {
+                datagram(&router, port, 1, &heartbeat(), 1);
+                ours += 1;
+            }
+            rx.poll(|f| {
+                got.push((f.header.system_id, 0));
+                true
+            })
+            .unwrap();
+        }
+        drain(&mut rx, &mut got);
+        let from_vehicle = got.iter().filter(|(s, _)| *s == 1).count();
+        let from_77 = got.iter().filter(|(s, _)| *s == 77).count() as u64;
+        assert_eq!(from_vehicle, ours, "the vehicle's frames were dropped");
+        // Within one second (the test is shorter): the others' budget, the rest a flood.
+        assert!(from_77 <= OTHER_FRAMES_PER_S_MAX * 2, "{from_77}");
+        assert!(rx.counts().flood > 0 && rx.counts().flood + from_77 <= flooded);
     }
 }

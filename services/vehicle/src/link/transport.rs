@@ -26,6 +26,9 @@ pub enum RxHalf {
         learns: bool,
         /// When the peer last sent a good frame (`udpin`).
         heard: Option<Instant>,
+        /// The vehicle's address, once its first heartbeat came: the only one heard
+        /// from, and answered, for the rest of the link's life.
+        pinned: Option<SocketAddr>,
     },
     Stream(Box<dyn Read + Send>),
 }
@@ -53,6 +56,7 @@ pub fn open(url: &LinkUrl) -> io::Result<(RxHalf, TxHalf)> {
                     peer: peer.clone(),
                     learns: true,
                     heard: None,
+                    pinned: None,
                 },
                 TxHalf::Udp { socket, peer },
             ))
@@ -75,6 +79,7 @@ pub fn open(url: &LinkUrl) -> io::Result<(RxHalf, TxHalf)> {
                     peer: peer.clone(),
                     learns: false,
                     heard: None,
+                    pinned: None,
                 },
                 TxHalf::Udp { socket, peer },
             ))
@@ -178,11 +183,47 @@ impl RxHalf {
     /// `udpin`: replies go to the sender of good frames; another sender takes the link
     /// only after the current one has been silent for [`PEER_SILENT`] (a restarted
     /// peer on a new port), never while it speaks (a forged frame from elsewhere).
+    /// Whether a datagram from `from` is to be read: before the vehicle is known, from
+    /// anyone; after, from its address only. A vehicle that comes back from another
+    /// address (a restarted router) is not taken back during the link's life: without
+    /// signing nothing tells it from a forger, and the watchdog and ArduSub's failsafes
+    /// act on the silence.
+    pub fn is_pinned_to(&self, from: SocketAddr) -> bool {
+        match self {
+            RxHalf::Udp {
+                pinned: Some(p), ..
+            } => *p == from,
+            _ => true,
+        }
+    }
+
+    /// The vehicle's heartbeat came from `from`: it is the vehicle's address, and the
+    /// one answered.
+    pub fn pin(&mut self, from: SocketAddr) {
+        if let RxHalf::Udp {
+            peer,
+            learns,
+            pinned,
+            heard,
+            ..
+        } = self
+        {
+            *pinned = Some(from);
+            *heard = Some(Instant::now());
+            if *learns {
+                if let Ok(mut p) = peer.lock() {
+                    *p = Some(from);
+                }
+            }
+        }
+    }
+
     pub fn learn(&mut self, from: SocketAddr) {
         if let RxHalf::Udp {
             peer,
             learns: true,
             heard,
+            pinned: None,
             ..
         } = self
         {

@@ -363,6 +363,8 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         cmd: Input::open(bus, names::COMMAND, 64)?,
         dist: Input::open(bus, names::DISTURBANCE, 64)?,
         state: Output::notifying(bus, names::STATE)?,
+        status: Output::silent(bus, names::VEHICLE)?,
+        depth_source: auv_shared::messages::depth_source::NONE,
         msg: auv_shared::messages::PlantState {
             command_tick: u64::MAX,
             ..Default::default()
@@ -455,6 +457,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             before_heartbeat: shared.before_heartbeat.load(Ordering::Acquire),
             state_refused: shared.state_refused.load(Ordering::Acquire),
             flood: counts.flood,
+            forged_datagrams: counts.forged_datagrams,
             garbage_bytes: counts.garbage_bytes,
             sent: tx.sender.sent,
             command_age: tx.ages.ages(),
@@ -472,9 +475,9 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         };
         let us = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.0} us"));
         tracing::info!(
-            "{}: {} frames received, {} ignored (bad CRC {}, unknown {}, other systems {}, flood {}, garbage bytes {}); {} sent; command age at the send p50 {}, p99 {}; state age at the publish p50 {}, p99 {}",
+            "{}: {} frames received, {} ignored (bad CRC {}, unknown {}, other systems {}, flood {}, garbage bytes {}), {} datagrams from another address than the vehicle's; {} sent; command age at the send p50 {}, p99 {}; state age at the publish p50 {}, p99 {}",
             r.link, r.frames, r.ignored, r.bad_crc, r.unknown, r.other_systems, r.flood,
-            r.garbage_bytes, r.sent, us(r.command_age.p50_us), us(r.command_age.p99_us),
+            r.garbage_bytes, r.forged_datagrams, r.sent, us(r.command_age.p50_us), us(r.command_age.p99_us),
             us(r.state_age.p50_us), us(r.state_age.p99_us)
         );
         if let Some(e) = &r.error {

@@ -64,6 +64,8 @@ pub struct LinkReport {
     /// The vehicle's `ATTITUDE`s refused (non-finite or absurd): never flown on.
     pub state_refused: u64,
     pub flood: u64,
+    /// UDP datagrams from another address than the vehicle's (never read).
+    pub forged_datagrams: u64,
     pub garbage_bytes: u64,
     pub sent: u64,
     /// From the controller's publish to the `RC_CHANNELS_OVERRIDE` datagram.

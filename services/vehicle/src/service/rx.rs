@@ -17,8 +17,17 @@ use mavlink::Message;
 pub fn run(mut rx: Receiver, shared: Arc<Shared>) -> (Counts, Option<String>) {
     let mut words = [0u64; STATE_WORDS];
     let mut error = None;
+    let mut forged = 0;
     while !shared.done.load(Ordering::Acquire) {
         let got = rx.poll(|f| accept(f, &shared, &mut words));
+        // Said once (this thread, not the tick), then counted in vehicle-link.json.
+        let now = rx.counts().forged_datagrams;
+        if forged == 0 && now > 0 {
+            tracing::warn!(
+                "datagrams from another address than the vehicle's first heartbeat came from: ignored (a forger, or a second sender on the vehicle's port); counted as forged_datagrams"
+            );
+        }
+        forged = now;
         if let Err(e) = got {
             // A broken stream (TCP closed, serial unplugged): the state goes stale and
             // the failsafes act; the service says why at the end.

@@ -237,6 +237,13 @@ mod tests {
 
     const MS: u64 = 1_000_000;
 
+    /// The operator's status names the rates in the order of the streams asked.
+    #[test]
+    fn the_status_names_the_streams_asked() {
+        let names = WANTED.map(|w| w.name);
+        assert_eq!(names, auv_shared::messages::VEHICLE_STREAMS);
+    }
+
     #[test]
     fn one_request_at_a_time_and_a_refusal_is_asked_at_half_the_rate() {
         let mut s = Streams::default();

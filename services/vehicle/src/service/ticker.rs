@@ -8,7 +8,10 @@ use std::sync::Arc;
 use auv_plant::gate::{InputGate, Offer};
 use auv_shared::actuator::Matrix6x8;
 use auv_shared::limits::ActuatorLimits;
-use auv_shared::messages::{input_status, plant_status, Command, DisturbanceWrench, PlantState};
+use auv_shared::messages::{
+    depth_source, input_status, plant_status, vehicle_flags, Command, DisturbanceWrench,
+    PlantState, VehicleStatus, VEHICLE_STATUS_EVERY,
+};
 use auv_shared::runtime::clock::now_ns;
 use auv_shared::runtime::input::{Input, ProgressInput};
 use auv_shared::runtime::output::Output;
@@ -32,6 +35,10 @@ pub struct VehicleTicker {
     pub dist: Input<DisturbanceWrench>,
     pub state: Output<PlantState>,
     pub msg: PlantState,
+    /// What the vehicle says of itself, for the operator ([`VehicleStatus`], 10 Hz).
+    pub status: Output<VehicleStatus>,
+    /// Where the published depth came from ([`depth_source`]).
+    pub depth_source: u32,
     pub estimate: Estimate,
     pub last: State,
     pub b: Matrix6x8,
@@ -183,10 +190,18 @@ impl VehicleTicker {
                 if !known.position {
                     status |= input_status::VEHICLE_NO_POSITION;
                 }
+                self.depth_source = if known.position {
+                    depth_source::ESTIMATE
+                } else if known.depth {
+                    depth_source::SENSOR
+                } else {
+                    depth_source::NONE
+                };
             }
             None => {
                 status |= input_status::VEHICLE_STALE | input_status::FAILSAFE;
                 self.msg.state_age_ns = u64::MAX;
+                self.depth_source = depth_source::NONE;
             }
         }
         // No attitude yet: the held state, flagged stale (no frame is set from it).
@@ -237,6 +252,55 @@ impl VehicleTicker {
         self.msg.input_status = status;
         self.msg.publish_ns = now_ns();
         self.state.publish(self.msg, stats);
+        self.status.publish(self.vehicle_status(0, now), stats);
+    }
+
+    /// What the vehicle says of itself now: atomics only (no lock, no allocation).
+    pub fn vehicle_status(&self, k: u64, now: u64) -> VehicleStatus {
+        let sh = &self.shared;
+        let heard = sh.heartbeat_ns.load(Ordering::Acquire);
+        let flag = |on: bool, bit: u32| if on { bit } else { 0 };
+        let mode = sh.mode.load(Ordering::Acquire);
+        let mut mode_name = [0u8; 20];
+        let name = if heard == 0 {
+            ""
+        } else {
+            crate::ardusub::mode::name(mode)
+        };
+        let n = name.len().min(mode_name.len());
+        mode_name[..n].copy_from_slice(&name.as_bytes()[..n]);
+        VehicleStatus {
+            tick: k,
+            heartbeat_age_us: if heard == 0 {
+                u64::MAX
+            } else {
+                now.saturating_sub(heard) / 1_000
+            },
+            state_age_us: match self.msg.state_age_ns {
+                u64::MAX => u64::MAX,
+                a => a / 1_000,
+            },
+            state_refused: sh.state_refused.load(Ordering::Acquire),
+            flags: flag(heard != 0, vehicle_flags::HEARD)
+                | flag(sh.armed.load(Ordering::Acquire), vehicle_flags::ARMED)
+                | flag(sh.failsafe.load(Ordering::Acquire), vehicle_flags::FAILSAFE)
+                | flag(
+                    sh.not_commanded.load(Ordering::Acquire),
+                    vehicle_flags::NOT_COMMANDED,
+                )
+                | flag(sh.given_up.load(Ordering::Acquire), vehicle_flags::GIVEN_UP)
+                | flag(
+                    sh.depth_sensor.load(Ordering::Acquire),
+                    vehicle_flags::DEPTH_SENSOR,
+                ),
+            mode: if heard == 0 { u32::MAX } else { mode },
+            depth_source: self.depth_source,
+            battery_mv: sh.battery_mv.load(Ordering::Acquire),
+            battery_pct: sh.battery_pct.load(Ordering::Acquire) as i32 - 1,
+            _reserved: 0,
+            rate_hz: std::array::from_fn(|i| sh.rate_hz(i) as f32),
+            mode_name,
+        }
     }
 }
 
@@ -302,6 +366,12 @@ impl Ticker for VehicleTicker {
         msg.publish_ns = now_ns();
         let sent = *msg;
         ctx.publish(&self.state, sent);
+        if k % VEHICLE_STATUS_EVERY == 0 || sent.status & plant_status::FINAL != 0 {
+            let s = self.vehicle_status(k, now);
+            // Not through the fault plan: a fault acts on the state, not on what the
+            // operator is told of the vehicle.
+            self.status.publish(s, ctx.stats);
+        }
         self.msg.input_status &= !input_status::COMMAND_REJECTED;
         if sent.status & plant_status::FINAL != 0 {
             Flow::Stop
