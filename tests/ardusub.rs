@@ -472,3 +472,62 @@ fn versus_flies_auv_guided_and_alt_hold_on_the_same_reference() {
         );
     }
 }
+
+/// ArduSub itself stalls mid-flight (its SITL SIGSTOPped for 1.5 s), then goes on: the
+/// service disarms it (again until ArduSub's heartbeat says so) and never arms or flies it
+/// again in that run; the run is degraded. ArduSub's own heartbeats (SERIAL1) and the wire
+/// are the witnesses.
+#[test]
+fn a_stalled_ardusub_is_disarmed_and_never_flown_again_in_that_run() {
+    let Some((sub, witness)) = boot("stall", 39, &[], true) else {
+        return;
+    };
+    let _g = serial();
+    let pid = sub.pid();
+    let resumed = std::sync::atomic::AtomicU64::new(0);
+    let (proxy, _dir, out) = std::thread::scope(|s| {
+        s.spawn(|| {
+            let until = std::time::Instant::now() + Duration::from_secs(60);
+            while !witness.heartbeats().iter().any(|h| h.1) {
+                assert!(std::time::Instant::now() < until, "never armed");
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            std::thread::sleep(Duration::from_secs(3));
+            signal(pid, libc::SIGSTOP);
+            std::thread::sleep(Duration::from_millis(1500));
+            resumed.store(mono_ns(), std::sync::atomic::Ordering::Release);
+            signal(pid, libc::SIGCONT);
+        });
+        fly(&sub, "ardu-stall", "12", &[])
+    });
+    let resumed = resumed.into_inner();
+    let err = stderr_of(&out);
+    assert!(resumed > 0);
+    assert_eq!(out.status.code(), Some(4), "{err}");
+    assert!(err.contains("no state from ArduSub for 1 s"), "{err}");
+    let s = 1_000_000_000u64;
+    let after: Vec<(u64, bool, u32)> = witness
+        .heartbeats()
+        .into_iter()
+        .filter(|h| h.0 > resumed)
+        .collect();
+    assert!(
+        after.iter().any(|h| !h.1 && h.0 < resumed + s),
+        "not disarmed within 1 s of the resume: {after:?}"
+    );
+    assert!(
+        !after.iter().any(|h| h.1 && h.0 > resumed + s),
+        "armed again after the stall"
+    );
+    // On the wire after the resume: no override but neutral or released.
+    let frames = proxy.frames();
+    let flown: Vec<_> = overrides(&frames)
+        .into_iter()
+        .filter(|o| o.0 > resumed && o.1 != [1500; 6] && o.1 != [0; 6])
+        .collect();
+    assert!(
+        flown.is_empty(),
+        "flown after the stall: {:?}",
+        &flown[..flown.len().min(3)]
+    );
+}

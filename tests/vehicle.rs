@@ -833,3 +833,48 @@ fn a_forger_on_another_address_is_never_taken_for_the_vehicle() {
     assert!(forged >= sent * 9 / 10, "{forged} of {sent} counted forged");
     assert_no_leftovers(&v);
 }
+
+/// The vehicle stops answering mid-run (the sitl SIGSTOPped for 1.5 s), then comes back:
+/// the service disarms it, again until the sitl says disarmed, and never arms or flies it
+/// again in that run (its controller's integrators are from before the silence); the run
+/// is degraded (exit 4) and says why. The sitl's own record is the witness.
+#[test]
+fn a_vehicle_that_falls_silent_is_disarmed_and_never_flown_again_in_that_run() {
+    let _g = serial();
+    let sitl = Sitl::start("silent", &[]);
+    let v = vehicle("vsilent");
+    let dir = tmp("vsilent");
+    let (run, _) = spawn_then(
+        &vehicle_run(&v, &sitl.link(), "10", &dir, &["--arm"]),
+        &sitl,
+        &v,
+        "vehicle",
+        2,
+    );
+    let pid = sitl.child.id() as i32;
+    signal(pid, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(1500));
+    let resumed = mono_ns();
+    signal(pid, libc::SIGCONT);
+    let out = run.wait_with_output().unwrap();
+    let (ev, _) = sitl.stop();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(4), "{err}");
+    assert!(err.contains("no state from ArduSub for 1 s"), "{err}");
+    assert!(err.contains("state was stale for"), "{err}");
+    // Disarmed within 0.5 s of coming back, then never armed, never a pulse off neutral.
+    let s = 1_000_000_000u64;
+    assert!(
+        first_after(&ev, resumed, |e| !e.armed).is_some_and(|e| e.t_ns < resumed + s / 2),
+        "not disarmed within 0.5 s of the resume"
+    );
+    assert!(
+        !ev.iter().any(|e| e.t_ns > resumed && e.armed && !e.neutral),
+        "flown after the silence"
+    );
+    assert!(
+        !ev.iter().any(|e| e.t_ns > resumed + s / 2 && e.armed),
+        "armed again after the silence"
+    );
+    assert_no_leftovers(&v);
+}

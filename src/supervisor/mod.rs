@@ -990,6 +990,20 @@ fn vehicle_degraded(sum: &RunSummary) -> Option<String> {
             100.0 * MAX_NO_POSITION
         ));
     }
+    let stale = sum
+        .inputs
+        .as_ref()
+        .and_then(|i| i.get("vehicle_stale"))
+        .map_or(0.0, |e| e.longest_s);
+    // Stale from STALE_NS after the last state on; lost (blind) from STATE_LOST_NS.
+    let lost_s = (auv_vehicle::service::authority::STATE_LOST_NS - auv_vehicle::estimate::STALE_NS)
+        as f64
+        / 1e9;
+    if stale >= lost_s {
+        return Some(format!(
+            "the vehicle's state was stale for {stale:.1} s at once (lost: disarmed, and not armed or commanded again in this run): the run does not count as a success"
+        ));
+    }
     crate::output::lost_attitude(sum).map(|(axis, worst)| {
         format!(
             "the vehicle lost its attitude (error {worst:.2} rad in {axis}): the run does not count as a success"

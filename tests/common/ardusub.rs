@@ -90,6 +90,10 @@ impl ArduSub {
         }
     }
 
+    pub fn pid(&self) -> i32 {
+        self.child.id() as i32
+    }
+
     pub fn port(&self, serial: u16) -> u16 {
         5760 + 10 * self.instance
             + match serial {

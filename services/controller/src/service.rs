@@ -6,7 +6,9 @@ use std::time::Duration;
 
 use anyhow::Result;
 use auv_shared::faults::{resolve_all, Injector};
-use auv_shared::messages::{command_status, resume_valid, Command, ServiceKind, Telemetry};
+use auv_shared::messages::{
+    command_status, input_status, resume_valid, Command, ServiceKind, Telemetry,
+};
 use auv_shared::model::Model;
 use auv_shared::reference::Reference;
 use auv_shared::runtime::clock::now_ns;
@@ -55,6 +57,7 @@ pub fn run(
         AnyController::from_scenario(scenario, Model::new(scenario.vehicle.clone())?);
     let start = core.await_start(stop)?;
     let mut last_tick: Option<u64> = None;
+    let mut was_stale = false;
     if join == Join::Rejoin {
         let resume = await_resume(bus, ServiceKind::Controller, stop, Duration::from_secs(5))?;
         if scenario.supervision.restart_mode == RestartMode::Warm
@@ -104,7 +107,19 @@ pub fn run(
             if ctx.fault.reset {
                 controller.reset();
             }
-            let stepped = controller.step(&state, &r);
+            // A vehicle's state the vehicle service flags stale is held, not measured (it
+            // sends neutral meanwhile): nothing is integrated on it, and the filters start
+            // again on the first fresh one. Never set off a vehicle run.
+            let stale = x.input_status & input_status::VEHICLE_STALE != 0;
+            if was_stale && !stale {
+                controller.skipped();
+            }
+            was_stale = stale;
+            let stepped = if stale {
+                controller.evaluate(&state, &r)
+            } else {
+                controller.step(&state, &r)
+            };
             if stepped.is_err() {
                 controller.skipped();
             }

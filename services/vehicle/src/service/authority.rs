@@ -9,7 +9,13 @@
 //!   took it: the service releases its overrides and gives up for good.
 //! - Without a heartbeat for [`HEARTBEAT_LOST_NS`] nothing is sent (ArduSub's own
 //!   failsafes act on the silence); without a state for [`STATE_LOST_NS`] a vehicle the
-//!   service armed is disarmed and nothing more is sent.
+//!   service armed is disarmed, and the service is blind for the rest of the run: it never
+//!   arms or commands again (its controller's integrators and filters are from before the
+//!   silence); when the vehicle is back, neutral, then released to the pilot.
+//! - A disarm of ours goes out again every cycle the sender lets it (it rate-limits them)
+//!   until ArduSub says disarmed, with neutral meanwhile: one datagram can be lost (a
+//!   stopped vehicle's full socket buffer); [`DISARM_UNHEARD`] cycles of a vehicle that
+//!   answers and stays armed are said loudly.
 
 use super::super::ardusub::mode;
 use crate::watchdog::Verdict;
@@ -23,6 +29,8 @@ pub const STATE_LOST_NS: u64 = 1_000_000_000;
 /// never our last command (ArduSub also refuses to arm with roll, pitch or yaw off
 /// centre).
 pub const NEUTRAL_BEFORE_RELEASE: u32 = 200;
+/// Cycles (2 s at 400 Hz) of a vehicle heard armed after our disarm before it is said.
+pub const DISARM_UNHEARD: u32 = 800;
 
 /// What the sender knows this cycle.
 #[derive(Clone, Copy, Debug)]
@@ -89,6 +97,11 @@ pub struct Authority {
     disarm_pending: bool,
     /// Cycles of neutral still to send before the release, after someone else's disarm.
     neutral_left: u32,
+    /// The state was lost once (no `ATTITUDE` for [`STATE_LOST_NS`]): never armed or
+    /// commanded again in this run.
+    pub blind: bool,
+    /// Cycles a disarm of ours has been pending while the vehicle answered armed.
+    disarm_unheard: u32,
 }
 
 impl Authority {
@@ -167,7 +180,7 @@ impl Authority {
             };
         } else {
             // Not in MANUAL yet: ours to set only with --arm.
-            let set_manual = self.arm && !self.disarmed_by_other && !s.state_lost;
+            let set_manual = self.arm && !self.disarmed_by_other && !s.state_lost && !self.blind;
             return Decision {
                 set_manual,
                 say,
@@ -175,16 +188,48 @@ impl Authority {
             };
         }
         if s.state_lost {
-            let disarm = s.armed && self.armed_by_us;
-            if disarm {
+            let disarm = s.armed && (self.armed_by_us || self.disarm_pending);
+            if s.armed && self.armed_by_us {
                 self.disarm_pending = true;
                 self.armed_by_us = false;
-                say = Some("no state from ArduSub for 1 s: disarming");
+                self.blind = true;
+                say = Some("no state from ArduSub for 1 s: disarming; this run will not arm or command the vehicle again (its controller's integrators and filters are from before the silence): start a new run");
             }
             return Decision {
                 disarm,
                 say,
                 ..Decision::send(Send::Nothing)
+            };
+        }
+        // A disarm of ours not taken yet: again (the sender paces it), and neutral.
+        if self.disarm_pending && s.armed {
+            self.disarm_unheard += 1;
+            if self.disarm_unheard == DISARM_UNHEARD {
+                say = Some("ArduSub still says armed 2 s after our disarms: disarm it from the ground station");
+            }
+            return Decision {
+                disarm: true,
+                say,
+                ..Decision::send(Send::Neutral)
+            };
+        }
+        self.disarm_unheard = 0;
+        if self.blind {
+            // Back after the silence, disarmed: neutral, then released, then nothing.
+            if self.neutral_left == 0 && !self.given_up {
+                self.neutral_left = NEUTRAL_BEFORE_RELEASE;
+            }
+            self.neutral_left -= 1;
+            let send = if self.neutral_left == 0 || s.armed {
+                // Armed again by someone else: theirs.
+                self.given_up = true;
+                Send::Release
+            } else {
+                Send::Neutral
+            };
+            return Decision {
+                say,
+                ..Decision::send(send)
             };
         }
         let mut d = Decision {
@@ -388,5 +433,55 @@ mod tests {
         let mut s = seen(true, M, Verdict::Fresh);
         s.state_fresh = false;
         assert_eq!(a.decide(&s).send, Send::Neutral);
+    }
+
+    /// The vehicle stops answering for more than a second (its disarm lost in its full
+    /// socket buffer), then comes back armed, with fresh state and fresh commands: the
+    /// disarm goes out again with neutral, never a command; once disarmed it is never
+    /// armed again, neutral then released.
+    #[test]
+    fn after_a_lost_state_a_disarm_is_repeated_and_nothing_is_flown_again() {
+        let mut a = Authority::new(true);
+        a.decide(&seen(false, M, Verdict::Fresh));
+        a.decide(&seen(true, M, Verdict::Fresh));
+        let mut lost = seen(true, M, Verdict::Fresh);
+        lost.state_lost = true;
+        lost.state_fresh = false;
+        let d = a.decide(&lost);
+        assert!(d.disarm && d.say.is_some() && a.blind);
+        // Still silent: the disarm again, nothing else.
+        assert!(a.decide(&lost).disarm);
+        // Back, still armed (our disarm was lost): disarm, neutral; never a command.
+        for _ in 0..DISARM_UNHEARD + 5 {
+            let d = a.decide(&seen(true, M, Verdict::Fresh));
+            assert!(d.disarm && d.send == Send::Neutral && !d.arm, "{d:?}");
+        }
+        // Disarmed (ours): neutral, then released, never armed again.
+        let mut sent = Vec::new();
+        for _ in 0..NEUTRAL_BEFORE_RELEASE + 10 {
+            let d = a.decide(&seen(false, M, Verdict::Fresh));
+            assert!(!d.arm && !d.disarm, "{d:?}");
+            sent.push(d.send);
+        }
+        assert!(!a.disarmed_by_other);
+        assert!(sent[..NEUTRAL_BEFORE_RELEASE as usize - 1]
+            .iter()
+            .all(|s| *s == Send::Neutral));
+        assert!(sent.contains(&Send::Release) && *sent.last().unwrap() == Send::Nothing);
+    }
+
+    /// Our watchdog's disarm lost: repeated until ArduSub says disarmed, neutral meanwhile;
+    /// then armed again when commands come back (the controller, not the vehicle, was gone).
+    #[test]
+    fn a_watchdog_disarm_is_repeated_until_taken() {
+        let mut a = Authority::new(true);
+        a.decide(&seen(false, M, Verdict::Fresh));
+        a.decide(&seen(true, M, Verdict::Fresh));
+        assert!(a.decide(&seen(true, M, Verdict::Disarm)).disarm);
+        let d = a.decide(&seen(true, M, Verdict::Fresh));
+        assert!(d.disarm && d.send == Send::Neutral, "{d:?}");
+        a.decide(&seen(false, M, Verdict::Fresh));
+        assert!(!a.disarmed_by_other);
+        assert!(a.decide(&seen(false, M, Verdict::Fresh)).arm);
     }
 }

@@ -52,6 +52,8 @@ struct Timers {
     params: u64,
     request: u64,
     arming: u64,
+    /// The next disarm of ours may go (they repeat until ArduSub says disarmed).
+    disarm: u64,
     /// The rate window: when it started and the counts then.
     window: u64,
     counts: [u64; WANTED.len()],
@@ -261,6 +263,7 @@ impl Tx {
             params: 0,
             request: 0,
             arming: 0,
+            disarm: 0,
             window: 0,
             counts: [0; WANTED.len()],
             renewed: 0,
@@ -363,7 +366,8 @@ impl Tx {
                     self.arm_disarm(true);
                 }
             }
-            if d.disarm {
+            if d.disarm && now >= timers.disarm {
+                timers.disarm = now + SECOND / 10;
                 self.arm_disarm(false);
             }
             // Before the start's checks passed nothing of ours is pilot input: a pilot
