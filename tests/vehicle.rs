@@ -759,20 +759,8 @@ fn a_forger_on_another_address_is_never_taken_for_the_vehicle() {
     let sitl = Sitl::start_with("forged", &[], true);
     let v = vehicle("vforged");
     let dir = tmp("vforged");
-    let run = auv()
-        .args(strs(&vehicle_run(&v, &sitl.link(), "10", &dir, &["--arm"])))
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let until = std::time::Instant::now() + Duration::from_secs(30);
-    while !sitl.flown() {
-        assert!(
-            std::time::Instant::now() < until,
-            "the sitl was never flown"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let args = vehicle_run(&v, &sitl.link(), "10", &dir, &["--arm"]);
+    let (run, _) = spawn_then(&args, &sitl, &v, "vehicle", 0);
     let url = LinkUrl::parse(&format!("udpout:127.0.0.1:{}", sitl.port)).unwrap();
     let (_rx, mut forger) = link::open(&url, 1, 1).unwrap();
     let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
