@@ -148,6 +148,32 @@ fn on_ardusubs_defaults_the_heavy_flies_and_ends_disarmed() {
         witness.disarmed_within(Duration::from_secs(1)),
         "ArduSub is still armed 1 s after the run"
     );
+    // The report's overrides by kind are the capture's, frame for frame.
+    let (mut neutral, mut released, mut commanded) = (0u64, 0u64, 0u64);
+    for (_, ch) in overrides(&frames) {
+        if ch == [1500; 6] {
+            neutral += 1;
+        } else if ch == [0; 6] {
+            released += 1;
+        } else {
+            commanded += 1;
+        }
+    }
+    let link = json(&std::fs::read_to_string(dir.join("vehicle-link.json")).unwrap());
+    let o = &link["overrides"];
+    assert_eq!(
+        (
+            o["neutral"].as_u64(),
+            o["released"].as_u64(),
+            o["commanded"].as_u64()
+        ),
+        (Some(neutral), Some(released), Some(commanded)),
+        "vehicle-link.json against the capture"
+    );
+    assert!(
+        commanded > 10_000,
+        "{commanded} commanded overrides in 30 s"
+    );
     let hb = witness.heartbeats();
     assert!(hb.iter().any(|h| h.1), "ArduSub never armed");
     let texts = witness.texts();

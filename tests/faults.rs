@@ -344,6 +344,15 @@ fn restart_never_ends_the_run_at_the_first_death() {
         "{}",
         stderr_of(&out)
     );
+    // summary.json says the exit and why, as the terminal did.
+    let s = summary(&dir);
+    assert_eq!(s["exit_status"], 3, "{s}");
+    assert!(
+        s["exit_reason"]
+            .as_str()
+            .is_some_and(|w| w.contains("the controller service")),
+        "{s}"
+    );
     assert_no_leftovers(&v);
     let _ = std::fs::remove_dir_all(&dir);
 }

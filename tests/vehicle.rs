@@ -173,12 +173,12 @@ fn over_mavlink_the_stack_flies_the_heavy_in_a_current_as_the_simulator_does() {
     assert!(last.neutral && !last.armed, "{last:?}");
     assert!(log.contains("bad CRC 0"), "{log}");
     // The vehicle service's tick allocates nothing beyond iceoryx2's one Rc per loaned
-    // sample (one state per tick) and its heartbeats.
+    // sample (one state per tick, one vehicle status per 100) and its heartbeats.
     let plant = &s["services"]["plant"];
     let ticks = plant["ticks"].as_f64().unwrap();
     let allocs = plant["tick_allocations"].as_f64().unwrap();
     assert!(
-        allocs <= ticks * 1.01 + 10.0,
+        allocs <= ticks * 1.02 + 10.0,
         "{allocs} allocations in {ticks} ticks"
     );
     // The link's own report.

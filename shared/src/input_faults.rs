@@ -21,7 +21,7 @@ pub const KINDS: [(&str, u32, &str); 9] = [
     (
         "failsafe",
         input_status::FAILSAFE,
-        "failsafe (no fresh command for command_timeout: tau = 0)",
+        "failsafe (no fresh command for command_timeout, or on a vehicle run no fresh state from the vehicle: tau = 0, neutral sent)",
     ),
     (
         "refused",

@@ -810,7 +810,10 @@ fn report(
         Ending::Completed => {
             completed_status(plan, run, kids, &sum, &ledger, expected, no_command, out)
         }
-        other => (ending_code(other, true), Vec::new()),
+        other => (
+            ending_code(other, true),
+            ending_reason(other).into_iter().collect(),
+        ),
     };
     if let Ok(c) = &code {
         sum.exit_status = Some(*c);
@@ -1108,6 +1111,29 @@ fn fault_report(
         lost: ledger.lost.clone(),
         lost_ticks: ledger.lost_ticks(),
     })
+}
+
+/// Why a run that did not complete ended, for `summary.json`'s `exit_reason` (what
+/// [`ending_code`] says on the terminal).
+fn ending_reason(ending: &Ending) -> Option<String> {
+    match ending {
+        Ending::Completed | Ending::Timeout | Ending::BridgeFailed(_) => None,
+        Ending::Died {
+            name,
+            pid,
+            exit,
+            t_s,
+        } => Some(format!(
+            "the {name} service (pid {pid}) {exit} at t = {t_s:.3} s; the rest of the stack was stopped"
+        )),
+        Ending::Hung { name, pid, t_s } => Some(format!(
+            "the {name} service (pid {pid}) stopped ticking (no heartbeat for 2 s) at t = {t_s:.3} s; it was killed and the rest of the stack stopped"
+        )),
+        Ending::Interrupted => Some("interrupted; the stack was stopped".into()),
+        Ending::Overrun { plant_t_s } => Some(format!(
+            "the run's planned time is over, but the plant got only to t = {plant_t_s:.3} s; the stack was stopped"
+        )),
+    }
 }
 
 /// [`ending_code`] as the process's exit status.

@@ -36,6 +36,7 @@ pub fn open(url: &LinkUrl, system_id: u8, component_id: u8) -> io::Result<(Recei
             in_second: 0,
             others_in_second: 0,
             vehicle: None,
+            pins: false,
         },
         Sender {
             tx,
@@ -60,9 +61,19 @@ pub struct Receiver {
     /// The system whose heartbeat `accept` took first: the vehicle (its budget is its
     /// own; on UDP its address is pinned then, see [`RxHalf::pin`]).
     vehicle: Option<u32>,
+    /// Pin at the first heartbeat taken ([`Receiver::pin_to_the_vehicle`]); else the
+    /// newest sender is answered (what ArduSub itself does, and `auv sitl` after it: a
+    /// restarted ground station comes back from another port).
+    pins: bool,
 }
 
 impl Receiver {
+    /// The side that listens to a vehicle: the first heartbeat `accept` takes pins the
+    /// link to its system and (UDP) its address for the rest of the link's life.
+    pub fn pin_to_the_vehicle(&mut self) {
+        self.pins = true;
+    }
+
     /// Wait up to [`transport::RECV_TIMEOUT`] for bytes; every good frame goes to
     /// `accept`, which says whether it was from whom we listen to (else it is counted
     /// foreign). The first `HEARTBEAT` it takes pins the link: its system is the vehicle,
@@ -72,7 +83,7 @@ impl Receiver {
         let Some(got) = self.rx.recv(&mut self.buf)? else {
             return Ok(false);
         };
-        if let Some(from) = got.from {
+        if let Some(from) = got.from.filter(|_| self.pins) {
             if !self.rx.is_pinned_to(from) {
                 self.decoder.counts.forged_datagrams += 1;
                 return Ok(true);
@@ -87,6 +98,7 @@ impl Receiver {
         let (mut any_good, mut foreign, mut flood) = (false, 0, 0);
         let mut pin = None;
         let vehicle = self.vehicle;
+        let pins = self.pins;
         let (in_second, others) = (&mut self.in_second, &mut self.others_in_second);
         self.decoder.push(&self.buf[..got.len], |f| {
             // The vehicle's own frames (or anyone's before it is known) on one budget,
@@ -103,7 +115,8 @@ impl Receiver {
             *count += 1;
             if accept(&f) {
                 any_good = true;
-                if vehicle.is_none()
+                if pins
+                    && vehicle.is_none()
                     && pin.is_none()
                     && matches!(f.message, MavMessage::HEARTBEAT(_))
                 {
@@ -212,8 +225,9 @@ mod tests {
     }
 
     fn udpin() -> (Receiver, Sender, u16) {
-        let (rx, tx) = open(&LinkUrl::parse("udpin:127.0.0.1:0").unwrap(), 255, 190)
+        let (mut rx, tx) = open(&LinkUrl::parse("udpin:127.0.0.1:0").unwrap(), 255, 190)
             .unwrap_or_else(|e| panic!("{e}"));
+        rx.pin_to_the_vehicle();
         let port = match &rx.rx {
             RxHalf::Udp { socket, .. } => socket.local_addr().unwrap().port(),
             _ => unreachable!(),

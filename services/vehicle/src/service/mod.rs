@@ -241,8 +241,10 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
     let b = *heavy.allocator.b();
     let rt = &scenario.runtime;
     let mut core = ServiceCore::new(rt, ServiceKind::Plant)?;
-    let (receiver, sender) = link::open(&opts.link, GCS_SYSID, OUR_COMPID)
+    let (mut receiver, sender) = link::open(&opts.link, GCS_SYSID, OUR_COMPID)
         .with_context(|| format!("cannot open the MAVLink link {}", opts.link))?;
+    // The vehicle is whoever sent its first heartbeat: nobody else after (forged frames).
+    receiver.pin_to_the_vehicle();
     let shared = Arc::new(Shared::default());
     let mut threads = LinkThreads {
         shared: shared.clone(),
@@ -265,6 +267,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         state: slot::Latest::default(),
         command: slot::Latest::default(),
         streams: streams::Streams::default(),
+        overrides: report::Overrides::default(),
     };
     threads.tx = Some(
         std::thread::Builder::new()
@@ -460,6 +463,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             forged_datagrams: counts.forged_datagrams,
             garbage_bytes: counts.garbage_bytes,
             sent: tx.sender.sent,
+            overrides: tx.overrides,
             command_age: tx.ages.ages(),
             state_age: ticker.state_ages.ages(),
             error,

@@ -50,6 +50,31 @@ impl AgeHistogram {
     }
 }
 
+/// The `RC_CHANNELS_OVERRIDE` frames that went on the wire, by what they said (counted
+/// where they are sent, by their channels: what a capture of the link counts).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Overrides {
+    /// Channels 1-6 all at 1500 us: no thrust.
+    pub neutral: u64,
+    /// Channels 1-6 all 0: released to the pilot.
+    pub released: u64,
+    /// Anything else: a command flown.
+    pub commanded: u64,
+}
+
+impl Overrides {
+    pub fn count(&mut self, channels: &[u16]) {
+        let six = &channels[..6.min(channels.len())];
+        if six.iter().all(|c| *c == 1500) {
+            self.neutral += 1;
+        } else if six.iter().all(|c| *c == 0) {
+            self.released += 1;
+        } else {
+            self.commanded += 1;
+        }
+    }
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct LinkReport {
     pub link: String,
@@ -68,6 +93,8 @@ pub struct LinkReport {
     pub forged_datagrams: u64,
     pub garbage_bytes: u64,
     pub sent: u64,
+    /// The overrides sent, by kind.
+    pub overrides: Overrides,
     /// From the controller's publish to the `RC_CHANNELS_OVERRIDE` datagram.
     pub command_age: Ages,
     /// From the receipt of ArduSub's newest estimate to the plant state's publish.

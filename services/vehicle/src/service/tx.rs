@@ -45,6 +45,8 @@ pub struct Tx {
     pub command: Latest<CMD_WORDS>,
     /// The streams asked of ArduSub and what it granted.
     pub streams: Streams,
+    /// The overrides that went on the wire, by kind.
+    pub overrides: super::report::Overrides,
 }
 
 struct Timers {
@@ -69,9 +71,10 @@ impl Tx {
         )
     }
 
-    fn send(&mut self, m: &MavMessage) {
-        // A failed send is a datagram lost; the watchdogs on both sides cover it.
-        let _ = self.sender.send(m);
+    /// Whether it went out. A failed send is a datagram lost; the watchdogs on both
+    /// sides cover it.
+    fn send(&mut self, m: &MavMessage) -> bool {
+        matches!(self.sender.send(m), Ok(true))
     }
 
     fn heartbeat(&mut self) {
@@ -239,20 +242,32 @@ impl Tx {
     /// Channels 1-8 released (0): ArduSub takes the pilot's input again.
     fn release(&mut self) {
         let (sys, comp) = self.target();
-        self.send(&MavMessage::RC_CHANNELS_OVERRIDE(
-            RC_CHANNELS_OVERRIDE_DATA {
-                target_system: sys,
-                target_component: comp,
-                ..Default::default()
-            },
-        ));
+        let o = RC_CHANNELS_OVERRIDE_DATA {
+            target_system: sys,
+            target_component: comp,
+            ..Default::default()
+        };
+        self.send_override(o);
     }
 
     fn rc_override(&mut self, axes: &Axes) {
         let (sys, comp) = self.target();
-        self.send(&MavMessage::RC_CHANNELS_OVERRIDE(override_message(
-            axes, sys, comp,
-        )));
+        self.send_override(override_message(axes, sys, comp));
+    }
+
+    /// An override, counted by what it says once it went out.
+    fn send_override(&mut self, o: RC_CHANNELS_OVERRIDE_DATA) {
+        let channels = [
+            o.chan1_raw,
+            o.chan2_raw,
+            o.chan3_raw,
+            o.chan4_raw,
+            o.chan5_raw,
+            o.chan6_raw,
+        ];
+        if self.send(&MavMessage::RC_CHANNELS_OVERRIDE(o)) {
+            self.overrides.count(&channels);
+        }
     }
 
     /// The 400 Hz loop, until `shared.quit`; then the way out.
