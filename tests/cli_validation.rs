@@ -245,3 +245,36 @@ fn usage_errors_exit_64_and_help_exits_0() {
         assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
     }
 }
+
+/// `auv versus` on an instance whose ports another process holds (a second `auv versus`,
+/// an ArduSub SITL started by hand) is refused before anything starts: its ground
+/// station would fly someone else's vehicle. And without a SITL binary, one line.
+#[test]
+fn versus_refuses_taken_ports_and_a_missing_sitl() {
+    let dir = tmp("versus-ports");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bin = dir.join("ardusub");
+    std::fs::write(&bin, "not run").unwrap();
+    std::fs::write(dir.join("sub-6dof.parm"), "FRAME_CONFIG 2\n").unwrap();
+    // Instance 85: SERIAL0 on 6610.
+    let _held = std::net::TcpListener::bind(("127.0.0.1", 6610)).unwrap();
+    let out = auv()
+        .args(["versus", "--instance", "85", "--ardusub"])
+        .arg(&bin)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("TCP port 6610 is taken"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    let out = auv()
+        .args(["versus", "--ardusub"])
+        .arg(dir.join("nothing-here"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no such file"), "{err}");
+}

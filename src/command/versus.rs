@@ -30,6 +30,9 @@ pub struct VersusArgs {
     /// The first of the three SITL instances (`-I`; ports 5760 + 10 I and up).
     #[arg(long, default_value = "40")]
     pub instance: u16,
+    /// Replace the files of an earlier `auv versus` in `--out`.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 pub fn run(args: VersusArgs) -> Result<ExitCode> {
@@ -67,6 +70,7 @@ pub fn run(args: VersusArgs) -> Result<ExitCode> {
         ramp_s,
         instance: args.instance,
         auv: std::env::current_exe().context("this auv binary")?,
+        overwrite: args.overwrite,
     };
     let flights = versus::run(&plan)?;
     let (hold, step) = table::windows(&plan.scenario);

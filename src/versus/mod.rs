@@ -56,6 +56,9 @@ pub struct Plan {
     pub instance: u16,
     /// The `auv` binary (this one).
     pub auv: PathBuf,
+    /// Replace an earlier `auv versus`'s run of auv in `out/runs/auv` (else refused, as
+    /// `auv run` refuses).
+    pub overwrite: bool,
 }
 
 /// Fly the three and return them (`auv` first).
@@ -120,9 +123,6 @@ pub fn run(plan: &Plan) -> Result<Vec<Flight>> {
 
 /// `auv run` of the scenario against the SITL on `port`, into `dir`.
 fn fly_auv(plan: &Plan, port: u16, dir: &Path) -> Result<()> {
-    if dir.exists() {
-        std::fs::remove_dir_all(dir).with_context(|| dir.display().to_string())?;
-    }
     let log = plan.out.join("runs").join("auv.log");
     std::fs::create_dir_all(plan.out.join("runs"))?;
     let status = Command::new(&plan.auv)
@@ -139,6 +139,7 @@ fn fly_auv(plan: &Plan, port: u16, dir: &Path) -> Result<()> {
         .arg(format!("--duration={}", plan.scenario.duration_s))
         .args(["--position-wait", "120", "--out"])
         .arg(dir)
+        .args(plan.overwrite.then_some("--overwrite"))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&log).with_context(|| log.display().to_string())?)

@@ -13,14 +13,28 @@ pub struct ArduSubSitl {
 }
 
 impl ArduSubSitl {
-    /// Start instance `instance` (`-I`, ports 5760 + 10 I) in `dir`.
+    /// Start instance `instance` (`-I`, ports 5760 + 10 I) in `dir`, from a cold boot with
+    /// the default parameters: what an earlier start left in `dir` (its `eeprom.bin` keeps
+    /// parameters) is removed first. Refused when one of its ports is taken (another SITL,
+    /// another `auv versus`): a ground station would fly someone else's vehicle.
     pub fn start(bin: &Path, dir: &Path, instance: u16) -> Result<Self> {
+        for serial in [0, 2, 3] {
+            let port = 5760 + 10 * instance + serial;
+            if let Err(e) = std::net::TcpListener::bind(("127.0.0.1", port)) {
+                anyhow::bail!(
+                    "ArduSub SITL -I{instance}: TCP port {port} is taken ({e}): another SITL or auv versus? Pick another --instance"
+                );
+            }
+        }
         let parm = bin.with_file_name("sub-6dof.parm");
         anyhow::ensure!(
             parm.is_file(),
             "{}: not there (ArduSub's SITL needs its sub-6dof.parm beside the binary)",
             parm.display()
         );
+        if dir.exists() {
+            std::fs::remove_dir_all(dir).with_context(|| dir.display().to_string())?;
+        }
         std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
         let log = std::fs::File::create(dir.join("ardusub.log"))
             .with_context(|| dir.join("ardusub.log").display().to_string())?;
