@@ -141,6 +141,9 @@ fn too_slow(shared: &Shared, i: usize, hz: f64, min: f64) -> Option<String> {
 /// Before anything is armed: the streams as ArduSub grants them, fast enough to fly on;
 /// its position estimate (awaited: its EKF takes a position source 10-20 s after boot);
 /// without one, depth measured by its depth sensor, or no flight at all.
+/// How long the start waits for the ack of a lockstep step after the state came.
+const STEP_ACK_WAIT: Duration = Duration::from_millis(300);
+
 fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<()> {
     use shared::StateWords as W;
     use streams::{ATTITUDE, GLOBAL_POSITION_INT, LOCAL_POSITION_NED};
@@ -165,8 +168,14 @@ fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<()> {
         );
     }
     // A vehicle that steps (`auv sitl --lockstep`) sends its state when stepped, not at
-    // a rate.
-    let steps = shared.step_done.load(Ordering::Acquire) > 0;
+    // a rate. It sends the state of a step before the step's ack: the ack may not have
+    // been read yet when the state has (a race a loaded machine lost); a vehicle on its
+    // own clock never acks a step, and costs this wait once.
+    let steps = wait_for(
+        || shared.step_done.load(Ordering::Acquire) > 0,
+        STEP_ACK_WAIT,
+        stop,
+    );
     let has_position = || state(W::POS_NS) != 0;
     if !has_position() && !steps {
         tracing::info!(
