@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 
 use auv_bridge::auth::{Signer, SigningKey, Verifier};
-use auv_bridge::envelope::{decode, Envelope, Info, Payload, FORMAT_VERSION};
+use auv_bridge::envelope::{decode, Envelope, Info, Payload, VehicleView, FORMAT_VERSION};
 use proptest::prelude::*;
 
 const VEHICLE: &str = "rov1";
@@ -129,6 +129,28 @@ fn seeds() -> Vec<(&'static str, String, Envelope)> {
                     actuator: "box".into(),
                     tau_max: Some([113.0, 113.0, 160.0, 30.0, 30.0, 30.0]),
                     thrust_limits: None,
+                }),
+            ),
+        ),
+        (
+            "vehicle",
+            k("vehicle"),
+            env(
+                1000,
+                Payload::Vehicle(VehicleView {
+                    heard: true,
+                    armed: true,
+                    mode: "MANUAL".into(),
+                    commanded: true,
+                    heartbeat_age_ms: Some(12.0),
+                    state_age_ms: None,
+                    rates_hz: vec![("ATTITUDE".into(), 200.0), ("HEARTBEAT".into(), 50.0)],
+                    battery_v: Some(15.8),
+                    battery_pct: Some(-1),
+                    depth_sensor: true,
+                    depth_source: "position estimate (LOCAL_POSITION_NED)".into(),
+                    state_refused: u64::MAX,
+                    ..VehicleView::default()
                 }),
             ),
         ),
