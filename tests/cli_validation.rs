@@ -269,6 +269,20 @@ fn versus_refuses_taken_ports_and_a_missing_sitl() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("TCP port 6610 is taken"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
+    // An earlier run in --out: refused at once (not after three SITLs have booted).
+    let earlier = dir.join("again/runs/auv");
+    std::fs::create_dir_all(&earlier).unwrap();
+    std::fs::write(earlier.join("summary.json"), "{}").unwrap();
+    let out = auv()
+        .args(["versus", "--instance", "86", "--ardusub"])
+        .arg(&bin)
+        .arg("--out")
+        .arg(dir.join("again"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("--overwrite"), "{err}");
     let out = auv()
         .args(["versus", "--ardusub"])
         .arg(dir.join("nothing-here"))

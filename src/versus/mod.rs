@@ -66,6 +66,16 @@ pub fn run(plan: &Plan) -> Result<Vec<Flight>> {
     let duration_s = plan.scenario.duration_s;
     let reference = AnyReference::from_scenario(&plan.scenario);
     let initial = Vector6::from(plan.scenario.initial.eta);
+    // Refused before three SITLs boot: `auv run` would refuse it only after, and the
+    // other two flights would fly on for nothing.
+    let ours_dir = plan.out.join("runs").join("auv");
+    let earlier = std::fs::read_dir(&ours_dir).is_ok_and(|mut d| d.next().is_some());
+    if earlier && !plan.overwrite {
+        bail!(
+            "{}: an earlier auv versus's run is there (--overwrite replaces it)",
+            ours_dir.display()
+        );
+    }
     let sitl_dir = |n: &str| plan.out.join("sitl").join(n);
     let mut ours = ArduSubSitl::start(&plan.ardusub, &sitl_dir("auv"), plan.instance)?;
     let guided = ArduSubSitl::start(&plan.ardusub, &sitl_dir("guided"), plan.instance + 1)?;
