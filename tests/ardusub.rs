@@ -174,6 +174,11 @@ fn on_ardusubs_defaults_the_heavy_flies_and_ends_disarmed() {
         commanded > 10_000,
         "{commanded} commanded overrides in 30 s"
     );
+    // Nobody else flew it: ArduSub's motor outputs read back were ours throughout (the
+    // other side of the second ground station's thrust).
+    let rb = &link["readback"];
+    assert!(rb["compared"].as_u64().unwrap() > 1000, "{rb}");
+    assert_eq!(rb["events"], 0, "{rb}");
     let hb = witness.heartbeats();
     assert!(hb.iter().any(|h| h.1), "ArduSub never armed");
     let texts = witness.texts();
@@ -555,5 +560,101 @@ fn a_stalled_ardusub_is_disarmed_and_never_flown_again_in_that_run() {
         flown.is_empty(),
         "flown after the stall: {:?}",
         &flown[..flown.len().min(3)]
+    );
+}
+
+/// A second ground station (system 255, on SERIAL2) flies the vehicle beside us: full
+/// reverse on the forward channel for 2 s, at 1 kHz. ArduSub's own motor pulses (the
+/// witness's `SERVO_OUTPUT_RAW`) are the station's, not ours; the service says someone
+/// else is flying the vehicle, counts one event of about 2 s in `vehicle-link.json` and
+/// the summary, and the run is degraded (exit 4). It keeps flying after (nothing says the
+/// pilot took the vehicle: no disarm, no mode change).
+#[test]
+fn a_second_ground_stations_thrust_is_seen_in_ardusubs_motor_outputs() {
+    let Some((sub, witness)) = boot("thrust", 30, &[], true) else {
+        return;
+    };
+    let _g = serial();
+    let mut gcs = Gcs::connect(&sub);
+    let proxy = Proxy::start(&sub);
+    let v = vehicle("ardu-thrust");
+    let dir = tmp("ardu-thrust");
+    let run = auv()
+        .args(strs(&flight(&v, &proxy.link(), "14", &dir, &[])))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let until = std::time::Instant::now() + Duration::from_secs(60);
+    while !witness.heartbeats().last().is_some_and(|h| h.1) {
+        assert!(std::time::Instant::now() < until, "never armed");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_secs(5));
+    let from = mono_ns();
+    gcs.sticks([1500, 1500, 1500, 1500, 1100, 1500], Duration::from_secs(2));
+    let to = mono_ns();
+    let out = run.wait_with_output().unwrap();
+    let err = stderr_of(&out);
+    eprintln!("{err}");
+    // ArduSub's account: its motors at the station's pulses (forward -1: 1-2 at 1900,
+    // 3-4 at 1100) within the 2 s, never outside.
+    let theirs = [1900u16, 1900, 1100, 1100, 1500, 1500, 1500, 1500];
+    let pulses: Vec<(u64, bool)> = witness
+        .snapshot()
+        .iter()
+        .filter_map(|m| match &m.message {
+            MavMessage::SERVO_OUTPUT_RAW(s) => Some((
+                m.t_ns,
+                [
+                    s.servo1_raw,
+                    s.servo2_raw,
+                    s.servo3_raw,
+                    s.servo4_raw,
+                    s.servo5_raw,
+                    s.servo6_raw,
+                    s.servo7_raw,
+                    s.servo8_raw,
+                ] == theirs,
+            )),
+            _ => None,
+        })
+        .collect();
+    let inside = pulses
+        .iter()
+        .filter(|p| p.0 >= from && p.0 <= to + 50_000_000);
+    let (n, flown) = inside.fold((0, 0), |(n, f), p| (n + 1, f + usize::from(p.1)));
+    eprintln!("ArduSub's motors at the station's pulses on {flown} of {n} read-backs in its 2 s");
+    assert!(
+        flown * 2 > n,
+        "ArduSub flew the station's pulses on {flown} of {n}"
+    );
+    assert!(
+        !pulses
+            .iter()
+            .any(|p| p.1 && (p.0 < from || p.0 > to + 100_000_000)),
+        "the station's pulses outside its 2 s"
+    );
+    assert_eq!(out.status.code(), Some(4), "{err}");
+    assert!(err.contains("someone else flew the vehicle"), "{err}");
+    let link = json(&std::fs::read_to_string(dir.join("vehicle-link.json")).unwrap());
+    let rb = &link["readback"];
+    assert_eq!(rb["events"], 1, "{rb}");
+    let secs = rb["seconds"].as_f64().unwrap();
+    assert!(
+        (1.2..=2.3).contains(&secs),
+        "an event of {secs} s for 2 s of it: {rb}"
+    );
+    let s = summary(&dir);
+    assert_eq!(s["inputs"]["vehicle_overridden"]["episodes"], 1, "{s}");
+    // Flown after it, to the end: commands on the wire in the last seconds.
+    let last = overrides(&proxy.frames())
+        .into_iter()
+        .filter(|o| o.0 > to + 3_000_000_000 && o.1 != [1500; 6] && o.1 != [0; 6])
+        .count();
+    assert!(last > 500, "{last} commands in the seconds after");
+    assert!(
+        witness.disarmed_within(Duration::from_secs(1)),
+        "ArduSub is still armed 1 s after the run"
     );
 }

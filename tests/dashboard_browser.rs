@@ -650,7 +650,7 @@ async fn a_vehicle_run_shows_what_the_vehicle_says_of_itself() {
     let put = |topic: &str, bytes: Vec<u8>| {
         let _ = peer.put(format!("auv/{v}/{topic}"), bytes).wait();
     };
-    let view = |armed: bool| VehicleView {
+    let view = |armed: bool, overridden: bool| VehicleView {
         heard: true,
         armed,
         mode: "MANUAL".into(),
@@ -666,37 +666,46 @@ async fn a_vehicle_run_shows_what_the_vehicle_says_of_itself() {
         battery_pct: Some(87),
         depth_sensor: true,
         depth_source: "position estimate (LOCAL_POSITION_NED)".into(),
+        overridden,
+        overridden_events: u64::from(overridden),
         ..VehicleView::default()
     };
     const BOX: &str = "const b = document.getElementById('vehicle'); return b && [b.hidden, b.className, b.textContent];";
     let mut tick = 0;
     let mut seen: serde_json::Value;
-    for armed in [true, false] {
-        let want = if armed { "good" } else { "bad" };
+    // Flown by auv (green); someone else flying it (red, said); disarmed (red).
+    for (armed, overridden, want, first) in [
+        (true, false, "good", "ARMED  MANUAL  flown by auv"),
+        (
+            true,
+            true,
+            "bad",
+            "ARMED  MANUAL  flown by auv  SOMEONE ELSE IS FLYING IT (motor outputs not ours)",
+        ),
+        (false, false, "bad", "DISARMED  MANUAL  not flown by auv"),
+    ] {
         loop {
             tick += 1;
             put("state", page::state(&v, tick));
             put(
                 "vehicle",
-                page::forged(&v, tick, Payload::Vehicle(view(armed))),
+                page::forged(&v, tick, Payload::Vehicle(view(armed, overridden))),
             );
             seen = c.execute(BOX, vec![]).await.unwrap();
-            if seen[0] == false && seen[1].as_str().is_some_and(|k| k.ends_with(want)) {
+            if seen[0] == false
+                && seen[1].as_str().is_some_and(|k| k.ends_with(want))
+                && seen[2].as_str().is_some_and(|t| t.contains(first))
+            {
                 break;
             }
             assert!(
                 tick < 600,
-                "the page never showed the vehicle {want}: {seen}"
+                "the page never showed the vehicle {want} with {first:?}: {seen}"
             );
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
         let text = seen[2].as_str().unwrap_or("");
         for part in [
-            if armed {
-                "ARMED  MANUAL  flown by auv"
-            } else {
-                "DISARMED  MANUAL  not flown by auv"
-            },
             "heartbeat 12 ms ago, state 4 ms old",
             "ATTITUDE 199 Hz, LOCAL_POSITION_NED 200 Hz",
             "15.87 V, 87 %",

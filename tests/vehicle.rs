@@ -23,6 +23,8 @@ struct Sitl {
 #[derive(Debug, Clone, Copy)]
 struct Event {
     t_ns: u64,
+    /// The eight motor pulses the sitl applied from then on.
+    pwm: [u16; 8],
     neutral: bool,
     armed: bool,
     failsafe: bool,
@@ -104,8 +106,15 @@ impl Sitl {
             .lines()
             .map(|l| {
                 let v = json(l);
+                let pwm: Vec<u16> = v["pwm"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|p| p.as_u64().unwrap() as u16)
+                    .collect();
                 Event {
                     t_ns: v["t_ns"].as_u64().unwrap(),
+                    pwm: pwm.try_into().unwrap(),
                     neutral: v["pwm"].as_array().unwrap().iter().all(|p| p == 1500),
                     armed: v["armed"].as_bool().unwrap(),
                     failsafe: v["failsafe"].as_bool().unwrap(),
@@ -189,6 +198,14 @@ fn over_mavlink_the_stack_flies_the_heavy_in_a_current_as_the_simulator_does() {
         link["state_age"]["p99_us"].as_f64().unwrap() > 0.0,
         "{link}"
     );
+    // Nobody else flew it: ArduSub's motor outputs read back were ours throughout (the
+    // other side of the second ground station's test).
+    assert!(
+        link["readback"]["compared"].as_u64().unwrap() > 300,
+        "{link}"
+    );
+    assert_eq!(link["readback"]["events"], 0, "{link}");
+    assert!(s["inputs"].get("vehicle_overridden").is_none(), "{s}");
     // Against the simulator's own run of the scenario with the same controller.
     let sim = tmp("vtrack-sim");
     let o = auv()
@@ -588,20 +605,80 @@ fn lockstep_over_mavlink_gives_the_same_bytes_twice() {
 }
 
 /// A lockstep stack against a vehicle that runs on its own clock (a realtime sitl, or a
-/// real ArduSub): the step requests are refused, and the run says so and stops.
+/// real ArduSub), with `--arm`: asked first, before anything is armed (a real vehicle's
+/// motors would spool up for nothing); the run says so and stops. The sitl's record:
+/// never armed.
 #[test]
 fn a_lockstep_stack_refuses_a_vehicle_that_does_not_step() {
     let sitl = Sitl::start("lsrefused", &[]);
     let v = vehicle("vlsrefused");
     let dir = tmp("vlsrefused");
-    let mut args = vehicle_run(&v, &sitl.link(), "3", &dir, &[]);
+    let mut args = vehicle_run(&v, &sitl.link(), "3", &dir, &["--arm"]);
     let at = args.iter().position(|a| a == "realtime").unwrap();
     args[at] = "lockstep".into();
     let out = auv().args(strs(&args)).output().unwrap();
-    let _ = sitl.stop();
+    let (ev, _) = sitl.stop();
     let err = stderr_of(&out);
     assert_ne!(out.status.code(), Some(0), "{err}");
     assert!(err.contains("the vehicle does not step"), "{err}");
+    assert!(err.contains("nothing was armed"), "{err}");
+    assert!(
+        !ev.iter().any(|e| e.armed),
+        "armed before the step was asked"
+    );
+    assert_no_leftovers(&v);
+}
+
+/// The other way round: a realtime stack against `auv sitl --lockstep` (a vehicle that
+/// waits for a step each tick) is refused before anything is armed, with why, instead of
+/// flying on the vehicle's failsafe.
+#[test]
+fn a_realtime_stack_refuses_a_vehicle_that_steps() {
+    let sitl = Sitl::start("rtsteps", &["--lockstep"]);
+    let v = vehicle("vrtsteps");
+    let dir = tmp("vrtsteps");
+    let t0 = std::time::Instant::now();
+    let out = auv()
+        .args(strs(&vehicle_run(&v, &sitl.link(), "5", &dir, &["--arm"])))
+        .output()
+        .unwrap();
+    let (ev, _) = sitl.stop();
+    let err = stderr_of(&out);
+    assert_ne!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("the vehicle steps"), "{err}");
+    assert!(err.contains("--clock lockstep"), "{err}");
+    assert!(!ev.iter().any(|e| e.armed), "armed a vehicle that steps");
+    assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+    assert_no_leftovers(&v);
+}
+
+/// A vehicle service killed (SIGKILL) in a lockstep run: it cannot rejoin (the vehicle's
+/// steps are the run's clock), so it is not restarted at all: said once, and the run
+/// ends, where restarting it would fail five times.
+#[test]
+fn a_vehicle_service_killed_in_a_lockstep_run_is_said_once_and_not_restarted() {
+    let sitl = Sitl::start("lskill", &["--lockstep"]);
+    let v = vehicle("vlskill");
+    let dir = tmp("vlskill");
+    let mut args = vehicle_run(&v, &sitl.link(), "120", &dir, &["--arm"]);
+    let at = args.iter().position(|a| a == "realtime").unwrap();
+    args[at] = "lockstep".into();
+    let (run, pid) = spawn_then(&args, &sitl, &v, "vehicle", 0);
+    signal(pid, libc::SIGKILL);
+    let out = run.wait_with_output().unwrap();
+    let _ = sitl.stop();
+    let err = stderr_of(&out);
+    assert_ne!(out.status.code(), Some(0), "{err}");
+    let said = "a vehicle service cannot rejoin a lockstep run";
+    assert_eq!(err.matches(said).count(), 1, "{err}");
+    assert!(!err.contains("restarted (pid"), "{err}");
+    let s = summary(&dir);
+    assert!(
+        s["exit_reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("plant")),
+        "{s}"
+    );
     assert_no_leftovers(&v);
 }
 
@@ -875,5 +952,83 @@ fn a_vehicle_that_falls_silent_is_disarmed_and_never_flown_again_in_that_run() {
         !ev.iter().any(|e| e.t_ns > resumed + s / 2 && e.armed),
         "armed again after the silence"
     );
+    assert_no_leftovers(&v);
+}
+
+/// A second ground station on system 255 (QGroundControl or a joystick beside us) sends
+/// full reverse on the forward channel for 2 s, at 1 kHz, mid-run. The sitl's own record
+/// says it flew those pulses; the service, reading back ArduSub's motor outputs
+/// (`SERVO_OUTPUT_RAW`) against the overrides it sent, says someone else is flying the
+/// vehicle, counts one event of about those 2 s in `vehicle-link.json` and in the
+/// summary's `vehicle_overridden`, and the run is degraded (exit 4).
+#[test]
+fn a_second_ground_station_flying_the_vehicle_is_seen_counted_and_degrades_the_run() {
+    use auv_vehicle::link::{self, LinkUrl};
+    use auv_vehicle::mavlink::dialects::ardupilotmega::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
+    let _g = serial();
+    let sitl = Sitl::start("gcs2", &[]);
+    let v = vehicle("vgcs2");
+    let dir = tmp("vgcs2");
+    let args = vehicle_run(&v, &sitl.link(), "9", &dir, &["--arm"]);
+    let (run, _) = spawn_then(&args, &sitl, &v, "vehicle", 2);
+    let url = LinkUrl::parse(&format!("udpout:127.0.0.1:{}", sitl.port)).unwrap();
+    let (_rx, mut gcs) = link::open(&url, 255, 190).unwrap();
+    let reverse = MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
+        target_system: 1,
+        target_component: 1,
+        chan1_raw: 1500,
+        chan2_raw: 1500,
+        chan3_raw: 1500,
+        chan4_raw: 1500,
+        chan5_raw: 1100,
+        chan6_raw: 1500,
+        ..Default::default()
+    });
+    let from = mono_ns();
+    while mono_ns() < from + 2_000_000_000 {
+        gcs.send(&reverse).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let until = mono_ns();
+    let out = run.wait_with_output().unwrap();
+    let (ev, _) = sitl.stop();
+    let err = stderr_of(&out);
+    // The witness: the sitl applied the second station's pulses (forward -1 alone:
+    // motors 1-2 at 1900 us, 3-4 at 1100) during the 2 s, and not outside them.
+    let theirs = [1900, 1900, 1100, 1100, 1500, 1500, 1500, 1500];
+    // (Events are changes: each lasts until the next.)
+    let spans: Vec<(u64, u64)> = ev
+        .windows(2)
+        .filter(|w| w[0].pwm == theirs && w[0].armed)
+        .map(|w| (w[0].t_ns, w[1].t_ns))
+        .collect();
+    let flown_s = spans.iter().map(|s| (s.1 - s.0) as f64 * 1e-9).sum::<f64>();
+    eprintln!("the sitl flew the second station's pulses for {flown_s:.2} s");
+    assert!(
+        flown_s > 1.0,
+        "the sitl flew the second station's pulses {flown_s} s"
+    );
+    assert!(
+        spans
+            .iter()
+            .all(|s| s.0 >= from && s.1 <= until + 20_000_000),
+        "the second station's pulses outside its 2 s"
+    );
+    assert_eq!(out.status.code(), Some(4), "{err}");
+    assert!(err.contains("not what we command"), "{err}");
+    assert!(err.contains("someone else flew the vehicle"), "{err}");
+    let link = json(&std::fs::read_to_string(dir.join("vehicle-link.json")).unwrap());
+    let rb = &link["readback"];
+    assert_eq!(rb["events"], 1, "{link}");
+    let secs = rb["seconds"].as_f64().unwrap();
+    assert!(
+        (1.2..=2.3).contains(&secs),
+        "an event of {secs} s for 2 s of it: {rb}"
+    );
+    let s = summary(&dir);
+    let e = &s["inputs"]["vehicle_overridden"];
+    assert_eq!(e["episodes"], 1, "{s}");
+    let flagged = e["ticks"].as_f64().unwrap() * 1e-3;
+    assert!((1.0..=2.3).contains(&flagged), "{flagged} s flagged: {e}");
     assert_no_leftovers(&v);
 }

@@ -13,8 +13,9 @@
 use serde::{Deserialize, Serialize};
 
 /// Bump on any change of [`Envelope`], [`Payload`] or the trailer. 2: `run_id`, the
-/// signature trailer, roster and info payloads. 4: the vehicle payload.
-pub const FORMAT_VERSION: u16 = 4;
+/// signature trailer, roster and info payloads. 4: the vehicle payload. 5: its
+/// `overridden` and `overridden_events` (someone else flying the vehicle).
+pub const FORMAT_VERSION: u16 = 5;
 
 /// The first bytes of the signer's public key: says which key signed, so a verifier can
 /// tell "another key" from "a bad signature". Not a security property in itself.
@@ -113,6 +114,10 @@ pub struct VehicleView {
     pub depth_source: String,
     /// `ATTITUDE`s refused as absurd (never flown on).
     pub state_refused: u64,
+    /// ArduSub's motor outputs, read back, are not what we command: someone else is
+    /// flying the vehicle; and how many times so far.
+    pub overridden: bool,
+    pub overridden_events: u64,
 }
 
 impl VehicleView {
@@ -138,6 +143,8 @@ impl VehicleView {
             depth_sensor: s.flags & f::DEPTH_SENSOR != 0,
             depth_source: depth_source::name(s.depth_source).to_string(),
             state_refused: s.state_refused,
+            overridden: s.flags & f::OVERRIDDEN != 0,
+            overridden_events: u64::from(s.overridden_events),
         }
     }
 }

@@ -324,7 +324,7 @@ fn vehicle_lines(v: &VehicleView) -> (Vec<String>, Color) {
     let ms = |x: Option<f64>| x.map_or("never".to_string(), |m| format!("{m:.0} ms"));
     let lost = v.heartbeat_age_ms.is_none_or(|m| m > HEARTBEAT_LOST_MS);
     let first = format!(
-        "{}  {}  {}{}",
+        "{}  {}  {}{}{}",
         if v.armed { "ARMED" } else { "DISARMED" },
         if v.mode.is_empty() { "?" } else { &v.mode },
         if v.given_up {
@@ -335,6 +335,11 @@ fn vehicle_lines(v: &VehicleView) -> (Vec<String>, Color) {
             "not flown by auv"
         },
         if v.failsafe { "  FAILSAFE" } else { "" },
+        match (v.overridden, v.overridden_events) {
+            (true, _) => "  SOMEONE ELSE IS FLYING IT (motor outputs not ours)".to_string(),
+            (false, 0) => String::new(),
+            (false, n) => format!("  flown by someone else {n} time(s)"),
+        },
     );
     let link = format!(
         "link: heartbeat {} ago{}, state {} old{} | ATTITUDE {:.0} Hz, LOCAL_POSITION_NED {:.0} Hz, GLOBAL_POSITION_INT {:.0} Hz",
@@ -367,7 +372,7 @@ fn vehicle_lines(v: &VehicleView) -> (Vec<String>, Color) {
         rate("HEARTBEAT"),
     );
     let missing = rate("ATTITUDE") < 1.0 || v.depth_source == "none";
-    let colour = if lost || v.failsafe || v.given_up || !v.armed || !v.commanded {
+    let colour = if lost || v.failsafe || v.given_up || !v.armed || !v.commanded || v.overridden {
         Color::Red
     } else if missing {
         Color::Yellow
@@ -545,6 +550,20 @@ mod tests {
         assert_eq!(colour, Color::Red);
         assert!(
             lines[0].starts_with("DISARMED") && lines[1].contains("(LOST)"),
+            "{lines:?}"
+        );
+        // Someone else flying it: red, and said on the first line; after, counted.
+        let mut s = status(true, 12_000);
+        s.flags |= auv_shared::messages::vehicle_flags::OVERRIDDEN;
+        s.overridden_events = 1;
+        let (lines, colour) = vehicle_lines(&VehicleView::of(&s));
+        assert_eq!(colour, Color::Red);
+        assert!(lines[0].contains("SOMEONE ELSE IS FLYING IT"), "{lines:?}");
+        s.flags &= !auv_shared::messages::vehicle_flags::OVERRIDDEN;
+        let (lines, colour) = vehicle_lines(&VehicleView::of(&s));
+        assert_eq!(colour, Color::Green);
+        assert!(
+            lines[0].contains("flown by someone else 1 time(s)"),
             "{lines:?}"
         );
         let never = VehicleView::of(&auv_shared::messages::VehicleStatus::default());

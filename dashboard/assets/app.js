@@ -302,7 +302,8 @@ function renderDetail() {
 
 // A vehicle run: what ArduSub says of itself, as a ground station shows it first. Red when
 // the vehicle is not flown by auv or the link is lost (no heartbeat for 1 s, or no status
-// from the bridge for 2 s), yellow when a state stream is missing.
+// from the bridge for 2 s) or when someone else is flying it (its motor outputs are not
+// ours), yellow when a state stream is missing.
 function renderVehicle(v) {
   const box = document.getElementById("vehicle"), x = v.vehicle;
   if (!x || typeof x !== "object") { box.hidden = true; return; }
@@ -318,7 +319,9 @@ function renderVehicle(v) {
     ? `${num(x.battery_v).toFixed(2)} V` + (num(x.battery_pct) !== null ? `, ${num(x.battery_pct)} %` : "")
     : "unknown";
   const rows = x.heard ? [
-    ["vehicle", `${x.armed ? "ARMED" : "DISARMED"}  ${String(x.mode || "?")}  ${who}${x.failsafe ? "  FAILSAFE" : ""}`],
+    ["vehicle", `${x.armed ? "ARMED" : "DISARMED"}  ${String(x.mode || "?")}  ${who}${x.failsafe ? "  FAILSAFE" : ""}` +
+      (x.overridden ? "  SOMEONE ELSE IS FLYING IT (motor outputs not ours)"
+        : num(x.overridden_events) ? `  flown by someone else ${count(x.overridden_events)} time(s)` : "")],
     ["link", `heartbeat ${ms(x.heartbeat_age_ms)} ago${lost ? " (LOST)" : ""}, state ${ms(x.state_age_ms)} old` +
       (num(x.state_refused) ? `, ${count(x.state_refused)} refused` : "")],
     ["state rates", `ATTITUDE ${hz("ATTITUDE")}, LOCAL_POSITION_NED ${hz("LOCAL_POSITION_NED")}, GLOBAL_POSITION_INT ${hz("GLOBAL_POSITION_INT")}`],
@@ -327,7 +330,7 @@ function renderVehicle(v) {
     ["depth from", `${String(x.depth_source || "none")}${x.depth_sensor ? "" : ", NO depth sensor"}`],
   ] : [["vehicle", "no heartbeat from the vehicle yet"]];
   const missing = (rate("ATTITUDE") || 0) < 1 || x.depth_source === "none";
-  box.className = "vstatus " + (!x.heard || lost || x.failsafe || x.given_up || !x.armed || !x.commanded ? "bad" : missing ? "warn" : "good");
+  box.className = "vstatus " + (!x.heard || lost || x.failsafe || x.given_up || !x.armed || !x.commanded || x.overridden ? "bad" : missing ? "warn" : "good");
   const tab = el("table", { id: "vehicle-table" });
   for (const [k, text] of rows) { const tr = el("tr"); tr.append(el("th", {}, k), el("td", {}, text)); tab.append(tr); }
   box.replaceChildren(tab);

@@ -10,7 +10,7 @@ use crate::messages::input_status;
 /// kind if any of its bits is set. `no_command` is the union of `failsafe` and `refused`:
 /// the ticks on which no fresh admitted command was applied because of the controller
 /// (what the exit rule of a run measures).
-pub const KINDS: [(&str, u32, &str); 9] = [
+pub const KINDS: [(&str, u32, &str); 10] = [
     (
         "no_command",
         input_status::FAILSAFE
@@ -57,6 +57,11 @@ pub const KINDS: [(&str, u32, &str); 9] = [
         "vehicle_not_commanded",
         input_status::VEHICLE_NOT_COMMANDED,
         "vehicle not flown by our commands (disarmed, or in a mode we did not set)",
+    ),
+    (
+        "vehicle_overridden",
+        input_status::VEHICLE_OVERRIDDEN,
+        "vehicle flown by someone else (ArduSub's motor outputs, read back, not what we commanded for 0.3 s or more)",
     ),
 ];
 

@@ -45,6 +45,9 @@ pub mod input_status {
     /// The vehicle service: our commands are not flying the vehicle (disarmed, or
     /// ArduSub in a mode we did not set).
     pub const VEHICLE_NOT_COMMANDED: u32 = 1 << 8;
+    /// The vehicle service: ArduSub's motor outputs, read back, are not what we command,
+    /// sustained (someone else is flying the vehicle).
+    pub const VEHICLE_OVERRIDDEN: u32 = 1 << 9;
 }
 
 /// Status bits of [`Command::status`] and [`Telemetry::status`].
@@ -355,6 +358,9 @@ pub mod vehicle_flags {
     pub const DEPTH_SENSOR: u32 = 1 << 4;
     /// A vehicle has been heard (before: every other field is "unknown").
     pub const HEARD: u32 = 1 << 5;
+    /// ArduSub's motor outputs, read back, are not what we command (someone else is
+    /// flying the vehicle).
+    pub const OVERRIDDEN: u32 = 1 << 6;
 }
 
 /// Values of [`VehicleStatus::depth_source`].
@@ -397,7 +403,9 @@ pub struct VehicleStatus {
     /// `SYS_STATUS` battery voltage (mV; 0: unknown) and remaining (%; -1: unknown).
     pub battery_mv: u32,
     pub battery_pct: i32,
-    pub _reserved: u32,
+    /// Events of ArduSub's motor outputs not being what we command (someone else flew
+    /// the vehicle) so far; [`vehicle_flags::OVERRIDDEN`] while one is on.
+    pub overridden_events: u32,
     /// Each stream's rate over the last second (Hz), in [`VEHICLE_STREAMS`] order.
     pub rate_hz: [f32; 7],
     /// The mode's name, NUL-padded ASCII.

@@ -283,12 +283,17 @@ pub(crate) fn stream(
     let r = rotation(phi, theta, psi);
     let v_ned = r * Vector3::new(x.nu[0], x.nu[1], x.nu[2]);
     let f = |v: f64| v as f32;
+    // As ArduSub has its attitude: the Euler angles of the rotation, roll and yaw in
+    // (-pi, pi], pitch in [-pi/2, pi/2]. The model's angles run on past them: a vehicle
+    // rolled over to -4 rad is at 2.28 rad to ArduSub.
+    let (roll, pitch, yaw) = UnitQuaternion::from_euler_angles(phi, theta, psi).euler_angles();
+    let yaw = wrap(yaw);
     Some(match id {
         30 => MavMessage::ATTITUDE(ATTITUDE_DATA {
             time_boot_ms: boot_ms,
-            roll: f(phi),
-            pitch: f(theta),
-            yaw: f(wrap(psi)),
+            roll: f(roll),
+            pitch: f(pitch),
+            yaw: f(yaw),
             rollspeed: f(x.nu[3]),
             pitchspeed: f(x.nu[4]),
             yawspeed: f(x.nu[5]),
@@ -331,9 +336,9 @@ pub(crate) fn stream(
             ..Default::default()
         }),
         178 => MavMessage::AHRS2(AHRS2_DATA {
-            roll: f(phi),
-            pitch: f(theta),
-            yaw: f(wrap(psi)),
+            roll: f(roll),
+            pitch: f(pitch),
+            yaw: f(yaw),
             altitude: f(-x.eta[2]),
             ..Default::default()
         }),
@@ -407,4 +412,41 @@ pub(crate) fn step(
         return false;
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn attitude(eta: [f64; 6]) -> [f32; 3] {
+        let x = State::new(Vector6::from(eta), Vector6::zeros());
+        match stream(30, &x, &[1500; 8], 0, 0, true) {
+            Some(MavMessage::ATTITUDE(a)) => [a.roll, a.pitch, a.yaw],
+            m => panic!("{m:?}"),
+        }
+    }
+
+    /// ArduSub's attitude is the rotation's, in its ranges, however far the model's
+    /// angles ran: a vehicle rolled over to -4 rad reads 2.28 rad (never refused as
+    /// absurd), a pitch past 90 degrees reads back under it, rolled and turned by pi.
+    #[test]
+    fn the_attitude_is_sent_in_ardusubs_ranges() {
+        let pi = std::f32::consts::PI;
+        let a = attitude([0.0, 0.0, 0.0, -4.0, 0.1, 7.0]);
+        assert!((a[0] - (-4.0 + 2.0 * pi)).abs() < 1e-5, "{a:?}");
+        assert!(
+            (a[1] - 0.1).abs() < 1e-6 && (a[2] - (7.0 - 2.0 * pi)).abs() < 1e-5,
+            "{a:?}"
+        );
+        let a = attitude([0.0, 0.0, 0.0, 0.2, 2.0, 0.5]);
+        assert!((a[1] - (pi - 2.0)).abs() < 1e-5, "{a:?}");
+        assert!(
+            (a[0] - (0.2 - pi)).abs() < 1e-5 && (a[2] - (0.5 - pi)).abs() < 1e-5,
+            "{a:?}"
+        );
+        let a = attitude([0.0, 0.0, 0.0, 0.3, -0.2, 1.0]);
+        assert!(
+            (a[0] - 0.3).abs() < 1e-6 && (a[1] + 0.2).abs() < 1e-6 && (a[2] - 1.0).abs() < 1e-6
+        );
+    }
 }

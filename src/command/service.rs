@@ -45,11 +45,15 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
             arm: args.arm,
             out: args.common.out.clone(),
             position_wait_s: args.position_wait,
+            clock: args.clock.map(auv_shared::runtime::clock::ClockMode::from),
         }),
         (ServiceName::Vehicle, None) => anyhow::bail!(
             "the vehicle service needs --vehicle-link URL (udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD)"
         ),
         (_, Some(_)) => anyhow::bail!("--vehicle-link is for `auv service vehicle`"),
+        (_, None) if args.clock.is_some() => {
+            anyhow::bail!("--clock is for `auv service vehicle` (the others learn it from the run)")
+        }
         (_, None) => None,
     };
     let result = start(
@@ -106,6 +110,11 @@ pub struct ServiceArgs {
     /// flying without one (depth and attitude only; s).
     #[arg(long, value_name = "S", default_value_t = auv_vehicle::service::POSITION_WAIT_S)]
     pub position_wait: f64,
+    /// The vehicle service: the run's clock, if known before the start (what `auv run`
+    /// passes): a vehicle that does not step in a lockstep run, or steps in a realtime
+    /// one, is refused before anything is armed. Without it, when the run starts.
+    #[arg(long, value_enum)]
+    pub clock: Option<crate::cli::ClockArg>,
     /// Join a run that is going on (what `auv run` passes to a service it restarts): the
     /// run control and where the run was come from the supervisor.
     #[arg(long)]

@@ -259,6 +259,7 @@ pub fn run(mut plan: RunPlan) -> Result<ExitCode> {
                     epoch_ns,
                     ticks,
                     clock: plan.clock,
+                    vehicle: plan.vehicle_link.is_some(),
                     restarts: &mut restarts,
                     driver: &mut driver,
                     resume: &resume,
@@ -456,6 +457,12 @@ fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
                 args.push("--arm".to_string());
             }
             args.extend(["--position-wait".to_string(), v.position_wait_s.to_string()]);
+            // Whether the vehicle steps is checked against the clock before it is armed.
+            let clock = match plan.clock {
+                ClockMode::Realtime => "realtime",
+                ClockMode::Lockstep => "lockstep",
+            };
+            args.extend(["--clock".to_string(), clock.to_string()]);
             // Where its `vehicle-link.json` goes.
             args.extend(["--out".to_string(), plan.out.display().to_string()]);
         }
@@ -1005,6 +1012,19 @@ fn vehicle_degraded(sum: &RunSummary) -> Option<String> {
     if stale >= lost_s {
         return Some(format!(
             "the vehicle's state was stale for {stale:.1} s at once (lost: disarmed, and not armed or commanded again in this run): the run does not count as a success"
+        ));
+    }
+    if let Some(e) = sum
+        .inputs
+        .as_ref()
+        .and_then(|i| i.get("vehicle_overridden"))
+        .filter(|e| e.ticks > 0)
+    {
+        return Some(format!(
+            "someone else flew the vehicle: ArduSub's motor outputs were not what we commanded on {:.1} s of the run in {} episode(s), from t = {:.1} s (a second ground station or joystick on system 255?): the run does not count as a success",
+            e.ticks as f64 * 1e-3,
+            e.episodes,
+            e.first_s.unwrap_or(0.0)
         ));
     }
     crate::output::lost_attitude(sum).map(|(axis, worst)| {

@@ -25,6 +25,9 @@ pub enum Refusal {
     Exhausted { max: u32, window_s: f64 },
     /// The plant has ended the run: there is nothing to rejoin.
     RunOver,
+    /// The vehicle service of a lockstep run: the vehicle's steps are the run's clock, and
+    /// a vehicle that went on without them cannot be stepped back.
+    VehicleLockstep,
 }
 
 impl std::fmt::Display for Refusal {
@@ -38,6 +41,10 @@ impl std::fmt::Display for Refusal {
             Refusal::RunOver => {
                 write!(f, "the plant has ended the run: there is nothing to rejoin")
             }
+            Refusal::VehicleLockstep => write!(
+                f,
+                "a vehicle service cannot rejoin a lockstep run (the vehicle's steps are the run's clock)"
+            ),
         }
     }
 }

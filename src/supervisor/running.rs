@@ -30,6 +30,8 @@ pub struct Running<'a> {
     pub epoch_ns: u64,
     pub ticks: u64,
     pub clock: ClockMode,
+    /// The plant's place is the vehicle service's (`--vehicle-link`).
+    pub vehicle: bool,
     pub restarts: &'a mut Restarts,
     pub driver: &'a mut FaultDriver,
     pub resume: &'a bus::Pub<Resume>,
@@ -135,6 +137,8 @@ impl Running<'_> {
                 let nothing_to_rejoin = run_over && (name == "plant" || plant_gone);
                 let grant = if nothing_to_rejoin {
                     Err(Refusal::RunOver)
+                } else if name == "plant" && self.vehicle && self.clock == ClockMode::Lockstep {
+                    Err(Refusal::VehicleLockstep)
                 } else {
                     self.restarts
                         .grant(name, exit == Exit::Code(0), Instant::now())

@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 use auv_vehicle::link::frame::Decoder;
 use auv_vehicle::link::{self, LinkUrl};
 use auv_vehicle::mavlink::dialects::ardupilotmega::{
-    MavCmd, MavMessage, MavModeFlag, COMMAND_LONG_DATA,
+    MavCmd, MavMessage, MavModeFlag, COMMAND_LONG_DATA, RC_CHANNELS_OVERRIDE_DATA,
 };
 
 use crate::common::{mono_ns, tmp};
@@ -439,6 +439,26 @@ impl Gcs {
 
     pub fn arm(&mut self) {
         self.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0]);
+    }
+
+    /// The pilot's sticks: `RC_CHANNELS_OVERRIDE` of channels 1-6 at 1 kHz for `for_`.
+    pub fn sticks(&mut self, channels: [u16; 6], for_: Duration) {
+        let o = MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
+            target_system: 1,
+            target_component: 1,
+            chan1_raw: channels[0],
+            chan2_raw: channels[1],
+            chan3_raw: channels[2],
+            chan4_raw: channels[3],
+            chan5_raw: channels[4],
+            chan6_raw: channels[5],
+            ..Default::default()
+        });
+        let until = Instant::now() + for_;
+        while Instant::now() < until {
+            let _ = self.tx.send(&o);
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 
     /// `MAV_CMD_DO_SET_MODE` to an ArduSub custom mode.

@@ -12,6 +12,7 @@
 //! SIGKILL leaves it to ArduSub's pilot-input failsafe.
 
 pub mod authority;
+pub mod readback;
 pub mod report;
 pub mod rx;
 pub mod shared;
@@ -69,6 +70,10 @@ pub struct Options {
     pub out: Option<std::path::PathBuf>,
     /// How long to wait for a position estimate before flying without one (s).
     pub position_wait_s: f64,
+    /// The run's clock, when it is known before the start (`auv run` says it): whether
+    /// the vehicle steps is checked against it before anything is armed. `None` (services
+    /// started one by one): checked when the run starts.
+    pub clock: Option<ClockMode>,
 }
 
 /// Stops the link threads on every way out of [`run`]: the sender sends neutral and
@@ -144,7 +149,21 @@ fn too_slow(shared: &Shared, i: usize, hz: f64, min: f64) -> Option<String> {
 /// How long the start waits for the ack of a lockstep step after the state came.
 const STEP_ACK_WAIT: Duration = Duration::from_millis(300);
 
-fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<()> {
+/// Whether a vehicle that steps (`steps`) can fly a run on `clock`: why not, if it cannot.
+pub fn clock_mismatch(clock: ClockMode, steps: bool) -> Option<&'static str> {
+    match (clock, steps) {
+        (ClockMode::Lockstep, false) => Some(
+            "the vehicle does not step (no answer to a step request: ArduSub itself, or `auv sitl` without --lockstep): a lockstep run needs `auv sitl --lockstep`; a real vehicle runs realtime",
+        ),
+        (ClockMode::Realtime, true) => Some(
+            "the vehicle steps (`auv sitl --lockstep`): it waits for a step request each tick and would sit on its pilot-input failsafe in a realtime run; run with --clock lockstep, or start `auv sitl` without --lockstep",
+        ),
+        _ => None,
+    }
+}
+
+/// Returns whether the vehicle steps (`auv sitl --lockstep`).
+fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<bool> {
     use shared::StateWords as W;
     use streams::{ATTITUDE, GLOBAL_POSITION_INT, LOCAL_POSITION_NED};
     // A read the receiver kept busy is tried again: a failed read is not "nothing yet".
@@ -160,7 +179,7 @@ fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<()> {
     let has_attitude = || state(W::ATT_NS) != 0;
     if !wait_for(has_attitude, STREAMS_TIMEOUT, stop) {
         if stop.is_set() {
-            return Ok(());
+            return Ok(false);
         }
         bail!(
             "{}: ArduSub sends heartbeats but no ATTITUDE (it refused the message intervals?); nothing was armed",
@@ -206,7 +225,10 @@ fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<()> {
         }
     }
     if stop.is_set() {
-        return Ok(());
+        return Ok(steps);
+    }
+    if let Some(why) = opts.clock.and_then(|c| clock_mismatch(c, steps)) {
+        bail!("{}: {why}; nothing was armed", opts.link);
     }
     if !steps {
         let settled = || shared.streams.lock().is_ok_and(|s| s.settled());
@@ -234,7 +256,7 @@ fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<()> {
             opts.position_wait_s
         );
     }
-    Ok(())
+    Ok(steps)
 }
 
 pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> Result<()> {
@@ -277,6 +299,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         command: slot::Latest::default(),
         streams: streams::Streams::default(),
         overrides: report::Overrides::default(),
+        readback: readback::Readback::default(),
     };
     threads.tx = Some(
         std::thread::Builder::new()
@@ -328,7 +351,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             f - 1
         ),
     }
-    preflight(&shared, opts, stop)?;
+    let steps = preflight(&shared, opts, stop)?;
     if stop.is_set() {
         return Ok(());
     }
@@ -397,6 +420,10 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         initial: Vector6::from(scenario.initial.eta),
     };
     let start = core.await_start(stop)?;
+    if let Some(why) = clock_mismatch(start.mode, steps) {
+        // Known only now (services started one by one): said before the first tick.
+        bail!("{}: {why}", opts.link);
+    }
     if start.mode == ClockMode::Lockstep {
         if matches!(join, Join::Rejoin) {
             bail!("a restarted vehicle service cannot rejoin a lockstep run");
@@ -473,6 +500,7 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             garbage_bytes: counts.garbage_bytes,
             sent: tx.sender.sent,
             overrides: tx.overrides,
+            readback: tx.readback.report,
             command_age: tx.ages.ages(),
             state_age: ticker.state_ages.ages(),
             error,

@@ -95,6 +95,9 @@ pub struct LinkReport {
     pub sent: u64,
     /// The overrides sent, by kind.
     pub overrides: Overrides,
+    /// ArduSub's motor outputs read back against what we commanded: the events of
+    /// someone else flying the vehicle.
+    pub readback: super::readback::ReadbackReport,
     /// From the controller's publish to the `RC_CHANNELS_OVERRIDE` datagram.
     pub command_age: Ages,
     /// From the receipt of ArduSub's newest estimate to the plant state's publish.

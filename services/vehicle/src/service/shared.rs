@@ -100,6 +100,11 @@ pub struct Shared {
     /// `SYS_STATUS`: battery voltage (mV, 0: unknown) and remaining (%, +1; 0 unknown).
     pub battery_mv: AtomicU32,
     pub battery_pct: AtomicU32,
+    /// ArduSub's motor outputs, read back, are not what we command (a sustained
+    /// difference, [`super::readback`]: someone else is flying the vehicle), and how many
+    /// such events so far.
+    pub overridden: AtomicBool,
+    pub overridden_events: AtomicU32,
     /// The sender's streams as last answered (it writes on each change; read before
     /// arming and at the end).
     pub streams: Mutex<super::streams::Streams>,

@@ -217,6 +217,9 @@ impl VehicleTicker {
         if self.shared.not_commanded.load(Ordering::Acquire) {
             status |= input_status::VEHICLE_NOT_COMMANDED;
         }
+        if self.shared.overridden.load(Ordering::Acquire) {
+            status |= input_status::VEHICLE_OVERRIDDEN;
+        }
         status
     }
 
@@ -292,12 +295,16 @@ impl VehicleTicker {
                 | flag(
                     sh.depth_sensor.load(Ordering::Acquire),
                     vehicle_flags::DEPTH_SENSOR,
+                )
+                | flag(
+                    sh.overridden.load(Ordering::Acquire),
+                    vehicle_flags::OVERRIDDEN,
                 ),
             mode: if heard == 0 { u32::MAX } else { mode },
             depth_source: self.depth_source,
             battery_mv: sh.battery_mv.load(Ordering::Acquire),
             battery_pct: sh.battery_pct.load(Ordering::Acquire) as i32 - 1,
-            _reserved: 0,
+            overridden_events: sh.overridden_events.load(Ordering::Acquire),
             rate_hz: std::array::from_fn(|i| sh.rate_hz(i) as f32),
             mode_name,
         }

@@ -47,6 +47,8 @@ pub struct Tx {
     pub streams: Streams,
     /// The overrides that went on the wire, by kind.
     pub overrides: super::report::Overrides,
+    /// ArduSub's motor outputs read back against the overrides sent.
+    pub readback: super::readback::Readback,
 }
 
 struct Timers {
@@ -267,7 +269,43 @@ impl Tx {
         ];
         if self.send(&MavMessage::RC_CHANNELS_OVERRIDE(o)) {
             self.overrides.count(&channels);
+            self.readback.sent(now_ns(), &channels);
         }
+    }
+
+    /// The newest motor pulses ArduSub reported against what we sent; `on`: the
+    /// comparison means something now ([`super::readback`]). What it finds is said once
+    /// per event, and flagged for the tick (the run's `vehicle_overridden`) and the
+    /// operator.
+    fn read_back(&mut self, now: u64, on: bool, servo: (u64, [u16; 8]), seen_ns: &mut u64) {
+        use super::readback::Change;
+        let mut change = self.readback.comparable(now, on);
+        if servo.0 != 0 && servo.0 != *seen_ns {
+            *seen_ns = servo.0;
+            change = change.or(self.readback.servo(servo.0, &servo.1));
+        }
+        match change {
+            Some(Change::Started {
+                for_s,
+                thruster,
+                read_n,
+                ours_n,
+            }) => tracing::warn!(
+                "ArduSub's motor outputs are not what we command: thruster {} reads back {read_n:.0} N against {ours_n:.0} N commanded, for {for_s:.1} s now; someone else is flying the vehicle (a second ground station or joystick on system {}?); counted as vehicle_overridden",
+                thruster + 1,
+                crate::ardusub::GCS_SYSID
+            ),
+            Some(Change::Ended { lasted_s }) => tracing::warn!(
+                "ArduSub's motor outputs are ours again, after {lasted_s:.1} s of someone else's"
+            ),
+            None => {}
+        }
+        self.shared
+            .overridden
+            .store(self.readback.on(), Ordering::Release);
+        self.shared
+            .overridden_events
+            .store(self.readback.report.events as u32, Ordering::Release);
     }
 
     /// The 400 Hz loop, until `shared.quit`; then the way out.
@@ -288,6 +326,7 @@ impl Tx {
         let mut refused_said = 0;
         let mut authority = Authority::new(self.arm);
         let mut step_sent = (0u64, 0u64);
+        let mut servo_seen = 0u64;
         while !shared.quit.load(Ordering::Acquire) {
             // Paced by the tick thread, which wakes us on 2 ticks of 5 (400 Hz) right
             // after it took the newest command; on our own clock (a little slower) when
@@ -320,6 +359,11 @@ impl Tx {
             }
             let (_, state) = self.state.read(&shared.state);
             let att_ns = state[super::shared::StateWords::ATT_NS];
+            let servo = {
+                use super::shared::StateWords as W;
+                let p = std::array::from_fn(|i| state[W::SERVO + i].min(3000) as u16);
+                (state[W::SERVO_NS], p)
+            };
             let state_fresh = att_ns != 0 && now.saturating_sub(att_ns) < STALE_NS;
             if att_ns == 0 && now >= timers.request {
                 // A vehicle that steps (lockstep) sends its state only when asked: ask
@@ -407,7 +451,12 @@ impl Tx {
                     }
                 }
             }
+            let ours = matches!(send, Send::Neutral | Send::Command);
+            let on = ours && armed && m == mode::MANUAL && !authority.given_up;
+            self.read_back(now, on, servo, &mut servo_seen);
         }
+        self.readback.finish();
+        self.shared.overridden.store(false, Ordering::Release);
         // The way out: neutral; then disarmed if it is ours, released if a pilot's.
         let lost = now_ns().saturating_sub(shared.heartbeat_ns.load(Ordering::Acquire))
             > HEARTBEAT_LOST_NS;
