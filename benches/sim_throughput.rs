@@ -13,7 +13,6 @@ use std::io::{self, BufWriter};
 
 use std::time::Instant;
 
-use auv::sim::Simulation;
 use auv_controller::{AnyController, Controller};
 use auv_shared::model::Model;
 use auv_shared::reference::{AnyReference, Reference};
@@ -21,6 +20,7 @@ use auv_shared::scenario::{self, ControllerKind};
 use auv_shared::spool::Spool;
 use auv_shared::trajectory::{Extras, TrajectoryRow, TrajectoryWriter};
 use auv_shared::{State, DT};
+use auv_sim::Simulation;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());

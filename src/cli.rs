@@ -112,6 +112,23 @@ pub struct ZenohArgs {
     pub ros2_config: Option<PathBuf>,
 }
 
+impl ZenohArgs {
+    /// The bridge's options as `auv_bridge::options::resolve` takes them (the supervisor
+    /// checks them before the stack starts, and passes them on to the bridge).
+    pub fn overrides(&self) -> auv_bridge::options::Overrides {
+        auv_bridge::options::Overrides {
+            zenoh_config: self.zenoh_config.clone(),
+            zenoh_listen: self.zenoh_listen.clone(),
+            bridge_rate: self.bridge_rate,
+            signing_key: self.signing_key.clone(),
+            ros2: self.ros2,
+            ros2_domain: self.ros2_domain,
+            ros2_connect: self.ros2_connect.clone(),
+            ros2_config: self.ros2_config.clone(),
+        }
+    }
+}
+
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ClockArg {
     Realtime,

@@ -1,20 +1,13 @@
-//! The `auv` command line: the in-process simulator (`auv sim`), the supervisor of the
-//! multi-process stack (`auv run`), single services (`auv service`) and the remote
-//! monitor (`auv monitor`).
+//! The `auv` command line and nothing else: parsing (`cli`), one file per subcommand
+//! (`command/*`: its `Args` and the turning of them into a plan of the crate that does the
+//! work), and where a command's files go (`output`). The work is in the crates below it:
+//! `auv-sim` (the in-process simulator), `auv-supervisor` (`auv run`), `auv-studies`
+//! (tune, sweep, faults, versus), `auv-bench` (bench, doctor), `auv-plot` (figures, run
+//! directories read back), the services' crates, the bridge and the dashboard.
 //!
 //! This is the root package so that the process tests in `tests/` own the binary they
 //! spawn (`CARGO_BIN_EXE_auv`).
 
-pub mod bench;
 pub mod cli;
 pub mod command;
-pub mod faults;
-pub mod host;
 pub mod output;
-pub mod plot;
-
-pub mod run_dir_read;
-pub mod sim;
-pub mod study;
-pub mod supervisor;
-pub mod versus;

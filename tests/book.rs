@@ -328,3 +328,25 @@ fn the_scenario_keys_table_is_the_validation_s() {
         "docs/src/scenarios.md's key table is not the validation's: AUV_BLESS=1 cargo test --release --test book"
     );
 }
+
+/// "Where things are" names the files to touch for the common changes: each is a path
+/// that exists (a placeholder such as `<law>.rs` excepted), so a move shows here.
+#[test]
+fn every_path_where_things_are_names_exists() {
+    let page = read(&root().join("docs/src/where-things-are.md"));
+    let mut n = 0;
+    for part in page.split('`').skip(1).step_by(2) {
+        let looks_like_a_path = part.contains('/')
+            && !part.contains(' ')
+            && !part.contains('<')
+            && part.chars().next().is_some_and(|c| c.is_ascii_lowercase());
+        if looks_like_a_path {
+            n += 1;
+            assert!(
+                root().join(part).exists(),
+                "where-things-are.md names {part}, which does not exist"
+            );
+        }
+    }
+    assert!(n > 20, "only {n} paths found: the page's format changed?");
+}

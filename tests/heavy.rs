@@ -2,9 +2,9 @@
 //! sensors changes nothing, noise is reproducible by seed, and what is recorded is what the
 //! thrusters made.
 
-use auv::sim::Simulation;
 use auv_shared::scenario::{self, Scenario};
 use auv_shared::trajectory::TrajectoryRow;
+use auv_sim::Simulation;
 
 fn rows(s: Scenario) -> Vec<TrajectoryRow> {
     let mut sim = Simulation::new(s).unwrap();

@@ -452,8 +452,8 @@ fn a_truncated_or_incomplete_run_is_plotted_with_a_warning_and_a_title_that_says
     let err = plot("png");
     assert!(err.contains("INCOMPLETE: 2.0 of 5.0 s"), "{err}");
     // Every figure's title says it.
-    let r = auv::plot::PlotRun::load(&run).unwrap();
-    let title = auv::plot::run::titled(std::slice::from_ref(&r), "Pose eta");
+    let r = auv_plot::PlotRun::load(&run).unwrap();
+    let title = auv_plot::run::titled(std::slice::from_ref(&r), "Pose eta");
     assert_eq!(title, "Pose eta  --  INCOMPLETE: 2.0 of 5.0 s");
     // Whole rows, but summary.json says the run was not complete.
     std::fs::write(&csv, &text).unwrap();

@@ -2,7 +2,7 @@
 
 mod common;
 
-use auv::plot::style::SIZE;
+use auv_plot::style::SIZE;
 use common::{assert_ok, auv, tmp};
 
 #[test]

@@ -6,7 +6,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use auv::plot::style::{run_colour, LIMIT, REFERENCE, SIZE};
+use auv_plot::style::{run_colour, LIMIT, REFERENCE, SIZE};
 use common::{assert_ok, auv, output_in, tmp, vehicle};
 use plotters::style::RGBColor;
 

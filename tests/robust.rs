@@ -3,9 +3,9 @@
 //! is physically out of reach (the current asks more reverse thrust than a T200 has) is
 //! asserted as what is reached, with the measurement that shows why.
 
-use auv::sim::Simulation;
 use auv_shared::metrics::AxisMetrics;
 use auv_shared::scenario::{self, ControllerKind, Scenario};
+use auv_sim::Simulation;
 
 fn run(s: Scenario) -> AxisMetrics {
     let mut sim = Simulation::new(s).unwrap();
@@ -164,7 +164,7 @@ fn across_lags_of_0_to_0_2_s_the_attitude_holds() {
 /// `cargo test --release --test robust -- --nocapture the_reference_asks` prints them.
 #[test]
 fn the_reference_asks_more_than_the_thrusters_have_only_where_the_targets_miss() {
-    use auv::study::demand::demand;
+    use auv_studies::demand::demand;
     let show = |label: &str, s: &Scenario| {
         let d = demand(s, 10.0, 60.0).unwrap();
         println!(
@@ -237,7 +237,7 @@ fn thrusters_the_law_misjudges_by_two_either_way_still_hold_the_attitude() {
 /// settle within 15 s is one whose reference the thrusters cannot make.
 #[test]
 fn on_the_27_point_grid_every_miss_is_a_reference_the_thrusters_cannot_make() {
-    use auv::study::demand::demand;
+    use auv_studies::demand::demand;
     let nominal = with("heavy", ControllerKind::PidFtsmcRobust);
     let mut settled = 0;
     for m in [0.7, 1.0, 1.3] {

@@ -3,8 +3,8 @@
 //! for 50 ticks in process; the run ends normally or as a reported divergence, and its
 //! summary is written.
 
-use auv::sim::{self, Simulation};
 use auv_shared::scenario;
+use auv_sim::{self as sim, Simulation};
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
 

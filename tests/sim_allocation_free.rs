@@ -3,10 +3,10 @@
 
 use std::io::{self, BufWriter};
 
-use auv::sim::Simulation;
 use auv_shared::alloc_count::{count_allocations, CountingAllocator};
 use auv_shared::scenario::{self, Evaluation};
 use auv_shared::trajectory::{Extras, TrajectoryWriter};
+use auv_sim::Simulation;
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;

@@ -1,9 +1,9 @@
 //! The in-process simulator reproduces the paper (sheet secs. 5, 6).
 
-use auv::sim::{summary, Simulation};
 use auv_shared::scenario::{self, Evaluation};
+use auv_sim::{summary, Simulation};
 
-fn run(name: &str) -> (Simulation, auv::sim::Outcome) {
+fn run(name: &str) -> (Simulation, auv_sim::Outcome) {
     let mut sim = Simulation::new(scenario::load(name).unwrap()).unwrap();
     let out = sim.run(|_| {});
     (sim, out)

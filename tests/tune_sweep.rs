@@ -7,9 +7,9 @@ mod common;
 
 use std::path::Path;
 
-use auv::study::objective::{combine, Weights};
 use auv_shared::metrics::AxisMetrics;
 use auv_shared::DT;
+use auv_studies::objective::{combine, Weights};
 use common::{assert_ok, output_in, stderr_of, tmp};
 
 /// The documented objective of an `auv sim` run, from its files alone.

@@ -23,8 +23,9 @@ use ed25519_dalek::{Signature, Signer as _};
 /// Re-exported for tools and tests that sign or verify.
 pub use ed25519_dalek::{SigningKey, VerifyingKey};
 
-use crate::envelope::{decode_parts, DecodeError, Envelope, KEY_ID_LEN, TRAILER_LEN};
+use crate::envelope::{decode_parts, Envelope, KEY_ID_LEN, TRAILER_LEN};
 use crate::fresh::{Nonce, Proof};
+pub use crate::rejection::Rejection;
 
 const CONTEXT: &[u8] = b"auv-envelope-v2\0";
 const CHALLENGE_CONTEXT: &[u8] = b"auv-challenge-v1\0";
@@ -115,39 +116,6 @@ impl Signer {
         out.extend_from_slice(&body);
         self.sign_with(key_expr, nonce, &mut out);
         out
-    }
-}
-
-/// Why a sample was refused. [`Rejection::kind`] names the class for counting.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum Rejection {
-    #[error("{0}")]
-    Decode(DecodeError),
-    #[error("unsigned")]
-    Unsigned,
-    #[error("signed by another key (key id {0})")]
-    WrongKey(String),
-    #[error("bad signature")]
-    BadSignature,
-    #[error("vehicle id {0:?} under the key of another vehicle")]
-    WrongVehicle(String),
-    #[error("replayed or out of order: {0}")]
-    Replayed(String),
-    #[error("not proven live: {0}")]
-    Unproven(String),
-}
-
-impl Rejection {
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Rejection::Decode(_) => "undecodable",
-            Rejection::Unsigned => "unsigned",
-            Rejection::WrongKey(_) => "wrong key",
-            Rejection::BadSignature => "bad signature",
-            Rejection::WrongVehicle(_) => "wrong vehicle",
-            Rejection::Replayed(_) => "replayed",
-            Rejection::Unproven(_) => "unproven",
-        }
     }
 }
 

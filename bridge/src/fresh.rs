@@ -16,8 +16,8 @@
 
 use std::time::{Duration, Instant};
 
-use crate::auth::Rejection;
 use crate::envelope::Envelope;
+use crate::rejection::Rejection;
 
 /// How often a verifying monitor renews its challenge.
 pub const CHALLENGE_EVERY: Duration = Duration::from_secs(1);

@@ -26,6 +26,7 @@ pub mod keys;
 pub mod monitor;
 pub mod options;
 pub mod rate;
+pub mod rejection;
 pub mod ros2;
 pub mod service;
 pub mod tui;

@@ -149,24 +149,17 @@ impl RunDir {
 
     /// Create (or truncate) `name` in the directory, never through a symlink.
     pub fn create(&self, name: &str) -> Result<File, RunDirError> {
-        OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .mode(0o644)
-            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
-            .open(self.path.join(name))
-            .map_err(|e| match e.raw_os_error() {
-                Some(libc::ELOOP) => RunDirError::Symlink {
-                    dir: self.path.clone(),
-                    file: name.to_string(),
-                },
-                _ => RunDirError::Io {
-                    dir: self.path.clone(),
-                    what: format!("cannot create {name}"),
-                    source: e,
-                },
-            })
+        create_no_follow(&self.path.join(name)).map_err(|e| match e.raw_os_error() {
+            Some(libc::ELOOP) => RunDirError::Symlink {
+                dir: self.path.clone(),
+                file: name.to_string(),
+            },
+            _ => RunDirError::Io {
+                dir: self.path.clone(),
+                what: format!("cannot create {name}"),
+                source: e,
+            },
+        })
     }
 
     /// Open `name` to append to it, cut to its first `len` bytes (a restarted recorder
@@ -228,6 +221,20 @@ impl RunDir {
         }
         written.map_err(io_err)
     }
+}
+
+/// Create (or truncate) the file at `path`, never through a symbolic link (`ELOOP` if one
+/// is there): how every file of a run directory is opened for writing, by [`RunDir`] and
+/// by what writes one outside it (the recorder's end-of-run merge, `auv recover`). A link
+/// planted under a temporary file's name is an error, never followed.
+pub fn create_no_follow(path: &Path) -> std::io::Result<File> {
+    OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o644)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+        .open(path)
 }
 
 #[cfg(test)]

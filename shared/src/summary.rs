@@ -269,6 +269,54 @@ impl RunSummary {
     }
 }
 
+/// The attitude error (over the comparison window) past which a run's end says the vehicle
+/// lost its attitude.
+pub const LOST_ATTITUDE_RAD: f64 = 0.5;
+
+/// The worst attitude error and its axis, when it passed [`LOST_ATTITUDE_RAD`] (a NaN
+/// error counts as lost).
+pub fn lost_attitude(s: &RunSummary) -> Option<(&str, f64)> {
+    let (axis, worst) = (3..6)
+        .filter_map(|i| s.metrics.max_error[i].map(|e| (s.axes[i], e)))
+        .fold(None, |w: Option<(&str, f64)>, (a, e)| match w {
+            Some((_, we)) if we >= e => w,
+            _ => Some((a, e)),
+        })?;
+    (!(worst <= LOST_ATTITUDE_RAD)).then_some((axis, worst))
+}
+
+/// A one-line note when the attitude error of `s` passed [`LOST_ATTITUDE_RAD`], with what
+/// flies the scenario where we know it.
+pub fn attitude_note(s: &RunSummary, scenario: &crate::scenario::Scenario) -> Option<String> {
+    use crate::scenario::{ActuatorModel, ControllerKind};
+    let (axis, worst) = lost_attitude(s)?;
+    let why = if scenario.actuator.model == ActuatorModel::HeavyT200
+        && scenario.controller.kind == ControllerKind::PidFtsmc
+    {
+        ": the paper's law loses attitude on the Heavy's lagging thrusters; `--controller pid-ftsmc-robust` flies them (docs/src/heavy.md)"
+    } else {
+        ""
+    };
+    Some(format!(
+        "auv: note: the attitude error reached {worst:.2} rad ({axis}) after t = {} s: the vehicle lost its attitude{why}",
+        scenario.metrics.window_s[0]
+    ))
+}
+
+/// The summary of a run directory (at most 1 MiB: a run's summary is a few KiB): the one
+/// reader of `summary.json` (`auv compare`, `auv plot`, `auv bench`, the supervisor's
+/// report of a run the recorder wrote).
+pub fn read_summary(dir: &std::path::Path) -> anyhow::Result<RunSummary> {
+    use crate::fs_bounded::{read_to_string_bounded, SMALL};
+    use anyhow::Context;
+    let path = dir.join("summary.json");
+    let text = read_to_string_bounded(&path, SMALL).map_err(|e| match e.io_kind() {
+        Some(_) => anyhow::anyhow!("{e}: not a run directory"),
+        None => anyhow::anyhow!("{e}"),
+    })?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a run summary", path.display()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

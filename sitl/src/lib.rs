@@ -13,7 +13,9 @@
 //! - [`autopilot`]: the ArduSub behaviour, pure.
 //! - [`run`]: the loop around our plant model.
 //! - [`lockstep`]: stepped by the vehicle service, one tick per request.
+//! - [`vehicle`]: what the vehicle does and sends each tick, for both.
 
 pub mod autopilot;
 pub mod lockstep;
 pub mod run;
+pub mod vehicle;

@@ -26,7 +26,7 @@ use auv_vehicle::link::{Frame, Sender};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA};
 
 use crate::autopilot::Autopilot;
-use crate::run::{ardusub_loop, heartbeat, step, stream};
+use crate::vehicle::{ardusub_loop, heartbeat, step, stream};
 
 pub struct Parts<'a> {
     pub plant: &'a mut Plant,

@@ -1,5 +1,5 @@
 //! `auv bench`: the stack measured against this host's floor in one run, one markdown
-//! table (the work is in `crate::bench`); and `auv bench-ring-node`, one process of its
+//! table (the work is in `auv_bench`); and `auv bench-ring-node`, one process of its
 //! iceoryx2 ring (hidden: `auv bench` spawns it).
 
 use std::path::PathBuf;
@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 
-use crate::bench::{self, plan::Plan};
+use auv_bench::{self as bench, plan::Plan};
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {

@@ -25,7 +25,7 @@ pub fn load_scenario(args: &ScenarioArgs) -> Result<Scenario> {
 /// override cannot make what the file may not say (`--evaluation stage` on the Heavy's
 /// thrusters, a `--duration` that ends before a `[[fault]]`). The error names the flag.
 pub fn revalidated(s: &Scenario, flag: &str) -> Result<()> {
-    scenario::study::revalidate(s).map_err(|(key, why)| anyhow::anyhow!("{flag}: key {key}: {why}"))
+    scenario::revalidate(s).map_err(|(key, why)| anyhow::anyhow!("{flag}: key {key}: {why}"))
 }
 
 /// Apply `--duration`.

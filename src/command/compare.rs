@@ -9,7 +9,7 @@ use auv_shared::summary::RunSummary;
 use auv_shared::AXES;
 use clap::{Args, ValueEnum};
 
-use crate::run_dir_read::{labels, read_summaries};
+use auv_plot::run_dir::{labels, read_summaries};
 
 #[derive(Args, Debug)]
 pub struct CompareArgs {

@@ -1,12 +1,12 @@
 //! `auv doctor`: the host's real-time readiness (each setting, what it means, what
 //! changes it) and a short wake-up probe, the floor under every timing number of the
-//! stack on this machine. The work is in `crate::host`.
+//! stack on this machine. The work is in `auv_bench::host`.
 
 use std::process::ExitCode;
 
 use clap::Args;
 
-use crate::host::{checks, probe};
+use auv_bench::host::{checks, probe};
 
 #[derive(Args, Debug)]
 pub struct DoctorArgs {

@@ -1,5 +1,5 @@
 //! `auv faults`: the standard fault campaign, one short run of the real stack per case
-//! (the cases and the expectations are in `crate::faults::campaign`).
+//! (the cases and the expectations are in `auv_studies::campaign`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,9 +9,9 @@ use auv_shared::runtime::clock::ClockMode;
 use clap::Args;
 
 use crate::cli::ClockArg;
-use crate::faults::campaign::{self, Campaign, Plan};
 use crate::output;
-use crate::study::{outdir, pool};
+use auv_studies::campaign::{self, Campaign, Plan};
+use auv_studies::{outdir, pool};
 
 /// What a campaign writes into `--out` (besides a directory and a log per case).
 pub const FILES: [&str; 2] = ["faults.md", "faults.json"];

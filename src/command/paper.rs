@@ -16,8 +16,9 @@ use auv_shared::trajectory::{Extras, TrajectoryRow, TrajectoryWriter};
 use clap::Args;
 
 use super::compare::{render, Format};
-use crate::plot::{self, PlotRun};
-use crate::{output, sim};
+use crate::output;
+use auv_plot::{self as plot, PlotRun};
+use auv_sim as sim;
 
 /// The reproduction (the paper's unlimited model, stage evaluation).
 pub const EXACT: &str = "paper-exact";

@@ -1,5 +1,5 @@
 //! `auv plot RUN... [--out DIR]`: the figures of one or more runs as PNGs (see
-//! `crate::plot`), several runs overlaid and labelled by scenario.
+//! `auv_plot`), several runs overlaid and labelled by scenario.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::Args;
 
-use crate::plot::{self, Limits, PlotRun};
+use auv_plot::{self as plot, Limits, PlotRun};
 
 #[derive(Args, Debug)]
 pub struct PlotArgs {

@@ -1,5 +1,5 @@
 //! `auv run`: the scenario on the multi-process stack, supervised (the work is in
-//! `crate::supervisor`).
+//! `auv_supervisor`).
 
 use std::process::ExitCode;
 
@@ -8,7 +8,8 @@ use clap::Args;
 
 use super::common::{load_scenario, with_vehicle};
 use crate::cli::{ClockArg, ScenarioArgs, ZenohArgs};
-use crate::{output, supervisor};
+use crate::output;
+use auv_supervisor as supervisor;
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -170,7 +171,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         clock: ClockMode::from(args.clock),
         out: out.path.clone(),
         grace: std::time::Duration::from_secs_f64(args.grace),
-        bridge: (scenario.bridge.enabled && !args.no_bridge).then_some(args.zenoh.clone()),
+        bridge: (scenario.bridge.enabled && !args.no_bridge).then(|| args.zenoh.overrides()),
         overwrite: args.common.overwrite,
         max_no_command,
         restart: args.restart.map(Into::into),

@@ -121,21 +121,6 @@ pub struct ServiceArgs {
     pub rejoin: bool,
 }
 
-/// The bridge's command-line options, for `auv_bridge::options::resolve` (which the
-/// supervisor can call too, to check them before the stack starts).
-pub fn bridge_overrides(z: &ZenohArgs) -> auv_bridge::options::Overrides {
-    auv_bridge::options::Overrides {
-        zenoh_config: z.zenoh_config.clone(),
-        zenoh_listen: z.zenoh_listen.clone(),
-        bridge_rate: z.bridge_rate,
-        signing_key: z.signing_key.clone(),
-        ros2: z.ros2,
-        ros2_domain: z.ros2_domain,
-        ros2_connect: z.ros2_connect.clone(),
-        ros2_config: z.ros2_config.clone(),
-    }
-}
-
 fn start(
     name: ServiceName,
     scenario: &Scenario,
@@ -169,7 +154,7 @@ fn start(
             auv_recorder::service::run(scenario, &dir, &stop, join)
         }
         ServiceName::Bridge => {
-            let opts = auv_bridge::options::resolve(scenario, &bridge_overrides(zenoh))?;
+            let opts = auv_bridge::options::resolve(scenario, &zenoh.overrides())?;
             auv_bridge::service::run(opts, &stop)
         }
     }

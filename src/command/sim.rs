@@ -14,7 +14,8 @@ use auv_recorder::mcap_out::{bag, BagOptions, Encoding, McapRecording, METADATA}
 
 use super::common::load_scenario;
 use crate::cli::ScenarioArgs;
-use crate::{output, sim};
+use crate::output;
+use auv_sim as sim;
 
 /// Exit status of a run whose state diverged.
 pub const EXIT_DIVERGED: u8 = 2;
@@ -171,7 +172,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<ExitCode> {
     dir.write_atomic("summary.json", summary.to_json().as_bytes())?;
     print!("{}", summary.table());
     println!("wrote {}", dir.path().display());
-    if let Some(note) = output::attitude_note(&summary, &sim.scenario) {
+    if let Some(note) = auv_shared::summary::attitude_note(&summary, &sim.scenario) {
         eprintln!("{note}");
     }
     if let Some((_, why)) = &outcome.diverged {

@@ -8,7 +8,7 @@ use clap::Args;
 
 use super::common::{load_scenario, with_vehicle};
 use crate::cli::{ClockArg, ScenarioArgs};
-use crate::supervisor;
+use auv_supervisor as supervisor;
 
 #[derive(Args, Debug)]
 pub struct StartArgs {

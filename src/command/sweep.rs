@@ -1,5 +1,5 @@
 //! `auv sweep`: the scenario over a grid or a random sample of model and disturbance
-//! parameters, the gains fixed (see `crate::study::sweep`); `--shard I/N` runs one slice,
+//! parameters, the gains fixed (see `auv_studies::sweep`); `--shard I/N` runs one slice,
 //! `auv sweep merge` puts the slices together.
 
 use std::path::PathBuf;
@@ -10,14 +10,14 @@ use auv_shared::rundir::RunDir;
 use clap::{Args, Subcommand};
 
 use crate::output;
-use crate::study::interrupt::{Interrupt, EXIT_INTERRUPTED};
-use crate::study::objective::Weights;
-use crate::study::shard::Shard;
-use crate::study::sweep::{merge, Part, Plan, Record, Spec, PART_FORMAT};
-use crate::study::vary::{check_design, Design, Vary};
-use crate::study::{estimate, outdir, pool, report};
 use auv_shared::fmt::num;
 use auv_shared::fs_bounded::read_to_string_bounded;
+use auv_studies::interrupt::{Interrupt, EXIT_INTERRUPTED};
+use auv_studies::objective::Weights;
+use auv_studies::shard::Shard;
+use auv_studies::sweep::{merge, Part, Plan, Record, Spec, PART_FORMAT};
+use auv_studies::vary::{check_design, Design, Vary};
+use auv_studies::{estimate, outdir, pool, report};
 
 /// Everything a sweep (or a merge) may write.
 pub const FILES: [&str; 4] = ["part.json", "runs.csv", "report.md", "report.json"];

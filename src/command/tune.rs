@@ -1,19 +1,18 @@
-//! `auv tune`: search a controller's gains for a scenario (see `crate::study::tune`).
+//! `auv tune`: search a controller's gains for a scenario (see `auv_studies::tune`).
 
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use auv_shared::scenario::study;
 use clap::Args;
 
 use crate::cli::ScenarioArgs;
 use crate::output;
-use crate::study::gains::GainSpace;
-use crate::study::interrupt::{Interrupt, EXIT_INTERRUPTED};
-use crate::study::objective::Weights;
-use crate::study::tune::{start_gains, tune, with_gains, TuneConfig};
-use crate::study::{outdir, pool, tuned};
+use auv_studies::gains::GainSpace;
+use auv_studies::interrupt::{Interrupt, EXIT_INTERRUPTED};
+use auv_studies::objective::Weights;
+use auv_studies::tune::{start_gains, tune, with_gains, TuneConfig};
+use auv_studies::{outdir, pool, tuned};
 
 /// The files `auv tune` writes.
 pub const FILES: [&str; 3] = ["tuned.toml", "history.csv", "comparison.md"];
@@ -56,7 +55,7 @@ pub struct TuneArgs {
 }
 
 pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
-    let (mut scenario, src) = study::load_with_source(&args.common.scenario)?;
+    let (mut scenario, src) = auv_shared::scenario::load_with_source(&args.common.scenario)?;
     if let Some(d) = args.common.duration {
         super::common::with_duration(&mut scenario, d)?;
     }
@@ -74,9 +73,9 @@ pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
         auv_shared::fmt::num(args.sigma)
     );
     if let Some(n) = args.robust {
-        crate::study::robust::check_samples(n).map_err(anyhow::Error::msg)?;
+        auv_studies::robust::check_samples(n).map_err(anyhow::Error::msg)?;
     }
-    crate::study::robust::check_quantile(args.robust_quantile).map_err(anyhow::Error::msg)?;
+    auv_studies::robust::check_quantile(args.robust_quantile).map_err(anyhow::Error::msg)?;
     let space = GainSpace::new(kind, args.per_axis, &scenario.study.tune.bounds)
         .map_err(|e| anyhow::anyhow!("scenario {}: key {e}", src.file))?;
     let start = start_gains(&scenario, kind)?;
@@ -95,10 +94,10 @@ pub fn run(args: TuneArgs) -> anyhow::Result<ExitCode> {
         seed: args.seed,
         population: args.population,
         sigma: args.sigma,
-        robust: crate::study::robust::Robust {
+        robust: auv_studies::robust::Robust {
             samples: args
                 .robust
-                .map_or_else(Vec::new, |n| crate::study::robust::factors(n, args.seed)),
+                .map_or_else(Vec::new, |n| auv_studies::robust::factors(n, args.seed)),
             quantile: args.robust_quantile,
         },
     };

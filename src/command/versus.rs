@@ -1,6 +1,6 @@
 //! `auv versus --ardusub PATH`: the head-to-head on ArduSub's own SITL. The scenario
 //! (`depth-hold` by default) flown three times at once, each on a cold-booted SITL of its
-//! own: by `auv`, by ArduSub's GUIDED and by its ALT_HOLD (see `crate::versus`); the
+//! own: by `auv`, by ArduSub's GUIDED and by its ALT_HOLD (see `auv_studies::versus`); the
 //! table (`head-to-head.md`, `.csv`), the figure (`depth.png`) and each flight's samples
 //! (`flights/*.csv`) into `--out`.
 
@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use crate::versus::{self, figure, table, Plan};
+use auv_studies::versus::{self, figure, table, Plan};
 
 #[derive(Args, Debug)]
 pub struct VersusArgs {

@@ -8,6 +8,7 @@
 
 pub mod assemble;
 pub mod mcap_out;
+pub mod recover;
 pub mod resume;
 pub mod service;
 pub mod ticker;

@@ -1,18 +1,11 @@
 //! The assembled model: `M nu_dot + C(nu) nu + D(nu) nu + g(eta) = tau + d` (eq. 5).
 
-use crate::model::kinematics::rotation;
+use crate::model::kinematics::{rotation, Singularity};
 use crate::model::{
     added_mass, coriolis, damping, jacobian, mass_matrix, restoring, rigid_body_mass, CurrentAt,
     VehicleParams,
 };
 use crate::types::{Matrix6, State, Vector3, Vector6};
-
-/// The Euler-angle singularity: `T(phi, theta)` does not exist at theta = +-pi/2.
-#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
-#[error("attitude singularity: theta = {theta} rad is at +-pi/2, where T(phi, theta) (eq. 4) does not exist")]
-pub struct Singularity {
-    pub theta: f64,
-}
 
 /// The vehicle model with its constant mass matrix and inverse computed once.
 #[derive(Clone, Debug)]

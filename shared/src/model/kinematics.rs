@@ -1,8 +1,14 @@
 //! Kinematics: `eta_dot = J(eta) nu` (eq. 1, 2), with Fossen's zyx Euler angles.
 
 use crate::model::coriolis::skew;
-use crate::model::dynamics::Singularity;
 use crate::types::{Matrix3, Matrix6, Vector6};
+
+/// The Euler-angle singularity: `T(phi, theta)` does not exist at theta = +-pi/2.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("attitude singularity: theta = {theta} rad is at +-pi/2, where T(phi, theta) (eq. 4) does not exist")]
+pub struct Singularity {
+    pub theta: f64,
+}
 
 /// `|cos(theta)|` below this is treated as the Euler singularity theta = +-pi/2.
 pub const GIMBAL_EPS: f64 = 1e-6;

@@ -157,3 +157,17 @@ fn line_of_key(src: &str, key: &str) -> usize {
     }
     span.map(|s| line_of(src, s.start)).unwrap_or(1)
 }
+
+/// [`load`], keeping the text: the tuned scenario is that text with the gains replaced,
+/// comments and all.
+pub fn load_with_source(name_or_path: &str) -> Result<(Scenario, Source), ScenarioError> {
+    let src = source(name_or_path)?;
+    let scenario = parse(&src.text, &src.file, &src.stem)?;
+    Ok((scenario, src))
+}
+
+/// The loader's checks on a scenario changed in memory (a varied mass of 0 or a gain of -1
+/// is refused exactly as it would be in a file, and never simulated): `Err((key, why))`.
+pub fn revalidate(s: &Scenario) -> Result<(), (String, String)> {
+    validate(s)
+}

@@ -12,6 +12,6 @@ mod validate;
 
 pub use environment::{CurrentSection, SensorsSection};
 pub use error::ScenarioError;
-pub use load::{builtin_names, load, parse};
+pub use load::{builtin_names, load, load_with_source, parse, revalidate, Source};
 pub use schema::*;
 pub use validate::{check_duration, MAX_DURATION_S};

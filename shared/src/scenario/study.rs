@@ -1,17 +1,10 @@
-//! `[study]`: the keys `auv tune` and `auv sweep` may read from a scenario file, and the
-//! two things those commands need of the loader: the scenario's source text (the tuned
-//! scenario is that text with the gains replaced, comments and all) and the loader's own
-//! validation of a scenario changed in memory (a varied mass of 0 or a gain of -1 is
-//! refused exactly as it would be in a file, and never simulated).
+//! `[study]`: the keys `auv tune` and `auv sweep` may read from a scenario file. What those
+//! commands need of the loader (the source text, the loader's checks on a scenario changed
+//! in memory) is the loader's: `load::load_with_source`, `load::revalidate`.
 
 use std::collections::BTreeMap;
 
 use serde::Deserialize;
-
-use super::error::ScenarioError;
-use super::load;
-pub use super::load::Source;
-use super::schema::Scenario;
 
 /// `[study]`, optional; the command line takes precedence over it.
 #[derive(Clone, Debug, PartialEq, Default, Deserialize)]
@@ -41,21 +34,9 @@ pub struct SweepSection {
     pub seed: Option<u64>,
 }
 
-/// [`load::load`], keeping the text.
-pub fn load_with_source(name_or_path: &str) -> Result<(Scenario, Source), ScenarioError> {
-    let src = load::source(name_or_path)?;
-    let scenario = load::parse(&src.text, &src.file, &src.stem)?;
-    Ok((scenario, src))
-}
-
-/// The loader's checks on a scenario changed in memory: `Err((key, why))`.
-pub fn revalidate(s: &Scenario) -> Result<(), (String, String)> {
-    super::validate::validate(s)
-}
-
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use super::super::load::{self, load_with_source, revalidate};
 
     #[test]
     fn every_builtin_has_its_source_and_parses_to_what_load_gives() {

@@ -7,7 +7,6 @@
 //! message only. The result has the profile of the last part (a bag stays a bag).
 
 use std::collections::HashMap;
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
@@ -51,7 +50,8 @@ pub fn merge(parts: &[PathBuf], out: &Path, max_bytes: u64) -> Result<Merged> {
     let profile = super::profile_of(bytes.last().expect("a part")).unwrap_or_default();
     let tmp = out.with_extension("mcap.merging");
     let merged = (|| -> Result<Merged> {
-        let file = File::create(&tmp).with_context(|| format!("{}", tmp.display()))?;
+        let file = auv_shared::rundir::create_no_follow(&tmp)
+            .with_context(|| format!("{}", tmp.display()))?;
         let mut w = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .profile(profile)
