@@ -207,7 +207,7 @@ fn in_lockstep_in_service_faults_match_the_simulator() {
 fn in_realtime_each_service_survives_a_sigkill() {
     let _serial = serial();
     // The controller at 9 s of 12 s: after the paper's transient, so that its
-    // re-convergence to the fault-free run can be shown (see studies/src/campaign.rs).
+    // re-convergence to the fault-free run can be shown (see studies/src/campaign/mod.rs).
     for (service, at, seconds) in [
         ("plant", "1.5s", "3"),
         ("controller", "9s", "12"),

@@ -1,5 +1,5 @@
 //! `auv faults --clock lockstep`: the standard campaign, 20 real-stack runs, each judged
-//! against the documented expectations (studies/src/campaign.rs). In lockstep every kill
+//! against the documented expectations (studies/src/campaign/mod.rs). In lockstep every kill
 //! and stop must leave no trace. (The realtime campaign takes about 6 min: its table is in
 //! the README, measured on an idle machine.)
 

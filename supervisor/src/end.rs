@@ -191,7 +191,7 @@ pub(crate) fn report(
     }
     print!("{}", sum.table());
     if let Some(r) = &faults {
-        print!("{}", crate::faults::report::table(r));
+        print!("{}", crate::faults::table::table(r));
     }
     let cpu: f64 = kids.iter().map(|k| k.total_cpu_s()).sum();
     if sum.wall_s > 0.0 {

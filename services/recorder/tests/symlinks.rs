@@ -40,7 +40,10 @@ fn untouched(victim: &Path, link: &Path) {
     // Its own temporary name may be cleaned away (the link removed, not followed); if it
     // is still there, it is still the link.
     if let Ok(m) = std::fs::symlink_metadata(link) {
-        assert!(m.file_type().is_symlink(), "the link was replaced by a file");
+        assert!(
+            m.file_type().is_symlink(),
+            "the link was replaced by a file"
+        );
     }
 }
 

@@ -4,6 +4,7 @@
 //! (`auv_studies::campaign`).
 
 pub mod report;
+pub mod table;
 
 use std::collections::BTreeMap;
 
