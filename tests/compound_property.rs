@@ -105,7 +105,7 @@ fn set(rng: &mut Rng, seconds: f64, lockstep: bool) -> Vec<F> {
         });
         // Lockstep hides a restart of the disturbance under its own `stuck` only if the
         // new process knew the stuck value, which no one hands it (the controller gets
-        // its last command back): not promised, not drawn.
+        // its last command published without a fault back): not promised, not drawn.
         let unpromised = lockstep
             && f.key.0 == "disturbance"
             && out

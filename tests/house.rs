@@ -3,7 +3,8 @@
 //!
 //! - Crates: every workspace crate has a layer ([`LAYERS`], the README's layout table and
 //!   `docs/src/architecture.md` in order); a crate depends only on crates of a lower layer
-//!   (`cargo metadata`), so imports run down and never back up.
+//!   (`cargo metadata`), so imports run down and never back up; only the binary uses
+//!   `auv-plot` (a figure's change rebuilds nothing else).
 //! - Files: inside one folder, the files' `use crate::...` / `use super::...` lines make no
 //!   circle: a file's imports say what it builds on.
 //! - `src/` is the command line alone: `main.rs`, `lib.rs`, `cli.rs`, `output.rs` and
@@ -57,6 +58,7 @@ fn every_crate_uses_only_crates_below_it() {
     let layer: BTreeMap<&str, u32> = LAYERS.iter().copied().collect();
     let mut seen = BTreeSet::new();
     let mut wrong = Vec::new();
+    let mut uses_plot = Vec::new();
     for p in meta["packages"].as_array().unwrap() {
         let name = p["name"].as_str().unwrap();
         let Some(&mine) = layer.get(name) else {
@@ -68,6 +70,9 @@ fn every_crate_uses_only_crates_below_it() {
                 continue; // dev- and build-dependencies: tests may reach anything
             }
             let dep = d["name"].as_str().unwrap();
+            if dep == "auv-plot" {
+                uses_plot.push(name.to_string());
+            }
             if let Some(&theirs) = layer.get(dep) {
                 if theirs >= mine {
                     wrong.push(format!("{name} (layer {mine}) uses {dep} (layer {theirs})"));

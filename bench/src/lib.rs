@@ -6,8 +6,7 @@
 //! its scheduling measured right before it (the floor moves minute to minute).
 //!
 //! The crate: `auv bench` and `auv doctor`'s host checks and probe ([`host`]). It may use
-//! the simulator, the supervisor's exit statuses, the plots' run-directory reader and
-//! `shared`; it measures, and never changes the host (a setting it needs is said).
+//! the simulator, the supervisor's exit statuses and `shared`; it measures, and never changes the host (a setting it needs is said).
 
 pub mod cyclictest;
 pub mod floor;

@@ -12,7 +12,7 @@ use auv_shared::summary::RunSummary;
 use serde::Serialize;
 
 use super::plan::StackVariant;
-use auv_plot::run_dir::read_summary;
+use auv_shared::summary::read_summary;
 
 /// The built-in `paper` scenario, the base of the FIFO variant's scenario file.
 const PAPER: &str = include_str!("../../deploy/scenarios/paper.toml");

@@ -15,6 +15,7 @@ pub mod run;
 pub mod run_dir;
 pub mod style;
 pub mod timing;
+pub mod versus;
 
 use std::path::{Path, PathBuf};
 

@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use auv_studies::versus::{self, figure, table, Plan};
+use auv_studies::versus::{self, table, Plan};
 
 #[derive(Args, Debug)]
 pub struct VersusArgs {
@@ -94,7 +94,23 @@ pub fn run(args: VersusArgs) -> Result<ExitCode> {
     write(&args.out.join("head-to-head.md"), &text)?;
     write(&args.out.join("head-to-head.csv"), &table::csv(&measures))?;
     let png = args.out.join("depth.png");
-    figure::draw(&flights, plan.scenario.duration_s, &png)?;
+    let flown: Vec<auv_plot::versus::Flown> = flights
+        .iter()
+        .map(|f| auv_plot::versus::Flown {
+            who: f.who.clone(),
+            holds_xy: f.holds_xy,
+            samples: f
+                .samples
+                .iter()
+                .map(|s| auv_plot::versus::Sample {
+                    t: s.t,
+                    eta: s.eta,
+                    eta_ref: s.eta_ref,
+                })
+                .collect(),
+        })
+        .collect();
+    auv_plot::versus::draw(&flown, plan.scenario.duration_s, &png)?;
     print!("{md}");
     for p in ["head-to-head.md", "head-to-head.csv", "depth.png"] {
         println!("wrote {}", args.out.join(p).display());

@@ -4,8 +4,8 @@
 //! Also the studies of many processes: the fault campaign (`auv faults`, [`campaign`]) and
 //! the head-to-head with ArduSub's own controllers (`auv versus`, [`versus`]).
 //!
-//! The crate may use the simulator, the supervisor's fault report, the plots and
-//! `shared`; it never opens the bus itself (a study of the stack runs `auv run`).
+//! The crate may use the simulator, the supervisor's fault report and `shared` (its
+//! figures are drawn by the command, with `auv-plot`: a plot's change rebuilds no study); it never opens the bus itself (a study of the stack runs `auv run`).
 
 pub mod campaign;
 pub mod demand;

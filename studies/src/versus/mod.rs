@@ -8,9 +8,8 @@
 //! - by ArduSub's ALT_HOLD, given the same depth ([`gcs`]).
 //!
 //! Each is judged by ArduSub's own estimate against the same reference ([`table`]), and
-//! drawn in one figure ([`figure`]).
+//! drawn in one figure (by `auv_plot::versus`, from the flights as plain samples).
 
-pub mod figure;
 pub mod gcs;
 pub mod sitl;
 pub mod table;

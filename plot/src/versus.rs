@@ -1,19 +1,32 @@
-//! The head-to-head's figure: depth against the reference and |e_z| (log) down the left,
-//! the horizontal errors down the right (the modes that hold x and y), all three flights
-//! overlaid.
+//! `auv versus`'s figure: depth against the reference and |e_z| (log) down the left, the
+//! horizontal errors down the right (the modes that hold x and y), every flight overlaid.
+//! The flights come as plain samples ([`Flown`]): the study that flew them is not ours to
+//! know.
 
 use std::path::Path;
 
 use anyhow::Result;
 
-use auv_plot::grid::{self, LegendEntry, Panel, Series};
-use auv_plot::style::{run_colour, REFERENCE};
+use crate::grid::{self, LegendEntry, Panel, Series};
+use crate::style::{run_colour, REFERENCE};
 
-use super::Flight;
+/// One flight: who flew it, whether it holds x and y, and its samples `(t, eta, eta_ref)`.
+pub struct Flown {
+    pub who: String,
+    pub holds_xy: bool,
+    pub samples: Vec<Sample>,
+}
 
-pub fn draw(flights: &[Flight], duration_s: f64, path: &Path) -> Result<()> {
+/// One sample of a flight: run time (s), the pose and its reference.
+pub struct Sample {
+    pub t: f64,
+    pub eta: [f64; 6],
+    pub eta_ref: [f64; 6],
+}
+
+pub fn draw(flights: &[Flown], duration_s: f64, path: &Path) -> Result<()> {
     let t = (0.0, duration_s);
-    let each = |f: &dyn Fn(&super::Sample) -> f64, only_xy: bool| -> Vec<Series> {
+    let each = |f: &dyn Fn(&Sample) -> f64, only_xy: bool| -> Vec<Series> {
         flights
             .iter()
             .enumerate()
