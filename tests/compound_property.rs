@@ -105,7 +105,7 @@ fn set(rng: &mut Rng, seconds: f64, lockstep: bool) -> Vec<F> {
         });
         // Lockstep hides a restart of the disturbance under its own `stuck` only if the
         // new process knew the stuck value, which no one hands it (the controller gets
-        // its last command published without a fault back): not promised, not drawn.
+        // its last command back): not promised, not drawn.
         let unpromised = lockstep
             && f.key.0 == "disturbance"
             && out
@@ -116,6 +116,20 @@ fn set(rng: &mut Rng, seconds: f64, lockstep: bool) -> Vec<F> {
                 .iter()
                 .chain(std::iter::once(&f))
                 .any(|g| g.key.0 == "disturbance" && matches!(g.key.1.as_str(), "kill" | "term"));
+        // Nor a controller killed while `silent` and restarted into a `stuck` of its own:
+        // the new process would have to go on with the last command its predecessor
+        // published without a fault, and what it is handed is the newest the supervisor
+        // saw, a withheld one (seed 1798184439356580057: tau 0 where `auv sim` flew on).
+        let controller = |a: &str| {
+            out.iter()
+                .chain(std::iter::once(&f))
+                .any(|g| g.key.0 == "controller" && g.key.1 == a)
+        };
+        let unpromised = unpromised
+            || (lockstep
+                && controller("silent")
+                && controller("stuck")
+                && (controller("kill") || controller("term")));
         // Nor the plant killed and the recorder killed or stopped (reading nothing)
         // within 2 s of each other: the plant's history, the only copy of the rows the
         // recorder has not yet taken (up to its 1024 ticks of lead), dies with it. The

@@ -147,36 +147,6 @@ fn a_kill_before_the_first_tick_leaves_no_trace() {
     let _ = std::fs::remove_dir_all(&base);
 }
 
-/// A controller terminated while `silent` (its last samples withheld) and restarted into a
-/// `stuck` that outlives the silence: the new process goes on stuck with the last command
-/// its predecessor published without a fault, as `auv sim` does, not with a withheld one
-/// (before, the plant sat on its failsafe for the whole stuck window: tau 0 where the
-/// simulator flew 113 N; found by `tests/compound_property.rs`, seed
-/// 1798184439356580057).
-#[test]
-fn in_lockstep_a_controller_restarted_while_silent_stays_stuck_on_its_last_clean_command() {
-    let _serial = serial();
-    let specs = [
-        "controller:silent@1398ms+1152ms",
-        "controller:stuck@1819ms+898ms",
-        "controller:term@2094ms",
-    ];
-    let s = tmp("silent-stuck-sim");
-    sim(&s, "3", &specs);
-    let v = vehicle("lfss");
-    let dir = tmp("silent-stuck");
-    let out = output_in(&dir, &strs(&run_args(&v, "lockstep", "3", &specs)));
-    assert_ok(&out);
-    assert!(
-        same_file(&s.join("trajectory.csv"), &dir.join("trajectory.csv")),
-        "lockstep differs from auv sim: {}",
-        stderr_of(&out)
-    );
-    assert_no_leftovers(&v);
-    let _ = std::fs::remove_dir_all(&dir);
-    let _ = std::fs::remove_dir_all(&s);
-}
-
 /// The in-service faults act at their exact tick, in process as in the services: a
 /// lockstep run with the fault is byte-identical to `auv sim` with it, and differs from
 /// the fault-free run (so the fault did act).

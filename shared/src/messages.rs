@@ -8,7 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bump on any change of a message below.
-pub const LAYOUT_VERSION: u32 = 8;
+pub const LAYOUT_VERSION: u32 = 7;
 
 /// Status bits of [`PlantState::status`].
 pub mod plant_status {
@@ -65,7 +65,7 @@ pub mod command_status {
 /// applied over the step `[t_k-1, t_k)` that led here.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::PlantState::v8")]
+#[type_name("auv::PlantState::v7")]
 pub struct PlantState {
     pub tick: u64,
     pub status: u32,
@@ -101,7 +101,7 @@ pub struct PlantState {
 /// the process died (eq. 26; see the controller's `resume`).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Command::v8")]
+#[type_name("auv::Command::v7")]
 pub struct Command {
     pub tick: u64,
     pub status: u32,
@@ -145,7 +145,7 @@ pub const LAW_STATE_LEN: usize = 100;
 /// `d_k`, computed by the disturbance injector from `x_k`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Disturbance::v8")]
+#[type_name("auv::Disturbance::v7")]
 pub struct DisturbanceWrench {
     pub tick: u64,
     pub status: u32,
@@ -156,7 +156,7 @@ pub struct DisturbanceWrench {
 /// What the controller saw and computed at tick `k` (names of the paper).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Telemetry::v8")]
+#[type_name("auv::Telemetry::v7")]
 pub struct Telemetry {
     pub tick: u64,
     pub status: u32,
@@ -250,7 +250,7 @@ pub mod heartbeat_status {
 /// Health from the loop itself, published from the tick (PX4's lesson).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Heartbeat::v8")]
+#[type_name("auv::Heartbeat::v7")]
 pub struct Heartbeat {
     /// [`ServiceKind`] as u32.
     pub service: u32,
@@ -294,7 +294,7 @@ pub mod clock_mode {
 /// From the supervisor: when tick 0 is (CLOCK_MONOTONIC, ns), how many ticks, which clock.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::RunControl::v8")]
+#[type_name("auv::RunControl::v7")]
 pub struct RunControl {
     pub epoch_ns: u64,
     pub ticks: u64,
@@ -305,7 +305,7 @@ pub struct RunControl {
 /// From the recorder, in lockstep: every tick up to `tick` is recorded (flow control).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Progress::v8")]
+#[type_name("auv::Progress::v7")]
 pub struct Progress {
     pub tick: u64,
 }
@@ -314,7 +314,7 @@ pub struct Progress {
 /// state of the plant and the last command of the controller that the supervisor saw).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::Resume::v8")]
+#[type_name("auv::Resume::v7")]
 pub struct Resume {
     /// [`ServiceKind`] as u32: who this is for.
     pub service: u32,
@@ -325,17 +325,12 @@ pub struct Resume {
     pub _reserved: u32,
     pub state: PlantState,
     pub command: Command,
-    /// The controller's last command published without a fault (neither withheld nor
-    /// poisoned): what a `stuck` fault that outlives its process goes on with. Not
-    /// `command` when the process died while `silent` (its last samples withheld).
-    pub stuck: Command,
 }
 
 /// Bits of [`Resume::valid`].
 pub mod resume_valid {
     pub const STATE: u32 = 1 << 0;
     pub const COMMAND: u32 = 1 << 1;
-    pub const STUCK: u32 = 1 << 2;
 }
 
 /// The streams a vehicle run asks of ArduSub, in the order of [`VehicleStatus::rate_hz`].
@@ -390,7 +385,7 @@ pub mod depth_source {
 /// vehicle run, every [`VEHICLE_STATUS_EVERY`] ticks. Atomics read in the tick, no lock.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("auv::VehicleStatus::v8")]
+#[type_name("auv::VehicleStatus::v7")]
 pub struct VehicleStatus {
     pub tick: u64,
     /// The age of ArduSub's last heartbeat (us; `u64::MAX`: never heard).

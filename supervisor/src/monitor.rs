@@ -5,8 +5,7 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use auv_shared::messages::{
-    command_status, heartbeat_status, phase, plant_status, Command, Heartbeat, PlantState,
-    ServiceKind, Telemetry,
+    heartbeat_status, phase, plant_status, Command, Heartbeat, PlantState, ServiceKind, Telemetry,
 };
 use auv_shared::runtime::bus::Sub;
 use auv_shared::runtime::clock::now_ns;
@@ -22,9 +21,6 @@ pub struct Monitor {
     command: Option<Sub<Command>>,
     /// The newest command of the controller (what a warm restart resumes from).
     pub last_command: Option<Command>,
-    /// Its newest command published without a fault (what a `stuck` fault republishes,
-    /// when the newest was withheld by `silent` or poisoned by `nan`).
-    pub last_clean_command: Option<Command>,
     last: [Option<(Heartbeat, Instant)>; 5],
     /// The pid of our own child of each kind: heartbeats from any other process are not
     /// ours (none can exist while the instance locks hold, but a heartbeat is not proof).
@@ -53,7 +49,6 @@ impl Monitor {
             last_state: None,
             command: None,
             last_command: None,
-            last_clean_command: None,
             last: [None; 5],
             pids: [None; 5],
             foreign: 0,
@@ -138,12 +133,7 @@ impl Monitor {
         }
         if let Some(c) = &self.command {
             while let Ok(Some(s)) = c.receive() {
-                let cmd = *s.payload();
-                let faulted = command_status::WITHHELD | command_status::FAULT;
-                if cmd.status & faulted == 0 && cmd.tau.iter().all(|t| t.is_finite()) {
-                    self.last_clean_command = Some(cmd);
-                }
-                self.last_command = Some(cmd);
+                self.last_command = Some(*s.payload());
             }
         }
     }

@@ -261,10 +261,8 @@ impl Running<'_> {
             self.mon.restarted(kind, new.pid as u32);
             self.mon.drain();
             let (state, command) = (self.mon.last_state, self.mon.last_command);
-            let stuck = self.mon.last_clean_command;
             let valid = state.map_or(0, |_| resume_valid::STATE)
-                | command.map_or(0, |_| resume_valid::COMMAND)
-                | stuck.map_or(0, |_| resume_valid::STUCK);
+                | command.map_or(0, |_| resume_valid::COMMAND);
             publish(
                 self.resume,
                 Resume {
@@ -274,7 +272,6 @@ impl Running<'_> {
                     _reserved: 0,
                     state: state.unwrap_or_default(),
                     command: command.unwrap_or_default(),
-                    stuck: stuck.unwrap_or_default(),
                 },
             );
         }

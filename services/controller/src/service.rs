@@ -66,15 +66,10 @@ pub fn run(
         {
             controller.resume(&output_of(&resume.command));
             last_tick = Some(resume.command.tick);
-            // The command again, as its predecessor published it: a plant restarted with
-            // us may not have had it, and waits for it. One that had it ignores it.
+            // The command again, as its predecessor published it (the last value a
+            // `stuck` fault that outlives its process goes on with): a plant restarted
+            // with us may not have had it, and waits for it. One that had it ignores it.
             cmd_out.publish(resume.command, &mut core.stats);
-        }
-        // What a `stuck` fault that outlives its process republishes: the predecessor's
-        // last command published without a fault, not a sample `silent` withheld (as the
-        // in-process simulator keeps it).
-        if resume.valid & resume_valid::STUCK != 0 {
-            cmd_out.seed_last(resume.stuck);
         }
         // The plant connects to us and hands us its state at once.
         cmd_out.nudge();
