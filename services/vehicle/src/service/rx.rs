@@ -150,6 +150,9 @@ fn accept(frame: &Frame, shared: &Shared, words: &mut [u64; STATE_WORDS]) -> boo
             shared.battery_pct.store(pct, Ordering::Release);
             return true;
         }
+        // Motors 1-8 are port 0's; another bank (`port` 1: outputs 9-16 of a vehicle with
+        // more) is not them, and must not be read back as them.
+        MavMessage::SERVO_OUTPUT_RAW(s) if s.port != 0 => return true,
         MavMessage::SERVO_OUTPUT_RAW(s) => {
             words[W::SERVO_NS] = now;
             let p = [
@@ -294,5 +297,34 @@ mod tests {
         );
         assert_eq!(f64::from_bits(w[W::ATT]), f64::from(0.1f32));
         assert_eq!(shared.state_refused.load(Ordering::Acquire), 3);
+    }
+
+    /// Only port 0's pulses are motors 1-8: a second bank (outputs 9-16) is never taken for
+    /// them (it would read back as someone else flying the vehicle).
+    #[test]
+    fn a_second_bank_of_servo_outputs_is_not_the_motors() {
+        use mavlink::dialects::ardupilotmega::SERVO_OUTPUT_RAW_DATA;
+        let shared = Shared::default();
+        let mut words = [0u64; STATE_WORDS];
+        accept(
+            &frame(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                mavtype: MavType::MAV_TYPE_SUBMARINE,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                ..Default::default()
+            })),
+            &shared,
+            &mut words,
+        );
+        let servo = |port: u8, p: u16| {
+            frame(MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+                port,
+                servo1_raw: p,
+                ..Default::default()
+            }))
+        };
+        accept(&servo(0, 1600), &shared, &mut words);
+        accept(&servo(1, 1100), &shared, &mut words);
+        let (_, w) = shared.state.read().unwrap();
+        assert_eq!(w[W::SERVO], 1600);
     }
 }
