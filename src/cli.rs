@@ -33,6 +33,9 @@ pub enum Command {
     /// An ArduSub-compatible simulated BlueROV2 Heavy behind a MAVLink endpoint, for
     /// `auv run --vehicle-link` without a vehicle.
     Sitl(crate::command::sitl::SitlArgs),
+    /// Check a vehicle's ArduSub parameters and state against what a flight by auv
+    /// needs, before arming it: a table, exit 0 or 5 (a failure).
+    Preflight(crate::command::preflight::PreflightArgs),
     /// Start a run of services that were started one by one (systemd): wait until all four
     /// are ready, then fix the epoch.
     Start(StartArgs),

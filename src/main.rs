@@ -41,6 +41,7 @@ fn main() -> ExitCode {
         Command::Run(args) => command::run::run(args),
         Command::Service(args) => command::service::run(args),
         Command::Sitl(args) => command::sitl::run(args),
+        Command::Preflight(args) => command::preflight::run(args),
         Command::Monitor(args) => command::monitor::run(args),
         Command::Dashboard(args) => command::dashboard::run(args),
         Command::Start(args) => command::start::run(args),

@@ -660,3 +660,101 @@ fn a_second_ground_stations_thrust_is_seen_in_ardusubs_motor_outputs() {
         "ArduSub is still armed 1 s after the run"
     );
 }
+
+/// `deploy/ardusub/auv.parm`'s parameter lines.
+fn shipped_parameters() -> Vec<String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/ardusub/auv.parm");
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(String::from)
+        .collect()
+}
+
+/// `auv preflight --json` through a recording relay: exit status, the report, and what
+/// went to ArduSub.
+fn preflight(sub: &ArduSub) -> (Option<i32>, serde_json::Value, Vec<(Way, ardusub::Seen)>) {
+    let proxy = Proxy::start(sub);
+    let out = auv()
+        .args(["preflight", "--vehicle-link", &proxy.link(), "--json"])
+        .output()
+        .unwrap();
+    eprintln!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        stderr_of(&out)
+    );
+    let report = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (out.status.code(), report, proxy.frames())
+}
+
+fn verdict<'a>(report: &'a serde_json::Value, name: &str) -> &'a str {
+    report["checks"]
+        .as_array()
+        .and_then(|c| c.iter().find(|c| c["name"] == name))
+        .and_then(|c| c["verdict"].as_str())
+        .unwrap_or_else(|| panic!("no check {name}: {report}"))
+}
+
+/// The preflight against ArduSub itself. On its defaults it reads every parameter and
+/// the firmware, and names the override time, the pilot timeout and the stream rates as
+/// warnings, each with its fix; on `deploy/ardusub/auv.parm` it passes, and a flight on
+/// those parameters completes (their short failsafe times never trip while we fly). The
+/// wire says the preflight changed nothing: no PARAM_SET, no command but REQUEST_MESSAGE.
+#[test]
+fn the_preflight_names_ardusubs_defaults_and_passes_the_shipped_parameters() {
+    let Some(bin) = ardusub::binary() else { return };
+    let shipped = shipped_parameters();
+    let defaults = ArduSub::start(&bin, "pf-defaults", 36, &[]);
+    let good = ArduSub::start(&bin, "pf-good", 37, &strs(&shipped));
+    let (wd, wg) = (Witness::start(&defaults), Witness::start(&good));
+    wd.wait_ready(true, Duration::from_secs(60));
+    wg.wait_ready(true, Duration::from_secs(60));
+    let _g = serial();
+
+    let (code, report, frames) = preflight(&defaults);
+    assert_eq!(code, Some(0), "{report}");
+    assert_eq!(report["outcome"], "warnings", "{report}");
+    for name in [
+        "RC_OVERRIDE_TIME",
+        "FS_PILOT_TIMEOUT",
+        "MAV1_EXTRA1",
+        "MAV1_POSITION",
+    ] {
+        assert_eq!(verdict(&report, name), "warn", "{name}");
+    }
+    for c in report["checks"].as_array().unwrap() {
+        if c["verdict"] != "pass" {
+            assert!(c["fix"].as_str().unwrap().contains("param set"), "{c}");
+        }
+    }
+    assert!(
+        report["checks"][0]["value"]
+            .as_str()
+            .is_some_and(|v| v.starts_with("ArduSub 4.7.0")),
+        "{report}"
+    );
+    assert!(report["answers"]["param_count"].as_u64() > Some(1000));
+    assert_eq!(report["answers"]["params_missing"], 0);
+    let changed: Vec<_> = frames
+        .iter()
+        .filter(|(w, s)| {
+            *w == Way::ToVehicle
+                && match &s.message {
+                    MavMessage::COMMAND_LONG(c) => c.command != MavCmd::MAV_CMD_REQUEST_MESSAGE,
+                    MavMessage::RC_CHANNELS_OVERRIDE(_) | MavMessage::PARAM_SET(_) => true,
+                    _ => false,
+                }
+        })
+        .collect();
+    assert!(changed.is_empty(), "the preflight sent {changed:?}");
+
+    let (code, report, _) = preflight(&good);
+    assert_eq!(code, Some(0), "{report}");
+    assert_eq!(report["outcome"], "passed", "{report}");
+    let (_proxy, dir, out) = fly(&good, "ardu-pf-good", "8", &["--ramp", "3"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr_of(&out));
+    assert_eq!(summary(&dir)["preflight"]["outcome"], "passed");
+}

@@ -191,6 +191,8 @@ fn a_pymavlink_ardusub_sees_the_vehicle_service_arm_command_and_yield_to_a_mode_
         cmds.contains(&serde_json::json!(511)),
         "no message intervals: {cmds:?}"
     );
+    // The preflight read its parameters (the whole list, once) before anything was armed.
+    assert_eq!(r["param_lists"], 1, "{r}");
     assert!(r["overrides_before"].as_u64().unwrap() > 400);
     assert_eq!(r["switched"], true);
     // In ALT_HOLD (a pilot's choice): not one more override, and the run says so.

@@ -4,126 +4,11 @@
 
 mod common;
 
-use std::path::PathBuf;
 use std::process::{Child, Stdio};
 use std::time::Duration;
 
+use common::sitl::{Event, Sitl};
 use common::*;
-
-struct Sitl {
-    child: Child,
-    port: u16,
-    events: PathBuf,
-    log: PathBuf,
-    /// The sitl sends to the service's `udpin` port (as ArduSub and MAVProxy do with
-    /// `udpout`), instead of listening.
-    sends: bool,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct Event {
-    t_ns: u64,
-    /// The eight motor pulses the sitl applied from then on.
-    pwm: [u16; 8],
-    neutral: bool,
-    armed: bool,
-    failsafe: bool,
-}
-
-impl Sitl {
-    fn start(name: &str, extra: &[&str]) -> Sitl {
-        Self::start_with(name, extra, false)
-    }
-
-    fn start_with(name: &str, extra: &[&str], sends: bool) -> Sitl {
-        let port = free_udp_port();
-        let events = tmp(&format!("{name}-events.jsonl"));
-        let log = tmp(&format!("{name}-sitl.log"));
-        let link = if sends {
-            format!("udpout:127.0.0.1:{port}")
-        } else {
-            format!("udpin:127.0.0.1:{port}")
-        };
-        let child = auv()
-            .args([
-                "sitl",
-                "--scenario",
-                "heavy-current",
-                "--link",
-                &link,
-                "--events",
-            ])
-            .arg(&events)
-            .args(extra)
-            // ArduSub's EKF takes its position 10-20 s after boot (the sitl's default
-            // 10 s); here it is ready at once unless a test says otherwise.
-            .args(if extra.contains(&"--ekf-delay") {
-                &[][..]
-            } else {
-                &["--ekf-delay", "0"][..]
-            })
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&log).unwrap())
-            .spawn()
-            .unwrap();
-        // Listening once its first event (neutral, disarmed) is written.
-        wait_for_lines(&events, 1, Duration::from_secs(10));
-        Sitl {
-            child,
-            port,
-            events,
-            log,
-            sends,
-        }
-    }
-
-    fn link(&self) -> String {
-        if self.sends {
-            format!("udpin:127.0.0.1:{}", self.port)
-        } else {
-            format!("udpout:127.0.0.1:{}", self.port)
-        }
-    }
-
-    /// Its motors have run: an event armed and off neutral.
-    fn flown(&self) -> bool {
-        std::fs::read_to_string(&self.events).is_ok_and(|t| {
-            t.lines().any(|l| {
-                let v = json(l);
-                v["armed"] == true
-                    && v["pwm"]
-                        .as_array()
-                        .is_some_and(|p| p.iter().any(|p| p != 1500))
-            })
-        })
-    }
-
-    fn stop(mut self) -> (Vec<Event>, String) {
-        signal(self.child.id() as i32, libc::SIGINT);
-        let _ = self.child.wait();
-        let text = std::fs::read_to_string(&self.events).unwrap();
-        let events = text
-            .lines()
-            .map(|l| {
-                let v = json(l);
-                let pwm: Vec<u16> = v["pwm"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|p| p.as_u64().unwrap() as u16)
-                    .collect();
-                Event {
-                    t_ns: v["t_ns"].as_u64().unwrap(),
-                    pwm: pwm.try_into().unwrap(),
-                    neutral: v["pwm"].as_array().unwrap().iter().all(|p| p == 1500),
-                    armed: v["armed"].as_bool().unwrap(),
-                    failsafe: v["failsafe"].as_bool().unwrap(),
-                }
-            })
-            .collect();
-        (events, std::fs::read_to_string(&self.log).unwrap())
-    }
-}
 
 /// `auv args` (stdout and stderr piped), and the pid of its `name` service once the
 /// sitl has been flown (armed, a pulse off neutral) for `secs` seconds: the vehicle
@@ -449,12 +334,12 @@ fn bad_links_and_absent_vehicles_are_refused_with_one_line_and_nothing_armed() {
         assert!(!dir.join("trajectory.csv").exists());
     }
     // A vehicle whose ArduSub runs another frame (FRAME_CONFIG 1, the six-thruster
-    // BlueROV2): refused before anything is armed.
+    // BlueROV2): the preflight fails it (exit 5), and with --skip-preflight the service's
+    // own check still refuses it (exit 1); nothing is armed either way.
     let sitl = Sitl::start("frame1", &["--frame-config", "1"]);
     let link = sitl.link();
-    let out = output_in(
-        &dir,
-        &[
+    let run = |extra: &[&str]| {
+        let mut a = vec![
             "run",
             "--no-bridge",
             "--duration",
@@ -466,11 +351,21 @@ fn bad_links_and_absent_vehicles_are_refused_with_one_line_and_nothing_armed() {
             "--vehicle-link",
             &link,
             "--arm",
-        ],
-    );
+        ];
+        a.extend(extra);
+        output_in(&dir, &a)
+    };
+    let checked = run(&[]);
+    let skipped = run(&["--skip-preflight"]);
     let (ev, _) = sitl.stop();
-    let err = stderr_of(&out);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    let err = stderr_of(&checked);
+    assert_eq!(checked.status.code(), Some(5), "{err}");
+    assert!(
+        err.contains("FRAME_CONFIG") && err.contains("FAIL") && err.contains("nothing was armed"),
+        "{err}"
+    );
+    let err = stderr_of(&skipped);
+    assert_eq!(skipped.status.code(), Some(1), "{err}");
     assert!(
         err.contains("FRAME_CONFIG is 1, not 2") && err.contains("nothing was armed"),
         "{err}"

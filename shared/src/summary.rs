@@ -120,6 +120,22 @@ pub struct RunSummary {
     /// Why the exit status is not 0, as the run said it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exit_reason: Option<String>,
+    /// A vehicle run: what its preflight found (`preflight.json` has every check).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preflight: Option<Preflight>,
+}
+
+/// A vehicle run's preflight in the summary: `outcome` is `passed`, `warnings`, `failed`
+/// or `skipped` (`--skip-preflight`: flown without it).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Preflight {
+    pub outcome: String,
+    #[serde(default)]
+    pub failures: u64,
+    #[serde(default)]
+    pub warnings: u64,
+    #[serde(default)]
+    pub unknown: u64,
 }
 
 fn is_zero(v: &u64) -> bool {

@@ -279,5 +279,6 @@ pub fn summary(sim: &Simulation, outcome: &Outcome) -> RunSummary {
         repeated: 0,
         exit_status: None,
         exit_reason: None,
+        preflight: None,
     }
 }

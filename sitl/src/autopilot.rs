@@ -6,15 +6,13 @@ use auv_vehicle::ardusub::input::{axes_of_channels, manual_control_channels};
 use auv_vehicle::ardusub::mixer::{pwms, DIRECTION_DEFAULT};
 use auv_vehicle::ardusub::{mode, GCS_SYSID, PILOT_TIMEOUT_S, SPOOL_TIME_S};
 use mavlink::dialects::ardupilotmega::{
-    MavCmd, MavMessage, MavModeFlag, MavParamType, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA,
-    PARAM_VALUE_DATA, TIMESYNC_DATA,
+    MavCmd, MavMessage, MavModeFlag, MavResult, AUTOPILOT_VERSION_DATA, COMMAND_ACK_DATA,
+    COMMAND_LONG_DATA, GPS_GLOBAL_ORIGIN_DATA, TIMESYNC_DATA,
 };
 use mavlink::MavHeader;
 
-/// `RC_OVERRIDE_TIME`: an override not renewed for this long lapses (s).
-pub const OVERRIDE_TIME_S: f64 = 3.0;
-/// `JS_GAIN_DEFAULT`: the joystick gain at boot.
-pub const JS_GAIN_DEFAULT: f64 = 0.5;
+use crate::params::Params;
+pub use crate::params::{JS_GAIN_DEFAULT, LOOP_RATE_HZ, OVERRIDE_TIME_S};
 
 /// Messages whose interval can be set, their default intervals (s; 0: off) and the
 /// stream parameter (`MAV1_*`) that sets that default, as ArduSub's SERIAL0 has them
@@ -32,31 +30,20 @@ pub const STREAMS: [(u32, f64, &str); 10] = [
     (1, 0.5, "MAV1_EXT_STAT"),        // SYS_STATUS, 2 Hz
 ];
 
-/// ArduSub's loop rate (`SCHED_LOOP_RATE`, Hz).
-pub const LOOP_RATE_HZ: f64 = 400.0;
+/// The firmware it says it is (`AUTOPILOT_VERSION.flight_sw_version`): ArduSub 4.7.0-dev,
+/// what its own SITL here reports.
+pub const FIRMWARE: u32 = 0x0407_0000;
+
+/// A `param_id` as a name (NUL padding off).
+fn param_name(id: &mavlink::types::CharArray<16>) -> String {
+    id.to_str().unwrap_or("").trim_end_matches('\0').to_string()
+}
 
 /// The shortest interval `SET_MESSAGE_INTERVAL` accepts (us): 80 % of the loop rate
 /// (`GCS_Common.cpp`), 3125 us at 400 Hz; shorter is DENIED.
 pub fn shortest_interval_us() -> f64 {
     1e6 / (0.8 * LOOP_RATE_HZ)
 }
-
-/// The parameters it answers for, with their defaults.
-pub const PARAMS: [(&str, f32); 13] = [
-    ("FRAME_CONFIG", 2.0),
-    ("MAV_GCS_SYSID", 255.0),
-    ("FS_PILOT_TIMEOUT", PILOT_TIMEOUT_S as f32),
-    ("JS_GAIN_DEFAULT", JS_GAIN_DEFAULT as f32),
-    ("RC_OVERRIDE_TIME", OVERRIDE_TIME_S as f32),
-    ("MAV1_EXTRA1", 10.0),
-    ("MAV1_POSITION", 3.0),
-    ("MAV1_EXTRA2", 10.0),
-    ("MAV1_EXTRA3", 3.0),
-    ("MAV1_RC_CHAN", 2.0),
-    ("MAV1_RAW_SENS", 2.0),
-    ("MAV1_EXT_STAT", 2.0),
-    ("SCHED_LOOP_RATE", LOOP_RATE_HZ as f32),
-];
 
 /// A parameter that must be a whole number (a mode, a message id): `None` for NaN,
 /// negative, fractional or beyond `u32`.
@@ -91,8 +78,11 @@ pub struct Autopilot {
     armed_by_pilot: bool,
     /// `MOT_SPOOL_TIME`: neutral this long after arming (0 in lockstep).
     pub spool_time_s: f64,
-    /// The parameters it answers `PARAM_REQUEST_READ` and `PARAM_SET` for.
-    pub params: [(&'static str, f32); PARAMS.len()],
+    /// The parameters it answers for ([`crate::params`]).
+    pub params: Params,
+    /// The EKF has an origin and a position (`auv sitl --ekf-delay` is over): what a
+    /// request for `GPS_GLOBAL_ORIGIN` or `LOCAL_POSITION_NED` is answered with.
+    pub origin: bool,
     /// Arm commands refused (sticks off centre).
     pub arm_refused: u64,
 }
@@ -116,22 +106,21 @@ impl Autopilot {
             heartbeat_now: false,
             armed_by_pilot: false,
             spool_time_s: SPOOL_TIME_S,
-            params: PARAMS,
+            params: Params::default(),
+            origin: false,
             arm_refused: 0,
         }
     }
 
     /// A parameter's value, if it answers for it.
     pub fn param(&self, name: &str) -> Option<f32> {
-        self.params.iter().find(|(n, _)| *n == name).map(|p| p.1)
+        self.params.get(name)
     }
 
     /// Set a parameter it knows; a stream parameter (`MAV1_*`, Hz) sets the default rate
-    /// of its streams at once (ArduSub takes it on a reboot; `auv sitl` needs none).
+    /// of its streams at once (ArduSub takes it on a reboot; `auv sitl` needs none), and
+    /// `FS_PILOT_TIMEOUT` the failsafe's timeout (0.1 to 3 s, ArduSub's range).
     pub fn set_param(&mut self, name: &str, value: f32) -> bool {
-        let Some(i) = self.params.iter().position(|(n, _)| *n == name) else {
-            return false;
-        };
         if !value.is_finite() {
             return false;
         }
@@ -139,6 +128,20 @@ impl Autopilot {
             if !(0.0..=50.0 * LOOP_RATE_HZ as f32).contains(&value) {
                 return false;
             }
+        }
+        if name == "FS_PILOT_TIMEOUT" && !(0.1..=3.0).contains(&value) {
+            return false;
+        }
+        if !self.params.set(name, value) {
+            return false;
+        }
+        self.took(name, value);
+        true
+    }
+
+    /// What a parameter's new value does at once.
+    fn took(&mut self, name: &str, value: f32) {
+        if name.starts_with("MAV1_") {
             let hz = f64::from(value).min(LOOP_RATE_HZ);
             for (j, (_, _, p)) in STREAMS.iter().enumerate() {
                 if *p == name {
@@ -146,8 +149,30 @@ impl Autopilot {
                 }
             }
         }
-        self.params[i].1 = value;
-        true
+        if name == "FS_PILOT_TIMEOUT" {
+            self.pilot_timeout_s = f64::from(value);
+        }
+    }
+
+    /// `--param NAME=VALUE` at boot: set, or added when it does not have it.
+    pub fn boot_param(&mut self, name: &str, value: f32) -> bool {
+        if self.params.get(name).is_some() {
+            return self.set_param(name, value);
+        }
+        self.params.set_or_add(name, value)
+    }
+
+    /// `MAV_GCS_SYSID`: the only system whose pilot input is taken.
+    fn gcs_sysid(&self) -> u32 {
+        self.param("MAV_GCS_SYSID")
+            .filter(|v| (1.0..=255.0).contains(v))
+            .map_or(u32::from(GCS_SYSID), |v| v as u32)
+    }
+
+    /// `RC_OVERRIDE_TIME` (s): 0 takes no override, negative never lets one lapse.
+    fn override_time_s(&self) -> f64 {
+        self.param("RC_OVERRIDE_TIME")
+            .map_or(OVERRIDE_TIME_S, f64::from)
     }
 
     /// `AP_Arming::rc_arm_checks`: roll, pitch and yaw must be centred to arm.
@@ -186,7 +211,7 @@ impl Autopilot {
         now_ns: i64,
         reply: &mut impl FnMut(MavMessage),
     ) {
-        let from_gcs = header.system_id == u32::from(GCS_SYSID);
+        let from_gcs = header.system_id == self.gcs_sysid();
         match msg {
             // `GCS_MAVLink_Sub.cpp`: from MAV_GCS_SYSID only, `target` our system id.
             MavMessage::MANUAL_CONTROL(m) if from_gcs && m.target == self.sysid => {
@@ -197,7 +222,9 @@ impl Autopilot {
                 }
                 self.pilot_input(now);
             }
-            MavMessage::RC_CHANNELS_OVERRIDE(o) if from_gcs && self.for_us(o.target_system) => {
+            MavMessage::RC_CHANNELS_OVERRIDE(o)
+                if from_gcs && self.for_us(o.target_system) && self.override_time_s() != 0.0 =>
+            {
                 let raw = [
                     o.chan1_raw,
                     o.chan2_raw,
@@ -219,6 +246,13 @@ impl Autopilot {
             }
             MavMessage::COMMAND_LONG(c) if self.for_us(c.target_system) => {
                 let result = self.command(c, now);
+                if c.command == MavCmd::MAV_CMD_REQUEST_MESSAGE
+                    && result == MavResult::MAV_RESULT_ACCEPTED
+                {
+                    if let Some(m) = self.requested(c.param1) {
+                        reply(m);
+                    }
+                }
                 reply(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
                     command: c.command,
                     result,
@@ -241,28 +275,20 @@ impl Autopilot {
                 ts1: t.ts1,
                 ..Default::default()
             })),
+            MavMessage::PARAM_REQUEST_LIST(r) if self.for_us(r.target_system) => {
+                self.params.start_list();
+            }
             MavMessage::PARAM_REQUEST_READ(r) if self.for_us(r.target_system) => {
-                let id = r
-                    .param_id
-                    .to_str()
-                    .unwrap_or("")
-                    .trim_end_matches('\0')
-                    .to_string();
-                match self.param_value(&id) {
+                match self.params.read(&param_name(&r.param_id), r.param_index) {
                     Some(v) => reply(v),
                     None => self.ignored += 1,
                 }
             }
             // Answered with the value it has after the set (the old one if refused).
             MavMessage::PARAM_SET(p) if from_gcs && self.for_us(p.target_system) => {
-                let id = p
-                    .param_id
-                    .to_str()
-                    .unwrap_or("")
-                    .trim_end_matches('\0')
-                    .to_string();
+                let id = param_name(&p.param_id);
                 self.set_param(&id, p.param_value);
-                match self.param_value(&id) {
+                match self.params.by_name(&id) {
                     Some(v) => reply(v),
                     None => self.ignored += 1,
                 }
@@ -272,15 +298,22 @@ impl Autopilot {
         }
     }
 
-    fn param_value(&self, id: &str) -> Option<MavMessage> {
-        let i = self.params.iter().position(|(n, _)| *n == id)?;
-        Some(MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
-            param_value: self.params[i].1,
-            param_count: self.params.len() as u16,
-            param_index: i as u16,
-            param_id: self.params[i].0.into(),
-            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-        }))
+    /// What `MAV_CMD_REQUEST_MESSAGE` of `id` is answered with besides its ack (the
+    /// heartbeat and the position go out with the next loop).
+    fn requested(&self, id: f32) -> Option<MavMessage> {
+        match id {
+            148.0 => Some(MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+                flight_sw_version: FIRMWARE,
+                flight_custom_version: *b"auvsitl\0",
+                ..Default::default()
+            })),
+            49.0 => Some(MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
+                latitude: -353_632_610,
+                longitude: 1_491_652_300,
+                ..Default::default()
+            })),
+            _ => None,
+        }
     }
 
     fn command(&mut self, c: &COMMAND_LONG_DATA, now: f64) -> MavResult {
@@ -314,6 +347,20 @@ impl Autopilot {
             // `MAV_CMD_REQUEST_MESSAGE` of a heartbeat (param1 0): sent with the next loop.
             MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == 0.0 => {
                 self.heartbeat_now = true;
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == 148.0 => MavResult::MAV_RESULT_ACCEPTED,
+            // The origin and the position only once the estimate has them (ArduSub: no
+            // origin, no answer but the ack's).
+            MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == 49.0 || c.param1 == 32.0 => {
+                if !self.origin {
+                    return MavResult::MAV_RESULT_FAILED;
+                }
+                if c.param1 == 32.0 {
+                    if let Some(i) = self.streams.iter().position(|s| s.0 == 32) {
+                        self.streams[i].2 = now;
+                    }
+                }
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_DO_SET_MODE => {
@@ -363,8 +410,9 @@ impl Autopilot {
     /// (`failsafe.cpp`: neutral and disarm after `FS_PILOT_TIMEOUT`), and the motor pulses
     /// (1500 disarmed, spooling up, or in a mode this simulation does not fly).
     pub fn update(&mut self, now: f64) -> [u16; 8] {
+        let lapse = self.override_time_s();
         for c in self.channels.iter_mut() {
-            if c.1.is_some_and(|t| now - t > OVERRIDE_TIME_S) {
+            if lapse > 0.0 && c.1.is_some_and(|t| now - t > lapse) {
                 *c = (1500, None);
             }
         }
@@ -373,11 +421,17 @@ impl Autopilot {
             // Armed by a pilot at boot (`--armed`): the clock starts with the first input.
             None => !self.armed_by_pilot,
         };
-        if self.armed && lost && now - self.armed_at >= self.pilot_timeout_s {
-            self.channels = [(1500, None); 8];
-            self.armed = false;
-            self.failsafe = true;
-            self.text = Some("Lost manual control".into());
+        // `FS_PILOT_INPUT`: 2 neutral and disarm, 1 warn only, 0 off.
+        let action = self.param("FS_PILOT_INPUT").unwrap_or(2.0);
+        if self.armed && lost && now - self.armed_at >= self.pilot_timeout_s && !self.failsafe {
+            if action == 2.0 {
+                self.channels = [(1500, None); 8];
+                self.armed = false;
+            }
+            if action != 0.0 {
+                self.failsafe = true;
+                self.text = Some("Lost manual control".into());
+            }
         }
         if !self.armed || self.mode != mode::MANUAL || now - self.armed_at < self.spool_time_s {
             return [1500; 8];

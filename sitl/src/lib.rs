@@ -7,15 +7,18 @@
 //! armed), arm and disarm (`COMMAND_LONG`, `COMMAND_ACK`), `SET_MODE` and
 //! `MAV_CMD_DO_SET_MODE`, `MANUAL_CONTROL` and `RC_CHANNELS_OVERRIDE` with ArduSub's
 //! scaling and its 6-DOF mixer, `SERVO_OUTPUT_RAW`, the state messages at their requested
-//! intervals, `TIMESYNC`, and the pilot-input failsafe. What it does not: ArduSub's other
-//! modes' controllers (in them the motors are neutral), parameters, missions.
+//! intervals, `TIMESYNC`, the pilot-input failsafe, its parameters (list, read, set) and
+//! `AUTOPILOT_VERSION`. What it does not: ArduSub's other modes' controllers (in them the
+//! motors are neutral), missions.
 //!
 //! - [`autopilot`]: the ArduSub behaviour, pure.
 //! - [`run`]: the loop around our plant model.
+//! - [`params`]: the parameter table, as ArduSub's own SITL has it.
 //! - [`lockstep`]: stepped by the vehicle service, one tick per request.
 //! - [`vehicle`]: what the vehicle does and sends each tick, for both.
 
 pub mod autopilot;
 pub mod lockstep;
+pub mod params;
 pub mod run;
 pub mod vehicle;

@@ -137,6 +137,9 @@ pub fn run(p: Parts, stop: &StopFlag) -> (u64, Option<f64>) {
                 for m in replies.into_iter().flatten() {
                     let _ = sender.send(&m);
                 }
+                while let Some(m) = ap.params.next_listed() {
+                    let _ = sender.send(&m);
+                }
             }
             Some(Some(want)) if want == k + 1 => {
                 ardusub_loop(ap, k, t, &mut pwm, sender);

@@ -48,6 +48,8 @@ pub struct Options {
     /// Step the plant one tick per step request of the vehicle service (`auv run
     /// --clock lockstep --vehicle-link`), not on the clock.
     pub lockstep: bool,
+    /// Parameters set at boot (`--param NAME=VALUE`), or taken away (`None`, `--no-param`).
+    pub params: Vec<(String, Option<f32>)>,
 }
 
 pub struct Report {
@@ -110,6 +112,17 @@ pub fn run(scenario: &Scenario, opts: &Options, stop: &StopFlag) -> Result<Repor
     ap.pilot_timeout_s = opts.pilot_timeout_s;
     ap.set_param("FRAME_CONFIG", opts.frame_config as f32);
     ap.set_param("FS_PILOT_TIMEOUT", opts.pilot_timeout_s as f32);
+    for (name, value) in &opts.params {
+        match value {
+            Some(v) => anyhow::ensure!(
+                ap.boot_param(name, *v),
+                "--param {name}={}: refused (a whole number for a whole-number parameter, in its range; FS_PILOT_TIMEOUT 0.1 to 3; a name of A-Z, 0-9, _)",
+                auv_shared::fmt::num(f64::from(*v))
+            ),
+            None => anyhow::ensure!(ap.params.remove(name), "--no-param {name}: it has no such parameter"),
+        }
+    }
+    ap.origin = opts.lockstep && !opts.no_position;
     if opts.armed {
         ap = ap.armed_at_boot();
     }
@@ -187,6 +200,16 @@ pub fn run(scenario: &Scenario, opts: &Options, stop: &StopFlag) -> Result<Repor
             break;
         }
         let position = !opts.no_position && now_s >= opts.ekf_delay_s;
+        ap.origin = position;
+        // A parameter list in progress: a few a tick, as ArduSub streams them.
+        for _ in 0..4 {
+            match ap.params.next_listed() {
+                Some(m) => {
+                    let _ = sender.send(&m);
+                }
+                None => break,
+            }
+        }
         if position && !had_position {
             had_position = true;
             ap.text = Some("EKF3 IMU0 is using GPS".into());

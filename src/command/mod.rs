@@ -10,6 +10,7 @@ pub mod keygen;
 pub mod monitor;
 pub mod paper;
 pub mod plot;
+pub mod preflight;
 pub mod recover;
 pub mod run;
 pub mod scenarios;

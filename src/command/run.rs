@@ -64,6 +64,10 @@ pub struct RunArgs {
     /// attitude controlled, x and y not, and the run degraded (s).
     #[arg(long, value_name = "S", requires = "vehicle_link", default_value_t = auv_vehicle::service::POSITION_WAIT_S)]
     pub position_wait: f64,
+    /// With --vehicle-link: fly without checking the vehicle's parameters first (`auv
+    /// preflight`); `preflight.json` and the summary say it was skipped.
+    #[arg(long, requires = "vehicle_link")]
+    pub skip_preflight: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -184,6 +188,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 url,
                 arm: args.arm,
                 position_wait_s: args.position_wait,
+                preflight: !args.skip_preflight,
             }),
         scenario,
     };

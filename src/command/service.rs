@@ -46,11 +46,15 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
             out: args.common.out.clone(),
             position_wait_s: args.position_wait,
             clock: args.clock.map(auv_shared::runtime::clock::ClockMode::from),
+            preflight: !args.skip_preflight,
         }),
         (ServiceName::Vehicle, None) => anyhow::bail!(
             "the vehicle service needs --vehicle-link URL (udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD)"
         ),
         (_, Some(_)) => anyhow::bail!("--vehicle-link is for `auv service vehicle`"),
+        (_, None) if args.skip_preflight => {
+            anyhow::bail!("--skip-preflight is for `auv service vehicle`")
+        }
         (_, None) if args.clock.is_some() => {
             anyhow::bail!("--clock is for `auv service vehicle` (the others learn it from the run)")
         }
@@ -75,6 +79,14 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         Ok(()) => Ok(ExitCode::SUCCESS),
         // Called off before the start (a supervisor whose run did not start): not an error.
         Err(e) if e.downcast_ref::<StoppedBeforeStart>().is_some() => Ok(ExitCode::SUCCESS),
+        // The preflight failed: its table and line were said; nothing was armed.
+        Err(e)
+            if e.downcast_ref::<auv_vehicle::service::PreflightFailed>()
+                .is_some() =>
+        {
+            eprintln!("auv: vehicle service: {e}");
+            Ok(ExitCode::from(auv_vehicle::preflight::EXIT_PREFLIGHT))
+        }
         Err(e) => Err(e.context(format!("{} service", args.name.as_str()))),
     }
 }
@@ -115,6 +127,10 @@ pub struct ServiceArgs {
     /// one, is refused before anything is armed. Without it, when the run starts.
     #[arg(long, value_enum)]
     pub clock: Option<crate::cli::ClockArg>,
+    /// The vehicle service: fly without checking the vehicle's parameters first (see
+    /// `auv preflight`); `preflight.json` says it was skipped.
+    #[arg(long)]
+    pub skip_preflight: bool,
     /// Join a run that is going on (what `auv run` passes to a service it restarts): the
     /// run control and where the run was come from the supervisor.
     #[arg(long)]

@@ -47,6 +47,30 @@ pub struct SitlArgs {
     /// refusal: the simulated vehicle stays a Heavy).
     #[arg(long, default_value = "2")]
     pub frame_config: u32,
+    /// Set a parameter at boot, as ArduSub's `--defaults` file would (repeatable):
+    /// `RC_OVERRIDE_TIME=0.5`. One it does not have is added (a REAL32).
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    pub params: Vec<String>,
+    /// Answer without this parameter, as another firmware would (repeatable).
+    #[arg(long = "no-param", value_name = "NAME")]
+    pub no_params: Vec<String>,
+}
+
+/// `NAME=VALUE` of `--param`.
+fn param_arg(arg: &str) -> anyhow::Result<(String, Option<f32>)> {
+    let (name, value) = arg
+        .split_once('=')
+        .ok_or_else(|| anyhow::anyhow!("--param {arg}: NAME=VALUE (RC_OVERRIDE_TIME=0.5)"))?;
+    let v: f32 = value
+        .trim()
+        .parse()
+        .map_err(|_| anyhow::anyhow!("--param {arg}: {value:?} is not a number"))?;
+    anyhow::ensure!(v.is_finite(), "--param {arg}: not a finite number");
+    anyhow::ensure!(
+        auv_sitl::params::valid_name(name),
+        "--param {arg}: a parameter's name is 1 to 16 of A-Z, 0-9 and _"
+    );
+    Ok((name.to_string(), Some(v)))
 }
 
 pub fn run(args: SitlArgs) -> anyhow::Result<ExitCode> {
@@ -67,8 +91,15 @@ pub fn run(args: SitlArgs) -> anyhow::Result<ExitCode> {
         "--ekf-delay {}: 0 to 600 s",
         auv_shared::fmt::num(args.ekf_delay)
     );
+    let mut params = args
+        .params
+        .iter()
+        .map(|a| param_arg(a))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    params.extend(args.no_params.iter().map(|n| (n.clone(), None)));
     let stop = StopFlag::install()?;
     let opts = auv_sitl::run::Options {
+        params,
         link: link.clone(),
         sysid: args.sysid,
         duration_s: args.common.duration,

@@ -14,7 +14,10 @@ use auv_shared::summary::RunSummary;
 use crate::children::{Child, Exit};
 use crate::plan::RunPlan;
 use crate::{excuse, inject, ledger, salvage, Ending};
-use crate::{EXIT_DEGRADED, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_SERVICE_DIED, MAX_NO_POSITION};
+use crate::{
+    EXIT_DEGRADED, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_PREFLIGHT, EXIT_SERVICE_DIED,
+    MAX_NO_POSITION,
+};
 
 /// What the report needs to know of how far the run got.
 pub(crate) struct RunEnd {
@@ -139,6 +142,18 @@ pub(crate) fn report(
     let faults = fault_report(plan, run, &ledger);
     if let Some(r) = &faults {
         sum.faults = serde_json::to_value(&r.faults).ok();
+    }
+    if plan.vehicle_link.is_some() {
+        sum.preflight = read_preflight(out);
+        match &sum.preflight {
+            Some(p) if p.outcome == "skipped" => eprintln!(
+                "auv: warning: the vehicle was flown without its preflight (--skip-preflight): nobody checked its parameters"
+            ),
+            None => eprintln!(
+                "auv: warning: no preflight.json in the run directory: what the preflight found is not known"
+            ),
+            _ => {}
+        }
     }
     // How the run ended, decided before anything is written: summary.json carries it
     // (`exit_status`, `exit_reason`), so what reads the run later (`auv compare`) says
@@ -497,6 +512,12 @@ pub(crate) fn ending_reason(ending: &Ending) -> Option<String> {
 }
 
 /// [`ending_code`] as the process's exit status.
+/// The vehicle service's `preflight.json`: its outcome and counts, for the summary.
+fn read_preflight(out: &Path) -> Option<auv_shared::summary::Preflight> {
+    let bytes = auv_shared::fs_bounded::read_bounded(&out.join("preflight.json"), 1 << 20).ok()?;
+    serde_json::from_slice(&bytes).ok()
+}
+
 pub(crate) fn ending_status(ending: &Ending, started: bool) -> Result<ExitCode> {
     ending_code(ending, started).map(ExitCode::from)
 }
@@ -521,6 +542,12 @@ pub(crate) fn ending_code(ending: &Ending, started: bool) -> Result<u8> {
             // says why: a bad option, no vehicle at the link), not a crash.
             if !started && matches!(exit, Exit::Code(1)) {
                 return Ok(1);
+            }
+            // The vehicle service's preflight failed (its table above, preflight.json in
+            // the run directory): nothing was armed.
+            if !started && *name == "plant" && matches!(exit, Exit::Code(5)) {
+                eprintln!("auv: the preflight failed: nothing was armed (the table above, and preflight.json in the run directory, say what to change; --skip-preflight flies anyway)");
+                return Ok(EXIT_PREFLIGHT);
             }
             Ok(EXIT_SERVICE_DIED)
         }

@@ -57,6 +57,8 @@ pub const EXIT_DEGRADED: u8 = 4;
 /// A vehicle run that flew more than this share of its ticks without a position estimate
 /// (x and y not controlled) is degraded.
 pub const MAX_NO_POSITION: f64 = 0.05;
+/// Exit status when the vehicle's preflight failed: nothing was armed.
+pub const EXIT_PREFLIGHT: u8 = auv_vehicle::preflight::EXIT_PREFLIGHT;
 /// Exit status after Ctrl-C / SIGTERM.
 pub const EXIT_INTERRUPTED: u8 = 130;
 

@@ -24,6 +24,8 @@ pub struct VehicleLink {
     pub arm: bool,
     /// `--position-wait` (s).
     pub position_wait_s: f64,
+    /// Not `--skip-preflight`: the vehicle service checks the vehicle's parameters first.
+    pub preflight: bool,
 }
 
 pub struct RunPlan {

@@ -84,6 +84,7 @@ pub fn summary_from_disk(
         repeated: 0,
         exit_status: None,
         exit_reason: None,
+        preflight: None,
     }
 }
 

@@ -48,6 +48,9 @@ pub(crate) fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
             if v.arm {
                 args.push("--arm".to_string());
             }
+            if !v.preflight {
+                args.push("--skip-preflight".to_string());
+            }
             args.extend(["--position-wait".to_string(), v.position_wait_s.to_string()]);
             // Whether the vehicle steps is checked against the clock before it is armed.
             let clock = match plan.clock {

@@ -154,6 +154,7 @@ fn kept(m: &MavMessage) -> bool {
             | MavMessage::COMMAND_ACK(_)
             | MavMessage::COMMAND_LONG(_)
             | MavMessage::RC_CHANNELS_OVERRIDE(_)
+            | MavMessage::PARAM_SET(_)
     )
 }
 

@@ -145,8 +145,29 @@ def sitl(port):
     return out
 
 
+# The fake ArduSub's parameters: ArduSub's names and types, values that pass the preflight.
+PARAMS = [
+    ("MAV_GCS_SYSID", 255.0, mav.MAV_PARAM_TYPE_INT16),
+    ("FRAME_CONFIG", 2.0, mav.MAV_PARAM_TYPE_INT8),
+    ("RC_OVERRIDE_TIME", 0.5, mav.MAV_PARAM_TYPE_REAL32),
+    ("FS_PILOT_INPUT", 2.0, mav.MAV_PARAM_TYPE_INT8),
+    ("FS_PILOT_TIMEOUT", 0.5, mav.MAV_PARAM_TYPE_REAL32),
+    ("FS_GCS_ENABLE", 2.0, mav.MAV_PARAM_TYPE_INT8),
+    ("ARMING_CHECK", 1.0, mav.MAV_PARAM_TYPE_INT32),
+    ("MAV1_EXTRA1", 50.0, mav.MAV_PARAM_TYPE_INT16),
+    ("MAV1_POSITION", 50.0, mav.MAV_PARAM_TYPE_INT16),
+    ("EK3_SRC1_POSXY", 3.0, mav.MAV_PARAM_TYPE_INT8),
+]
+
+
+def param_send(m, i):
+    name, value, kind = PARAMS[i]
+    m.mav.param_value_send(name.encode(), value, kind, len(PARAMS), i)
+
+
 def vehicle(port, kind):
-    """A fake ArduSub: heartbeats, acks, ATTITUDE and LOCAL_POSITION_NED at 100 Hz."""
+    """A fake ArduSub: heartbeats, acks, ATTITUDE and LOCAL_POSITION_NED at 100 Hz, its
+    parameters (list and read) and its version."""
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=1, source_component=1)
     out = {"overrides_before": 0, "overrides_after": 0, "heartbeats": [], "commands": []}
     armed, mode = False, 19
@@ -154,7 +175,7 @@ def vehicle(port, kind):
     start = time.time()
     switched = None
     last_hb = last_state = 0
-    while time.time() - start < 8:
+    while time.time() - start < 11:
         now = time.time()
         if now - last_hb > 0.05:
             base = 81 | (128 if armed else 0)
@@ -179,11 +200,18 @@ def vehicle(port, kind):
                 armed = msg.param1 == 1
             if msg.command == mav.MAV_CMD_DO_SET_MODE:
                 mode = int(msg.param2)
+            if msg.command == mav.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == 148:
+                m.mav.autopilot_version_send(0, 0x04070000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
             m.mav.command_ack_send(msg.command, 0)
+        elif t == "PARAM_REQUEST_LIST":
+            out["param_lists"] = out.get("param_lists", 0) + 1
+            for i in range(len(PARAMS)):
+                param_send(m, i)
         elif t == "PARAM_REQUEST_READ":
             out.setdefault("params", []).append(msg.param_id)
-            if msg.param_id == "FRAME_CONFIG":
-                m.mav.param_value_send(b"FRAME_CONFIG", 2.0, mav.MAV_PARAM_TYPE_REAL32, 1, 0)
+            for i, p in enumerate(PARAMS):
+                if p[0] == msg.param_id or i == msg.param_index:
+                    param_send(m, i)
         elif t == "RC_CHANNELS_OVERRIDE":
             if switched is None:
                 out["overrides_before"] += 1

@@ -190,6 +190,7 @@ pub fn run(scenario: &Scenario, out_dir: &RunDir, stop: &StopFlag, join: Join) -
         repeated: 0,
         exit_status: None,
         exit_reason: None,
+        preflight: None,
     };
     // What this recorder can see of a loss (a supervisor reads the files themselves and
     // names every range): rows short of the run, states missing in the sequence.

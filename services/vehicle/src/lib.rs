@@ -10,6 +10,7 @@
 //! - [`ardusub`]: ArduSub's input scaling and 6-DOF mixer, and their inverse.
 //! - [`estimate`]: ArduSub's estimate as `x = (eta, nu)`.
 //! - [`frame`]: the run's frame: the vehicle's start is the scenario's initial pose.
+//! - [`preflight`]: the vehicle's parameters and state checked before anything is armed.
 //! - [`watchdog`]: what is sent when the commands stop.
 //! - [`service`]: the process (1 kHz tick, 400 Hz link).
 
@@ -17,6 +18,7 @@ pub mod ardusub;
 pub mod estimate;
 pub mod frame;
 pub mod link;
+pub mod preflight;
 pub mod service;
 pub mod watchdog;
 pub use mavlink;

@@ -5,7 +5,8 @@
 //! 400 Hz sender ([`tx`]). They share only lock-free slots ([`slot`], [`shared`]): the
 //! tick thread never waits on the network.
 //!
-//! Start: open the link, hear a heartbeat from an ArduSub submarine (5 s, else exit 1
+//! Start: open the link, run the preflight on it (the vehicle's parameters; a failure
+//! flies nothing, exit 5), hear a heartbeat from an ArduSub submarine (5 s, else exit 1
 //! with nothing armed), request the state streams, with `--arm` enter MANUAL and arm,
 //! wait for the first attitude, then join the run. Every way out, a panic of the tick
 //! thread included, ends with neutral sent and the vehicle disarmed if we armed it; a
@@ -74,6 +75,52 @@ pub struct Options {
     /// the vehicle steps is checked against it before anything is armed. `None` (services
     /// started one by one): checked when the run starts.
     pub clock: Option<ClockMode>,
+    /// Check the vehicle's parameters before flying ([`crate::preflight`]); a failure
+    /// flies nothing. `false` (`--skip-preflight`): flown without, and `preflight.json`
+    /// says so.
+    pub preflight: bool,
+}
+
+/// The preflight failed: nothing was armed or flown (exit [`crate::preflight::EXIT_PREFLIGHT`]).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct PreflightFailed(pub String);
+
+/// Before the threads: the preflight on the link, its table said, its report in the run
+/// directory. A restarted service does not run it again (the run's first did).
+fn preflight_first(
+    receiver: &mut link::Receiver,
+    sender: &mut link::Sender,
+    opts: &Options,
+    join: Join,
+) -> Result<()> {
+    use crate::preflight::{self, Outcome, Report};
+    if matches!(join, Join::Rejoin) {
+        return Ok(());
+    }
+    let report = if opts.preflight {
+        let r = preflight::run_on(receiver, sender, &opts.link)?;
+        eprint!("{}", r.table());
+        r
+    } else {
+        Report::skipped(&opts.link)
+    };
+    if let Some(dir) = &opts.out {
+        if let Err(e) = report.write(dir) {
+            tracing::warn!("{e:#}");
+        }
+    }
+    match report.outcome {
+        Outcome::Failed => Err(PreflightFailed(format!("{}: {}", opts.link, report.line())).into()),
+        Outcome::Skipped => {
+            tracing::warn!("{}: {}", opts.link, report.line());
+            Ok(())
+        }
+        _ => {
+            tracing::info!("{}: {}", opts.link, report.line());
+            Ok(())
+        }
+    }
 }
 
 /// Stops the link threads on every way out of [`run`]: the sender sends neutral and
@@ -272,10 +319,11 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
     let b = *heavy.allocator.b();
     let rt = &scenario.runtime;
     let mut core = ServiceCore::new(rt, ServiceKind::Plant)?;
-    let (mut receiver, sender) = link::open(&opts.link, GCS_SYSID, OUR_COMPID)
+    let (mut receiver, mut sender) = link::open(&opts.link, GCS_SYSID, OUR_COMPID)
         .with_context(|| format!("cannot open the MAVLink link {}", opts.link))?;
     // The vehicle is whoever sent its first heartbeat: nobody else after (forged frames).
     receiver.pin_to_the_vehicle();
+    preflight_first(&mut receiver, &mut sender, opts, join)?;
     let shared = Arc::new(Shared::default());
     let mut threads = LinkThreads {
         shared: shared.clone(),
