@@ -138,6 +138,28 @@ pub enum ClockArg {
     Lockstep,
 }
 
+/// `--rt`: how much real time the 1 kHz services insist on.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RtArg {
+    /// SCHED_FIFO, mlockall and the scenario's CPU required: a service not granted them
+    /// does not start, and nothing is armed.
+    Strict,
+    /// What the scenario asks; a refusal is a warning (RT_DEGRADED in the heartbeat).
+    Warn,
+    /// No real-time setup (normal scheduling, nothing locked or pinned).
+    Off,
+}
+
+impl From<RtArg> for auv_shared::runtime::rt_setup::RtPolicy {
+    fn from(r: RtArg) -> Self {
+        match r {
+            RtArg::Strict => Self::Strict,
+            RtArg::Warn => Self::Warn,
+            RtArg::Off => Self::Off,
+        }
+    }
+}
+
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ServiceName {
     Plant,

@@ -143,13 +143,14 @@ fn each_failing_check_on_its_own_keeps_the_run_from_arming() {
 fn a_vehicle_that_answers_no_parameters_is_refused_and_never_armed() {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
-    let port = free_udp_port();
-    let (mut rx, mut tx) = link::open(
-        &LinkUrl::parse(&format!("udpin:127.0.0.1:{port}")).unwrap(),
-        1,
-        1,
-    )
-    .unwrap();
+    // A free port may be taken by a test beside this one before we bind it: another.
+    let (port, (mut rx, mut tx)) = (0..20)
+        .find_map(|_| {
+            let port = free_udp_port();
+            let url = LinkUrl::parse(&format!("udpin:127.0.0.1:{port}")).unwrap();
+            link::open(&url, 1, 1).ok().map(|l| (port, l))
+        })
+        .expect("no free UDP port");
     let done = Arc::new(AtomicBool::new(false));
     let d = done.clone();
     // The fake vehicle: heartbeats twice a second, ARMs counted, nothing answered.
@@ -240,4 +241,185 @@ fn bad_links_and_nobody_there_are_one_line_and_exit_1() {
     sitl.stop();
     assert_eq!(out.status.code(), Some(5), "{}", stderr_of(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("scenario"));
+}
+
+/// The scheduling policy of `pid` (`/proc/<pid>/stat` field 41: 0 normal, 1 SCHED_FIFO).
+fn policy_of(pid: i32) -> Option<u32> {
+    let line = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest: Vec<&str> = line[line.rfind(')')? + 1..].split_whitespace().collect();
+    rest.get(38)?.parse().ok()
+}
+
+/// `--rt strict`, the default of an armed realtime vehicle run: without CAP_SYS_NICE
+/// (`setpriv` takes it away, as a container or a user without it has none) every 1 kHz
+/// service refuses to start and says what it lacked, the run exits 5, and the sitl never
+/// armed; granted (root here), the vehicle is armed and flown, and each service runs
+/// SCHED_FIFO (the kernel's own word, `/proc/<pid>/stat`).
+#[test]
+fn rt_strict_refuses_to_arm_without_real_time_and_arms_when_granted() {
+    let setpriv = std::path::Path::new("/usr/bin/setpriv");
+    if !setpriv.exists() {
+        eprintln!("SKIPPED: no /usr/bin/setpriv");
+        return;
+    }
+    let v = vehicle("pfrt");
+    let sitl = Sitl::start("pf-rt", &[]);
+    let link = sitl.link();
+    let dir = tmp("pfrt-refused");
+    let mut args = vec![
+        "run",
+        "--no-bridge",
+        "--duration",
+        "3",
+        "--vehicle",
+        &v,
+        "--scenario",
+        "heavy",
+        "--vehicle-link",
+        &link,
+        "--arm",
+        "--out",
+    ];
+    let d = dir.display().to_string();
+    args.push(&d);
+    let out = std::process::Command::new(setpriv)
+        .args(["--bounding-set=-sys_nice", "--inh-caps=-sys_nice"])
+        .arg(env!("CARGO_BIN_EXE_auv"))
+        .args(&args)
+        .env("AUV_LOG", "warn")
+        .env_remove("AUV_RT")
+        .output()
+        .unwrap();
+    let refused_end = mono_ns();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(5), "{err}");
+    for service in ["controller", "disturbance", "recorder"] {
+        assert!(
+            err.contains(&format!(
+                "the {service} service was not granted its real time"
+            )) && err.contains("SCHED_FIFO"),
+            "{service}: {err}"
+        );
+    }
+    assert!(err.contains("nothing was armed"), "{err}");
+    // --rt warn flies on the same host, on what the scenario asks (here no SCHED_FIFO).
+    let warned = std::process::Command::new(setpriv)
+        .args(["--bounding-set=-sys_nice", "--inh-caps=-sys_nice"])
+        .arg(env!("CARGO_BIN_EXE_auv"))
+        .args(&args)
+        .args(["--overwrite", "--rt", "warn"])
+        .env("AUV_LOG", "warn")
+        .output()
+        .unwrap();
+    let granted = fifo_granted().then(|| {
+        let dir = tmp("pfrt-granted");
+        let mut a = args.clone();
+        a.pop();
+        let d = dir.display().to_string();
+        a.push(&d);
+        let mut child = auv()
+            .args(&a)
+            .env_remove("AUV_RT")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let pid = wait_for_pid(&v, "controller", Duration::from_secs(20));
+        // Its node is made before its real-time setup: look until it says FIFO.
+        let t0 = Instant::now();
+        let mut policy = policy_of(pid);
+        while policy == Some(0) && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+            policy = policy_of(pid);
+        }
+        let mut e = String::new();
+        use std::io::Read;
+        child.stderr.take().unwrap().read_to_string(&mut e).unwrap();
+        let status = child.wait().unwrap();
+        (status.code(), policy, e)
+    });
+    let (ev, _) = sitl.stop();
+    assert!(
+        ev.iter().filter(|e| e.t_ns < refused_end).all(|e| !e.armed),
+        "armed in the refused run"
+    );
+    let err = stderr_of(&warned);
+    assert!(
+        matches!(warned.status.code(), Some(0) | Some(4)),
+        "--rt warn: {err}"
+    );
+    assert!(!err.contains("not granted its real time"), "{err}");
+    match granted {
+        Some((code, policy, err)) => {
+            assert_eq!(code, Some(0), "{err}");
+            assert_eq!(policy, Some(1), "the controller did not run SCHED_FIFO");
+            assert!(ev.iter().any(|e| e.armed));
+        }
+        None => eprintln!("SKIPPED the granted half: this host grants no SCHED_FIFO"),
+    }
+    assert_no_leftovers(&v);
+}
+
+/// Services started one by one (systemd): a vehicle service that arms is strict by
+/// default, and beside a controller started with `--rt warn` on a scenario that asks no
+/// SCHED_FIFO it arms nothing, says which service lacks it, and exits 6; the sitl never
+/// armed.
+#[test]
+fn a_strict_vehicle_service_arms_nothing_beside_a_service_without_real_time() {
+    if !fifo_granted() {
+        eprintln!("SKIPPED: this host grants no SCHED_FIFO (the vehicle service's own)");
+        return;
+    }
+    let v = vehicle("pfpeer");
+    let sitl = Sitl::start("pf-peer", &[]);
+    let dir = tmp("pfpeer");
+    let common = |name: &str| {
+        let mut c = auv();
+        c.args([
+            "service",
+            name,
+            "--scenario",
+            "heavy",
+            "--vehicle",
+            &v,
+            "--wait-start",
+            "0",
+        ])
+        .env_remove("AUV_RT")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+        c
+    };
+    let mut peers: Vec<std::process::Child> = ["controller", "disturbance", "recorder"]
+        .iter()
+        .map(|n| {
+            let mut c = common(n);
+            c.args(["--rt", "warn"]);
+            if *n == "recorder" {
+                c.arg("--out").arg(&dir);
+            }
+            c.spawn().unwrap()
+        })
+        .collect();
+    let out = common("vehicle")
+        .args(["--vehicle-link", &sitl.link(), "--arm"])
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    for p in peers.iter_mut() {
+        signal(p.id() as i32, libc::SIGTERM);
+        let _ = p.wait();
+    }
+    let (ev, _) = sitl.stop();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(6), "{err}");
+    assert!(
+        err.contains("does not run SCHED_FIFO with its memory locked"),
+        "{err}"
+    );
+    assert!(
+        ev.iter().all(|e| !e.armed),
+        "armed beside a service without real time"
+    );
+    assert_no_leftovers(&v);
 }

@@ -245,6 +245,9 @@ pub mod heartbeat_status {
     /// The recorder cannot write its files (a full disk, an I/O error): rows from then on
     /// are lost. Set from the first failure to the end.
     pub const WRITE_FAILED: u32 = 1 << 2;
+    /// SCHED_FIFO and mlockall in force (and the affinity, if one was asked): what `--rt
+    /// strict` holds every 1 kHz service to before anything is armed.
+    pub const RT_GRANTED: u32 = 1 << 3;
 }
 
 /// Health from the loop itself, published from the tick (PX4's lesson).

@@ -64,6 +64,12 @@ pub struct RunArgs {
     /// attitude controlled, x and y not, and the run degraded (s).
     #[arg(long, value_name = "S", requires = "vehicle_link", default_value_t = auv_vehicle::service::POSITION_WAIT_S)]
     pub position_wait: f64,
+    /// Real time of the 1 kHz services: `strict` (SCHED_FIFO at the scenario's priority,
+    /// mlockall and its CPU required: a service not granted them does not start, nothing
+    /// is armed, exit 5), `warn` (what the scenario asks; a refusal is a warning), `off`.
+    /// Default: strict with --vehicle-link --arm on the realtime clock, warn otherwise.
+    #[arg(long, value_enum, env = "AUV_RT")]
+    pub rt: Option<crate::cli::RtArg>,
     /// With --vehicle-link: fly without checking the vehicle's parameters first (`auv
     /// preflight`); `preflight.json` and the summary say it was skipped.
     #[arg(long, requires = "vehicle_link")]
@@ -181,6 +187,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         restart: args.restart.map(Into::into),
         cli_faults: args.faults.faults.clone(),
         pm_qos: !args.no_pm_qos,
+        rt: match args.rt {
+            Some(r) => r.into(),
+            None if args.arm && matches!(args.clock, crate::cli::ClockArg::Realtime) => {
+                auv_shared::runtime::rt_setup::RtPolicy::Strict
+            }
+            None => auv_shared::runtime::rt_setup::RtPolicy::Warn,
+        },
         vehicle_link: args
             .vehicle_link
             .clone()

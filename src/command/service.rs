@@ -32,6 +32,18 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         scenario.runtime.start_timeout_s = w;
     }
     super::sim::apply_record(&mut scenario, &args.record)?;
+    // --rt, else strict for a vehicle service that arms (as `auv run` has it), else the
+    // scenario's.
+    let rt = match (args.rt, &args.name) {
+        (Some(r), _) => Some(r.into()),
+        (None, ServiceName::Vehicle) if args.arm => {
+            Some(auv_shared::runtime::rt_setup::RtPolicy::Strict)
+        }
+        _ => None,
+    };
+    if let Some(r) = rt {
+        auv_shared::runtime::rt_setup::RtPolicy::applied_to(r, &mut scenario.runtime);
+    }
     // One instance per service per vehicle: taken before anything else is opened. The
     // vehicle service holds the plant's (it takes the plant's place).
     let lock_name = match args.name {
@@ -79,6 +91,14 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         Ok(()) => Ok(ExitCode::SUCCESS),
         // Called off before the start (a supervisor whose run did not start): not an error.
         Err(e) if e.downcast_ref::<StoppedBeforeStart>().is_some() => Ok(ExitCode::SUCCESS),
+        // --rt strict and not granted: what it lacked, in one line; nothing was armed.
+        Err(e)
+            if e.downcast_ref::<auv_shared::runtime::core::RtRefused>()
+                .is_some() =>
+        {
+            eprintln!("auv: {} service: {e}", args.name.as_str());
+            Ok(ExitCode::from(auv_shared::runtime::core::EXIT_RT_REFUSED))
+        }
         // The preflight failed: its table and line were said; nothing was armed.
         Err(e)
             if e.downcast_ref::<auv_vehicle::service::PreflightFailed>()
@@ -127,6 +147,12 @@ pub struct ServiceArgs {
     /// one, is refused before anything is armed. Without it, when the run starts.
     #[arg(long, value_enum)]
     pub clock: Option<crate::cli::ClockArg>,
+    /// Real time: `strict` (SCHED_FIFO, mlockall and the scenario's CPU required, or the
+    /// service does not start, exit 6), `warn` (what the scenario asks; a refusal is a
+    /// warning), `off` (none). Default: strict for `vehicle --arm`, else the scenario's
+    /// (`warn`).
+    #[arg(long, value_enum, env = "AUV_RT")]
+    pub rt: Option<crate::cli::RtArg>,
     /// The vehicle service: fly without checking the vehicle's parameters first (see
     /// `auv preflight`); `preflight.json` says it was skipped.
     #[arg(long)]

@@ -545,6 +545,10 @@ pub(crate) fn ending_code(ending: &Ending, started: bool) -> Result<u8> {
             }
             // The vehicle service's preflight failed (its table above, preflight.json in
             // the run directory): nothing was armed.
+            if !started && matches!(exit, Exit::Code(6)) {
+                eprintln!("auv: the {name} service was not granted its real time (--rt strict; its line above says what it lacked): nothing was armed (grant CAP_SYS_NICE and CAP_IPC_LOCK, or --rt warn)");
+                return Ok(EXIT_PREFLIGHT);
+            }
             if !started && *name == "plant" && matches!(exit, Exit::Code(5)) {
                 eprintln!("auv: the preflight failed: nothing was armed (the table above, and preflight.json in the run directory, say what to change; --skip-preflight flies anyway)");
                 return Ok(EXIT_PREFLIGHT);

@@ -53,6 +53,8 @@ pub struct RunPlan {
     pub cli_faults: Vec<String>,
     /// Lockstep: hold PM QoS while the run lasts (`--no-pm-qos` clears it).
     pub pm_qos: bool,
+    /// `--rt`: the real time every 1 kHz service insists on.
+    pub rt: auv_shared::runtime::rt_setup::RtPolicy,
     /// `--vehicle-link URL` (and `--arm`): the plant's place is the vehicle service's.
     pub vehicle_link: Option<VehicleLink>,
 }

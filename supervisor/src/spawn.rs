@@ -21,6 +21,7 @@ pub(crate) fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
             "--vehicle".to_string(),
             plan.scenario.runtime.vehicle_id.clone(),
         ];
+        args.extend(["--rt".to_string(), plan.rt.name().to_string()]);
         if let Some(d) = plan.duration_override {
             args.extend(["--duration".to_string(), d.to_string()]);
         }

@@ -15,7 +15,25 @@ pub fn auv() -> Command {
         "AUV_LOG",
         "warn,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error",
     );
+    // An armed vehicle run insists on real time (`--rt strict`); on a host that grants no
+    // SCHED_FIFO (a container without CAP_SYS_NICE) the tests fly with `--rt warn`, and
+    // `tests/preflight.rs` tests both ways where it can.
+    if !fifo_granted() {
+        c.env("AUV_RT", "warn");
+    }
     c
+}
+
+/// Whether this host grants SCHED_FIFO to a process of ours (`chrt -f 1 true`).
+pub fn fifo_granted() -> bool {
+    static GRANTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *GRANTED.get_or_init(|| {
+        Command::new("chrt")
+            .args(["-f", "1", "true"])
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    })
 }
 
 /// A vehicle id of its own for each test.

@@ -22,7 +22,7 @@ pub struct Check {
 }
 
 /// Every check's name, in the order [`all`] gives them.
-pub const NAMES: [&str; 14] = [
+pub const NAMES: [&str; 15] = [
     "preemption",
     "cpuidle_driver",
     "cpuidle_states",
@@ -37,6 +37,7 @@ pub const NAMES: [&str; 14] = [
     "cores",
     "timer_slack",
     "rt_throttling",
+    "rt_tasks",
 ];
 
 /// The scheduling priority the scenarios ask for by default (`[runtime] fifo_priority`).
@@ -60,7 +61,80 @@ pub fn all() -> Vec<Check> {
         cores(),
         timer_slack(),
         rt_throttling(),
+        rt_tasks(),
     ]
+}
+
+/// Other tasks at a real-time priority at or above the services' (SCHED_FIFO or RR):
+/// whenever they run, a 1 kHz loop waits. The kernel's own per-CPU threads (migration,
+/// watchdog, at 99) are expected; anything else is worth knowing before a dive.
+fn rt_tasks() -> Check {
+    let me = std::process::id();
+    let mut found: Vec<(String, u32, u32, u32)> = Vec::new();
+    let procs = std::fs::read_dir("/proc").into_iter().flatten().flatten();
+    for p in procs {
+        let Some(pid) = p.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        if pid == me {
+            continue;
+        }
+        let tasks = std::fs::read_dir(format!("/proc/{pid}/task"))
+            .into_iter()
+            .flatten()
+            .flatten();
+        for t in tasks {
+            let path = t.path().join("stat");
+            let Some(line) = path.to_str().and_then(read) else {
+                continue;
+            };
+            if let Some((name, prio, policy)) = parse::rt_of_stat(&line) {
+                if matches!(policy, 1 | 2) && prio >= DEFAULT_FIFO_PRIORITY as u32 {
+                    found.push((name, prio, policy, pid));
+                }
+            }
+        }
+    }
+    found.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let kernel = |n: &str| {
+        ["migration/", "watchdog/", "idle_inject/", "rcu_"]
+            .iter()
+            .any(|k| n.starts_with(k))
+    };
+    let others: Vec<String> = found
+        .iter()
+        .filter(|f| !kernel(&f.0))
+        .map(|(n, prio, policy, pid)| {
+            format!(
+                "{n} (pid {pid}, {} {prio})",
+                if *policy == 1 { "FIFO" } else { "RR" }
+            )
+        })
+        .collect();
+    let n_kernel = found.len() - others.len();
+    let (value, meaning) = if others.is_empty() {
+        (
+            format!("none but the kernel's ({n_kernel} per-CPU threads)"),
+            format!("nothing else at priority {DEFAULT_FIFO_PRIORITY} or above takes the CPU from the 1 kHz loops"),
+        )
+    } else {
+        let shown = others
+            .iter()
+            .take(6)
+            .cloned()
+            .collect::<Vec<_>>()
+            .join(", ");
+        (
+            format!("{}: {shown}{}", others.len(), if others.len() > 6 { ", ..." } else { "" }),
+            format!("these run before the 1 kHz loops (priority {DEFAULT_FIFO_PRIORITY}) whenever they are ready: lower them, or raise [runtime] fifo_priority above them"),
+        )
+    };
+    check(
+        "rt_tasks",
+        value,
+        meaning,
+        "chrt -p -f PRIO PID (or the task's own settings); [runtime] fifo_priority",
+    )
 }
 
 fn read(path: &str) -> Option<String> {

@@ -86,6 +86,20 @@ pub fn cpu_list(s: &str) -> Option<Vec<usize>> {
     Some(cpus)
 }
 
+/// A task's name, real-time priority and policy from its `/proc/<pid>/task/<tid>/stat`
+/// line (fields 2, 40 and 41; the name may hold spaces and parentheses, so the fields
+/// are counted from its last `)`). Policy 1 is SCHED_FIFO, 2 SCHED_RR.
+pub fn rt_of_stat(line: &str) -> Option<(String, u32, u32)> {
+    let open = line.find('(')?;
+    let close = line.rfind(')')?;
+    let name = line.get(open + 1..close)?.to_string();
+    let rest: Vec<&str> = line.get(close + 1..)?.split_whitespace().collect();
+    // rest[0] is field 3 (the state): field n is rest[n - 3].
+    let prio = rest.get(37)?.parse().ok()?;
+    let policy = rest.get(38)?.parse().ok()?;
+    Some((name, prio, policy))
+}
+
 /// `RLIM_INFINITY` as a u64 (rlim_t is 32 bits on some 32-bit targets).
 #[allow(clippy::unnecessary_cast)]
 pub const RLIM_INFINITY: u64 = libc::RLIM_INFINITY as u64;
@@ -106,6 +120,19 @@ pub fn rlimit_text(v: u64, bytes: bool) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_tasks_real_time_priority_from_its_stat_line() {
+        // A kernel thread at SCHED_FIFO 99, and a name with a space and a parenthesis.
+        let mut fields = vec!["S"; 36];
+        fields.extend(["0", "99", "1", "0", "0"]);
+        let line = format!("12 (migration/0) {}", fields.join(" "));
+        assert_eq!(rt_of_stat(&line), Some(("migration/0".into(), 99, 1)));
+        let line = format!("13 (a b) c) {}", fields.join(" "));
+        assert_eq!(rt_of_stat(&line), Some(("a b) c".into(), 99, 1)));
+        assert_eq!(rt_of_stat("13 (x) S 1 2"), None);
+        assert_eq!(rt_of_stat(""), None);
+    }
 
     #[test]
     fn preemption_from_the_version_string() {

@@ -14,6 +14,15 @@ use crate::runtime::stats::TickStats;
 use crate::runtime::stop::StopFlag;
 use crate::scenario::RuntimeSection;
 
+/// `--rt strict` and a 1 kHz service not granted SCHED_FIFO, mlockall or its affinity:
+/// it does not start (exit [`EXIT_RT_REFUSED`]).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct RtRefused(pub String);
+
+/// The exit status of a service that `--rt strict` kept from starting.
+pub const EXIT_RT_REFUSED: u8 = 6;
+
 pub struct ServiceCore {
     pub bus: Bus,
     pub heart: Heart,
@@ -28,9 +37,22 @@ impl ServiceCore {
         let bus = Bus::new(&rt.vehicle_id, kind.name())?;
         let heart = Heart::new(&bus, kind)?;
         let mut stats = TickStats::new();
-        for w in rt_setup::apply(rt) {
+        let items = rt_setup::apply_items(rt);
+        let refused = rt_setup::refusals(&items);
+        if rt.rt_strict && !refused.is_empty() {
+            return Err(RtRefused(format!(
+                "the {} service was not granted its real time (--rt strict): {}; nothing is armed (grant CAP_SYS_NICE and CAP_IPC_LOCK, or run with --rt warn)",
+                kind.name(),
+                refused.join("; ")
+            ))
+            .into());
+        }
+        for (_, w) in &items {
             tracing::warn!("{}: {w}", kind.name());
             stats.status |= heartbeat_status::RT_DEGRADED;
+        }
+        if rt.sched_fifo && rt.lock_memory && refused.is_empty() {
+            stats.status |= heartbeat_status::RT_GRANTED;
         }
         Ok(Self {
             bus,

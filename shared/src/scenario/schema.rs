@@ -625,6 +625,11 @@ pub struct RuntimeSection {
     /// (0: idle CPUs poll instead of halting; none: leave the host as it is). A warning and
     /// `RT_DEGRADED` in the heartbeat where not permitted.
     pub cpu_dma_latency_us: Option<u32>,
+    /// `--rt strict` (not a scenario key): SCHED_FIFO and mlockall are required, with the
+    /// affinity asked; a service not granted them refuses to start
+    /// ([`crate::runtime::rt_setup::RtPolicy`]).
+    #[serde(skip)]
+    pub rt_strict: bool,
 }
 
 impl Default for RuntimeSection {
@@ -640,6 +645,7 @@ impl Default for RuntimeSection {
             phase_us: PhaseOffsets::default(),
             start_timeout_s: 30.0,
             cpu_dma_latency_us: None,
+            rt_strict: false,
         }
     }
 }

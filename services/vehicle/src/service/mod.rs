@@ -196,6 +196,76 @@ fn too_slow(shared: &Shared, i: usize, hz: f64, min: f64) -> Option<String> {
 /// How long the start waits for the ack of a lockstep step after the state came.
 const STEP_ACK_WAIT: Duration = Duration::from_millis(300);
 
+/// `--rt strict`: before anything is armed or commanded, every other 1 kHz service (the
+/// controller, the disturbance, the recorder) has said READY with SCHED_FIFO and mlockall
+/// in force (`RT_GRANTED`; a service started with `--rt strict` and refused never says
+/// READY; one started without it may run at normal priority, and is refused here). Waits up to the start timeout (0: until stopped).
+fn peers_granted(
+    bus: &auv_shared::runtime::bus::Bus,
+    opts: &Options,
+    rt: &auv_shared::scenario::RuntimeSection,
+    stop: &StopFlag,
+) -> Result<()> {
+    use auv_shared::messages::{heartbeat_status, phase, Heartbeat};
+    let peers = [
+        ServiceKind::Controller,
+        ServiceKind::Disturbance,
+        ServiceKind::Recorder,
+    ];
+    let sub = bus.subscriber::<Heartbeat>(names::HEARTBEAT, 256)?;
+    let mut ready = [false; 3];
+    let t0 = Instant::now();
+    let timeout = Duration::from_secs_f64(rt.start_timeout_s.max(0.0));
+    while !ready.iter().all(|r| *r) {
+        while let Ok(Some(s)) = sub.receive() {
+            let hb = *s.payload();
+            let Some(k) = peers.iter().position(|p| *p as u32 == hb.service) else {
+                continue;
+            };
+            if hb.phase < phase::READY {
+                continue;
+            }
+            if hb.status & heartbeat_status::RT_GRANTED == 0 {
+                return Err(auv_shared::runtime::core::RtRefused(format!(
+                    "{}: the {} service does not run SCHED_FIFO with its memory locked (started without --rt strict{}); --rt strict arms nothing",
+                    opts.link,
+                    peers[k].name(),
+                    if hb.status & heartbeat_status::RT_DEGRADED != 0 {
+                        ", and refused what it asked"
+                    } else {
+                        ", on a scenario that does not ask for it"
+                    }
+                ))
+                .into());
+            }
+            ready[k] = true;
+        }
+        if stop.is_set() {
+            return Ok(());
+        }
+        if !timeout.is_zero() && t0.elapsed() > timeout {
+            let missing: Vec<&str> = peers
+                .iter()
+                .zip(ready)
+                .filter(|(_, r)| !r)
+                .map(|(p, _)| p.name())
+                .collect();
+            bail!(
+                "{}: --rt strict: no READY from the {} service(s) within {:.0} s (refused their real time?); nothing was armed",
+                opts.link,
+                missing.join(", "),
+                timeout.as_secs_f64()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    tracing::info!(
+        "{}: every 1 kHz service has its real time (--rt strict)",
+        opts.link
+    );
+    Ok(())
+}
+
 /// Whether a vehicle that steps (`steps`) can fly a run on `clock`: why not, if it cannot.
 pub fn clock_mismatch(clock: ClockMode, steps: bool) -> Option<&'static str> {
     match (clock, steps) {
@@ -210,7 +280,7 @@ pub fn clock_mismatch(clock: ClockMode, steps: bool) -> Option<&'static str> {
 }
 
 /// Returns whether the vehicle steps (`auv sitl --lockstep`).
-fn preflight(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<bool> {
+fn streams_ready(shared: &Shared, opts: &Options, stop: &StopFlag) -> Result<bool> {
     use shared::StateWords as W;
     use streams::{ATTITUDE, GLOBAL_POSITION_INT, LOCAL_POSITION_NED};
     // A read the receiver kept busy is tried again: a failed read is not "nothing yet".
@@ -399,7 +469,10 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             f - 1
         ),
     }
-    let steps = preflight(&shared, opts, stop)?;
+    let steps = streams_ready(&shared, opts, stop)?;
+    if rt.rt_strict {
+        peers_granted(&core.bus, opts, rt, stop)?;
+    }
     if stop.is_set() {
         return Ok(());
     }
