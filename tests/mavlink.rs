@@ -223,3 +223,55 @@ fn a_heartbeat_from_something_else_than_a_submarine_is_refused_and_nothing_armed
     );
     assert_eq!(r["armed_at_end"], false);
 }
+
+/// MAVLink 2 signing against a third party's: pymavlink with the key verifies every
+/// heartbeat `auv sitl --signing-key` signs (none bad), and its signed request is answered,
+/// its unsigned one not.
+#[test]
+fn pymavlink_verifies_our_signatures_and_we_verify_its() {
+    let Some(py) = pymavlink() else { return };
+    let key: Vec<u8> = (0u8..32).map(|i| i.wrapping_mul(37) ^ 0x5a).collect();
+    let key_path = tmp("pymav-signing.key");
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        let _ = std::fs::remove_file(&key_path);
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(&key_path)
+            .unwrap();
+        std::io::Write::write_all(&mut f, &key).unwrap();
+    }
+    let port = free_udp_port();
+    let log = tmp("pymav-signed-sitl.log");
+    let mut sitl = auv()
+        .args(["sitl", "--scenario", "heavy", "--signing-key"])
+        .arg(&key_path)
+        .args(["--link", &format!("udpin:127.0.0.1:{port}")])
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let hex: String = key.iter().map(|b| format!("{b:02x}")).collect();
+    let out = check(&py, &["signed", &port.to_string(), &hex])
+        .output()
+        .unwrap();
+    signal(sitl.id() as i32, libc::SIGINT);
+    let _ = sitl.wait();
+    let r = report(out);
+    let sitl_log = std::fs::read_to_string(&log).unwrap();
+    eprintln!("{r:#}\n{sitl_log}");
+    assert_eq!(r["heartbeat"]["type"], 12);
+    assert!(r["good_signatures"].as_u64() > Some(0), "{r}");
+    assert_eq!(r["bad_signatures"], 0);
+    assert_eq!(r["version_signed"], 0x0407_0000);
+    assert!(
+        r["version_unsigned"].is_null(),
+        "an unsigned request was answered"
+    );
+    assert!(
+        count(sitl_log.lines().last().unwrap(), "unsigned") >= 1,
+        "{sitl_log}"
+    );
+}

@@ -927,3 +927,208 @@ fn a_second_ground_station_flying_the_vehicle_is_seen_counted_and_degrades_the_r
     assert!((1.0..=2.3).contains(&flagged), "{flagged} s flagged: {e}");
     assert_no_leftovers(&v);
 }
+
+/// A signing key file of 32 random-looking bytes, mode 600 (`seed` tells keys apart).
+fn key_file(name: &str, seed: u8) -> std::path::PathBuf {
+    use std::os::unix::fs::OpenOptionsExt;
+    let path = tmp(&format!("{name}.key"));
+    let _ = std::fs::remove_file(&path);
+    let key: Vec<u8> = (0u8..32)
+        .map(|i| i.wrapping_mul(29).wrapping_add(seed))
+        .collect();
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(&path)
+        .unwrap();
+    std::io::Write::write_all(&mut f, &key).unwrap();
+    path
+}
+
+/// The count after `what` on the sitl's last line.
+fn sitl_count(log: &str, what: &str) -> u64 {
+    let last = log.lines().last().unwrap_or("");
+    let at = last
+        .find(what)
+        .unwrap_or_else(|| panic!("no {what:?} in {last}"));
+    last[at + what.len()..]
+        .trim_start()
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count after {what:?} in {last}"))
+}
+
+/// A signed link (MAVLink 2 signing, the sitl as ArduSub once signing is set up): the run
+/// flies on it; a second sender on system 255 sending full reverse unsigned, at 1 kHz for
+/// 2 s, moves nothing (the sitl's own record: not one of its pulses), and the sitl counts
+/// every one of its frames refused as unsigned.
+#[test]
+fn on_a_signed_link_the_run_flies_and_a_forged_unsigned_override_moves_nothing() {
+    use auv_vehicle::link::{self, LinkUrl};
+    use auv_vehicle::mavlink::dialects::ardupilotmega::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
+    let _g = serial();
+    let key = key_file("vsigned", 3);
+    let k = key.display().to_string();
+    let sitl = Sitl::start("signed", &["--signing-key", &k]);
+    let v = vehicle("vsigned");
+    let dir = tmp("vsigned");
+    let args = vehicle_run(
+        &v,
+        &sitl.link(),
+        "9",
+        &dir,
+        &["--arm", "--vehicle-link-key", &k],
+    );
+    let (run, _) = spawn_then(&args, &sitl, &v, "vehicle", 2);
+    let url = LinkUrl::parse(&format!("udpout:127.0.0.1:{}", sitl.port)).unwrap();
+    let (_rx, mut forger) = link::open(&url, 255, 190).unwrap();
+    let reverse = MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
+        target_system: 1,
+        target_component: 1,
+        chan1_raw: 1500,
+        chan2_raw: 1500,
+        chan3_raw: 1500,
+        chan4_raw: 1500,
+        chan5_raw: 1100,
+        chan6_raw: 1500,
+        ..Default::default()
+    });
+    let (from, mut sent) = (mono_ns(), 0u64);
+    while mono_ns() < from + 2_000_000_000 {
+        forger.send(&reverse).unwrap();
+        sent += 1;
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let out = run.wait_with_output().unwrap();
+    let (ev, log) = sitl.stop();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let theirs = [1900, 1900, 1100, 1100, 1500, 1500, 1500, 1500];
+    assert!(
+        !ev.iter().any(|e| e.pwm == theirs),
+        "the forged override moved the thrusters"
+    );
+    assert!(ev.iter().any(|e| e.armed && !e.neutral), "not flown");
+    let unsigned = sitl_count(&log, "unsigned");
+    assert!(
+        unsigned >= sent * 9 / 10,
+        "{unsigned} refused unsigned of {sent} forged"
+    );
+    assert_eq!(sitl_count(&log, "bad signature"), 0, "{log}");
+    let link = json(&std::fs::read_to_string(dir.join("vehicle-link.json")).unwrap());
+    assert_eq!(link["signed"], true);
+    assert_eq!(link["readback"]["events"], 0, "{link}");
+    assert_no_leftovers(&v);
+}
+
+/// A signed frame sent again (a capture replayed): the sitl takes the first and counts
+/// every copy after it as a replay; a frame signed with another key is a bad signature.
+#[test]
+fn a_replayed_signed_frame_and_another_keys_frame_are_refused() {
+    use auv_vehicle::link::frame::{encode, MAX_FRAME};
+    use auv_vehicle::link::signing::{load_key, Signer};
+    use auv_vehicle::mavlink::dialects::ardupilotmega::{MavMessage, HEARTBEAT_DATA};
+    use auv_vehicle::mavlink::{MavHeader, Message};
+    let key = key_file("vreplay", 5);
+    let k = key.display().to_string();
+    let sitl = Sitl::start("replay", &["--signing-key", &k]);
+    let frame = |key: &std::path::Path, seq: u8| {
+        let mut signer = Signer::new(load_key(key).unwrap(), 9, None);
+        let mut buf = [0u8; MAX_FRAME];
+        let m = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
+        let h = MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: seq,
+        };
+        let n = encode(h, &m, &mut buf);
+        let n = signer.sign(&mut buf, n, MavMessage::extra_crc(m.message_id()));
+        buf[..n].to_vec()
+    };
+    let socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let to = ("127.0.0.1", sitl.port);
+    let good = frame(&key, 1);
+    for _ in 0..6 {
+        socket.send_to(&good, to).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    let other = frame(&key_file("vreplay-other", 77), 2);
+    for _ in 0..3 {
+        socket.send_to(&other, to).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    let (_, log) = sitl.stop();
+    assert_eq!(sitl_count(&log, "replayed"), 5, "{log}");
+    assert_eq!(sitl_count(&log, "bad signature"), 3, "{log}");
+    assert_eq!(sitl_count(&log, "unsigned"), 0, "{log}");
+}
+
+/// A vehicle that signs with another key: nothing of ours is taken, nothing of its is
+/// taken: one line, exit 1, never armed. Bad key files are refused before anything
+/// starts, with one line: not 32 bytes, readable by others, a symbolic link.
+#[test]
+fn a_vehicle_with_another_key_is_never_armed_and_bad_key_files_are_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let theirs = key_file("vkey-theirs", 11);
+    let ours = key_file("vkey-ours", 12);
+    let sitl = Sitl::start(
+        "otherkey",
+        &["--signing-key", &theirs.display().to_string()],
+    );
+    let v = vehicle("vkey");
+    let dir = tmp("vkey");
+    let o = ours.display().to_string();
+    let out = auv()
+        .args(strs(&vehicle_run(
+            &v,
+            &sitl.link(),
+            "3",
+            &dir,
+            &["--arm", "--vehicle-link-key", &o],
+        )))
+        .output()
+        .unwrap();
+    let (ev, _) = sitl.stop();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("another key"), "{err}");
+    assert!(ev.iter().all(|e| !e.armed), "armed with another key");
+    // Bad key files.
+    let short = tmp("vkey-short.key");
+    std::fs::write(&short, [1u8; 31]).unwrap();
+    std::fs::set_permissions(&short, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let open = key_file("vkey-open", 13);
+    std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let link = tmp("vkey-link.key");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&ours, &link).unwrap();
+    for (file, says) in [
+        (&short, "not 32 bytes"),
+        (&open, "lets group or others read it"),
+        (&link, "a symbolic link"),
+    ] {
+        let f = file.display().to_string();
+        let out = auv()
+            .args(strs(&vehicle_run(
+                &v,
+                "udpout:127.0.0.1:9",
+                "2",
+                &dir,
+                &["--arm", "--vehicle-link-key", &f],
+            )))
+            .output()
+            .unwrap();
+        let err = stderr_of(&out);
+        assert_eq!(out.status.code(), Some(1), "{f}: {err}");
+        assert!(err.contains(says), "{f}: {err}");
+        assert_eq!(
+            err.lines().filter(|l| l.contains("signing key")).count(),
+            1,
+            "{err}"
+        );
+    }
+    assert_no_leftovers(&v);
+}

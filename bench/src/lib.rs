@@ -95,7 +95,7 @@ pub fn run(plan: &Plan) -> anyhow::Result<Report> {
 fn run_in(plan: &Plan, scratch: &std::path::Path) -> anyhow::Result<Report> {
     let mut p = Progress {
         step: 0,
-        steps: 1 + 1 + Variant::ALL.len() + 2 + 2 + 2 + 2 * plan::VARIANTS.len() + 2,
+        steps: 1 + 1 + Variant::ALL.len() + 2 + 2 + 2 + 2 * plan::VARIANTS.len() + 3,
     };
     let started = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
     p.say("host checks");
@@ -176,16 +176,25 @@ fn run_in(plan: &Plan, scratch: &std::path::Path) -> anyhow::Result<Report> {
         plan.realtime_s
     ));
     let id = format!("bench{}-veh", std::process::id());
-    let vehicle = Some(match vehicle::measure(plan.realtime_s, &id, scratch) {
+    let unsigned = vehicle::measure(plan.realtime_s, &id, scratch, None);
+    p.say(&format!(
+        "vehicle link: the same on a signed link (MAVLink 2 signing), {} s",
+        plan.realtime_s
+    ));
+    let signed = vehicle::key_file(scratch)
+        .and_then(|k| vehicle::measure(plan.realtime_s, &id, scratch, Some(&k)));
+    let vehicle = Some(match unsigned {
         Ok(link) => vehicle::VehicleResult {
             floor: fl,
             status: "ok".into(),
             link: Some(link),
+            signed: signed.ok(),
         },
         Err(e) => vehicle::VehicleResult {
             floor: fl,
             status: format!("failed: {e:#}"),
             link: None,
+            signed: None,
         },
     });
     Ok(Report {

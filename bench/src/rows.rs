@@ -526,5 +526,28 @@ fn vehicle_rows(v: &super::vehicle::VehicleResult) -> Vec<Row> {
         "vehicle link: frames received, ignored, sent",
         format!("{}, {}, {}", link["frames"], link["ignored"], link["sent"]),
     ));
+    // The signed run right after: its command age beside the unsigned one's.
+    let p99 = |l: &serde_json::Value| l["command_age"]["p99_us"].as_f64();
+    rows.push(match &v.signed {
+        Some(s) => Row::new(
+            "vehicle link, signed: command age (MAVLink 2 signing both ways)",
+            format!(
+                "p50 {} us, p99 {} us; refused {} unsigned, {} bad signature, {} replayed",
+                opt(s["command_age"]["p50_us"].as_f64()),
+                opt(p99(s)),
+                s["unsigned"],
+                s["bad_signature"],
+                s["replayed"]
+            ),
+        )
+        .ratio(match (p99(s), p99(link)) {
+            (Some(a), Some(b)) if b > 0.0 => format!("p99 {} x unsigned", num(a / b)),
+            _ => "-".into(),
+        }),
+        None => Row::new(
+            "vehicle link, signed: command age (MAVLink 2 signing both ways)",
+            "not measured: the signed run failed",
+        ),
+    });
     rows
 }

@@ -19,10 +19,37 @@ pub struct VehicleResult {
     pub status: String,
     /// `vehicle-link.json` of the run.
     pub link: Option<serde_json::Value>,
+    /// The same run on a signed link (MAVLink 2 signing both ways), right after.
+    #[serde(default)]
+    pub signed: Option<serde_json::Value>,
 }
 
-/// One run of `seconds` of `heavy-current` with the lag-robust PID-FTSMC.
-pub fn measure(seconds: f64, vehicle: &str, scratch: &Path) -> Result<serde_json::Value> {
+/// A signing key for the signed run, in `scratch` (mode 600, as a key file must be).
+pub fn key_file(scratch: &Path) -> Result<std::path::PathBuf> {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    let path = scratch.join("bench-signing.key");
+    let _ = std::fs::remove_file(&path);
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(&path)?;
+    // A throwaway key for a measurement on loopback: its secrecy is not measured.
+    let seed = std::process::id().to_le_bytes();
+    let key: [u8; 32] = std::array::from_fn(|i| (i as u8).wrapping_mul(97) ^ seed[i % 4]);
+    f.write_all(&key)?;
+    Ok(path)
+}
+
+/// One run of `seconds` of `heavy-current` with the lag-robust PID-FTSMC (on a link
+/// signed with `key`, if given).
+pub fn measure(
+    seconds: f64,
+    vehicle: &str,
+    scratch: &Path,
+    key: Option<&Path>,
+) -> Result<serde_json::Value> {
     let port = std::net::UdpSocket::bind("127.0.0.1:0")?
         .local_addr()?
         .port();
@@ -37,6 +64,10 @@ pub fn measure(seconds: f64, vehicle: &str, scratch: &Path) -> Result<serde_json
             "--link",
         ])
         .arg(format!("udpin:127.0.0.1:{port}"))
+        .args(
+            key.map(|k| vec!["--signing-key".into(), k.as_os_str().to_owned()])
+                .unwrap_or_default(),
+        )
         .stderr(Stdio::null())
         .spawn()
         .context("cannot start auv sitl")?;
@@ -63,6 +94,10 @@ pub fn measure(seconds: f64, vehicle: &str, scratch: &Path) -> Result<serde_json
         "--vehicle".into(),
         vehicle.to_string(),
     ])
+    .chain(
+        key.iter()
+            .flat_map(|k| ["--vehicle-link-key".to_string(), k.display().to_string()]),
+    )
     .collect();
     let result = run_auv(&args, &dir);
     // SAFETY: kill(2) of the child this function started.

@@ -48,6 +48,8 @@ pub struct Options {
     /// Step the plant one tick per step request of the vehicle service (`auv run
     /// --clock lockstep --vehicle-link`), not on the clock.
     pub lockstep: bool,
+    /// MAVLink 2 signing (`--signing-key`): sign, and take only frames signed with it.
+    pub signing_key: Option<auv_vehicle::link::signing::Key>,
     /// Parameters set at boot (`--param NAME=VALUE`), or taken away (`None`, `--no-param`).
     pub params: Vec<(String, Option<f32>)>,
 }
@@ -77,6 +79,9 @@ pub fn run(scenario: &Scenario, opts: &Options, stop: &StopFlag) -> Result<Repor
     let mut disturbance = AnyDisturbance::from_scenario(scenario);
     let (mut receiver, mut sender) = link::open(&opts.link, opts.sysid, VEHICLE_COMPID)
         .with_context(|| format!("cannot open {}", opts.link))?;
+    if let Some(key) = &opts.signing_key {
+        link::sign(&mut receiver, &mut sender, key, 0, None);
+    }
     let mut events = match &opts.events {
         Some(p) => Some(std::io::BufWriter::new(
             std::fs::File::create(p).with_context(|| format!("{}", p.display()))?,

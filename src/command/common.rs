@@ -98,3 +98,23 @@ impl From<ClockArg> for ClockMode {
         }
     }
 }
+
+/// `--vehicle-link-key FILE` (and `--setup-signing`): the key, read and checked (bounded,
+/// not a link, not readable by others), its timestamps kept beside it (`FILE.timestamp`).
+pub fn link_signing(
+    key: Option<&std::path::Path>,
+    setup: bool,
+) -> Result<Option<auv_vehicle::service::Signing>> {
+    let Some(path) = key else {
+        anyhow::ensure!(!setup, "--setup-signing needs --vehicle-link-key FILE");
+        return Ok(None);
+    };
+    let key = auv_vehicle::link::signing::load_key(path)?;
+    let mut store = path.as_os_str().to_owned();
+    store.push(".timestamp");
+    Ok(Some(auv_vehicle::service::Signing {
+        key,
+        store: Some(store.into()),
+        setup,
+    }))
+}

@@ -21,6 +21,10 @@ pub struct PreflightArgs {
     /// Write preflight.json into this directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// A signed link (MAVLink 2 signing): sign with this key, take only frames signed
+    /// with it.
+    #[arg(long, value_name = "FILE", env = "AUV_VEHICLE_LINK_KEY")]
+    pub vehicle_link_key: Option<PathBuf>,
     /// Print preflight.json on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -33,7 +37,8 @@ pub fn run(args: PreflightArgs) -> anyhow::Result<ExitCode> {
         .as_deref()
         .map(auv_shared::scenario::load)
         .transpose()?;
-    let mut report = preflight::run(&url)?;
+    let signing = super::common::link_signing(args.vehicle_link_key.as_deref(), false)?;
+    let mut report = preflight::run(&url, signing.map(|s| s.key).as_ref())?;
     if let Some(s) = &scenario {
         let heavy = s.actuator.actuator().heavy().is_some();
         report.checks.insert(

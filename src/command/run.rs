@@ -70,6 +70,14 @@ pub struct RunArgs {
     /// Default: strict with --vehicle-link --arm on the realtime clock, warn otherwise.
     #[arg(long, value_enum, env = "AUV_RT")]
     pub rt: Option<crate::cli::RtArg>,
+    /// With --vehicle-link: sign every MAVLink frame with this key and take only frames
+    /// signed with it (MAVLink 2 signing; 32 bytes, 64 hex digits or base64; mode 600).
+    #[arg(long, value_name = "FILE", requires = "vehicle_link")]
+    pub vehicle_link_key: Option<std::path::PathBuf>,
+    /// With --vehicle-link-key: give the vehicle the key first (SETUP_SIGNING: it changes
+    /// the vehicle).
+    #[arg(long, requires = "vehicle_link_key")]
+    pub setup_signing: bool,
     /// With --vehicle-link: fly without checking the vehicle's parameters first (`auv
     /// preflight`); `preflight.json` and the summary say it was skipped.
     #[arg(long, requires = "vehicle_link")]
@@ -117,6 +125,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     );
     if let Some(url) = &args.vehicle_link {
         auv_vehicle::link::LinkUrl::parse(url)?;
+        // A bad key file is refused before anything starts.
+        super::common::link_signing(args.vehicle_link_key.as_deref(), args.setup_signing)?;
         anyhow::ensure!(
             args.position_wait.is_finite() && (0.0..=600.0).contains(&args.position_wait),
             "--position-wait {}: 0 to 600 s",
@@ -202,6 +212,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
                 arm: args.arm,
                 position_wait_s: args.position_wait,
                 preflight: !args.skip_preflight,
+                key: args.vehicle_link_key.clone(),
+                setup_signing: args.setup_signing,
             }),
         scenario,
     };

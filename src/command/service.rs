@@ -59,6 +59,10 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
             position_wait_s: args.position_wait,
             clock: args.clock.map(auv_shared::runtime::clock::ClockMode::from),
             preflight: !args.skip_preflight,
+            signing: super::common::link_signing(
+                args.vehicle_link_key.as_deref(),
+                args.setup_signing,
+            )?,
         }),
         (ServiceName::Vehicle, None) => anyhow::bail!(
             "the vehicle service needs --vehicle-link URL (udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD)"
@@ -153,6 +157,15 @@ pub struct ServiceArgs {
     /// (`warn`).
     #[arg(long, value_enum, env = "AUV_RT")]
     pub rt: Option<crate::cli::RtArg>,
+    /// The vehicle service: sign every MAVLink frame with this key (MAVLink 2 signing: 32
+    /// bytes, or 64 hex digits, or base64; mode 600, not a link) and take only frames
+    /// signed with it.
+    #[arg(long, value_name = "FILE", env = "AUV_VEHICLE_LINK_KEY")]
+    pub vehicle_link_key: Option<PathBuf>,
+    /// The vehicle service: give the vehicle the key first (SETUP_SIGNING; it changes the
+    /// vehicle: it signs with it, and refuses unsigned frames but on its USB channel).
+    #[arg(long)]
+    pub setup_signing: bool,
     /// The vehicle service: fly without checking the vehicle's parameters first (see
     /// `auv preflight`); `preflight.json` says it was skipped.
     #[arg(long)]

@@ -51,6 +51,10 @@ pub struct SitlArgs {
     /// `RC_OVERRIDE_TIME=0.5`. One it does not have is added (a REAL32).
     #[arg(long = "param", value_name = "NAME=VALUE")]
     pub params: Vec<String>,
+    /// Sign with this key and take only frames signed with it, as ArduSub does once
+    /// signing is set up (MAVLink 2 signing; 32 bytes, 64 hex digits or base64; mode 600).
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
     /// Answer without this parameter, as another firmware would (repeatable).
     #[arg(long = "no-param", value_name = "NAME")]
     pub no_params: Vec<String>,
@@ -97,9 +101,15 @@ pub fn run(args: SitlArgs) -> anyhow::Result<ExitCode> {
         .map(|a| param_arg(a))
         .collect::<anyhow::Result<Vec<_>>>()?;
     params.extend(args.no_params.iter().map(|n| (n.clone(), None)));
+    let signing_key = args
+        .signing_key
+        .as_deref()
+        .map(auv_vehicle::link::signing::load_key)
+        .transpose()?;
     let stop = StopFlag::install()?;
     let opts = auv_sitl::run::Options {
         params,
+        signing_key,
         link: link.clone(),
         sysid: args.sysid,
         duration_s: args.common.duration,
@@ -118,7 +128,7 @@ pub fn run(args: SitlArgs) -> anyhow::Result<ExitCode> {
     let r = auv_sitl::run::run(&scenario, &opts, &stop)?;
     let c = r.counts;
     eprintln!(
-        "auv sitl: {:.1} s simulated; {} frames received, {} pilot inputs; ignored {} (bad CRC {}, unknown {}, unsupported {}, flood {}, not for us {}: other systems, other targets, messages not emulated), {} garbage bytes",
+        "auv sitl: {:.1} s simulated; {} frames received, {} pilot inputs; ignored {} (bad CRC {}, unknown {}, unsupported {}, flood {}, unsigned {}, bad signature {}, replayed {}, not for us {}: other systems, other targets, messages not emulated), {} garbage bytes",
         r.ticks as f64 * auv_shared::DT,
         c.frames,
         r.pilot_inputs,
@@ -127,6 +137,9 @@ pub fn run(args: SitlArgs) -> anyhow::Result<ExitCode> {
         c.unknown,
         c.unsupported,
         c.flood,
+        c.unsigned,
+        c.bad_signature,
+        c.replayed,
         r.ignored,
         c.garbage_bytes
     );

@@ -26,6 +26,9 @@ pub struct VehicleLink {
     pub position_wait_s: f64,
     /// Not `--skip-preflight`: the vehicle service checks the vehicle's parameters first.
     pub preflight: bool,
+    /// `--vehicle-link-key` (and `--setup-signing`): MAVLink 2 signing on the link.
+    pub key: Option<std::path::PathBuf>,
+    pub setup_signing: bool,
 }
 
 pub struct RunPlan {

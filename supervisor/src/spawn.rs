@@ -52,6 +52,12 @@ pub(crate) fn spawn_all(plan: &RunPlan) -> Result<Vec<Child>> {
             if !v.preflight {
                 args.push("--skip-preflight".to_string());
             }
+            if let Some(k) = &v.key {
+                args.extend(["--vehicle-link-key".to_string(), k.display().to_string()]);
+            }
+            if v.setup_signing {
+                args.push("--setup-signing".to_string());
+            }
             args.extend(["--position-wait".to_string(), v.position_wait_s.to_string()]);
             // Whether the vehicle steps is checked against the clock before it is armed.
             let clock = match plan.clock {

@@ -222,7 +222,30 @@ def vehicle(port, kind):
     return out
 
 
+def signed(port, key_hex):
+    """pymavlink's signing against `auv sitl --signing-key`: its heartbeats verify with
+    the key, and a signed request is answered; an unsigned one is not."""
+    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
+    m.setup_signing(bytes.fromhex(key_hex), sign_outgoing=True)
+    m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    out = {"heartbeat": heartbeat(m)}
+    m.mav.command_long_send(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+    v = m.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=2)
+    out["version_signed"] = v.flight_sw_version if v else None
+    out["good_signatures"] = m.mav.signing.goodsig_count
+    out["bad_signatures"] = m.mav.signing.badsig_count
+    # The same request unsigned: refused (the sitl counts it), so nothing comes back.
+    m.mav.signing.sign_outgoing = False
+    m.mav.command_long_send(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+    v = m.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=1.5)
+    out["version_unsigned"] = v.flight_sw_version if v else None
+    return out
+
+
 if __name__ == "__main__":
     what, port = sys.argv[1], int(sys.argv[2])
+    if what == "signed":
+        print(json.dumps(signed(port, sys.argv[3])), flush=True)
+        sys.exit(0)
     result = sitl(port) if what == "sitl" else vehicle(port, sys.argv[3])
     print(json.dumps(result), flush=True)

@@ -8,11 +8,10 @@
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion, Message};
 
+use super::signing::{self, Verifier, IFLAG_SIGNED, SIGNATURE_LEN};
+
 const STX_V1: u8 = 0xFE;
 const STX_V2: u8 = 0xFD;
-/// MAVLink 2 incompatibility flag: the frame is signed (13 more bytes).
-const IFLAG_SIGNED: u8 = 0x01;
-const SIGNATURE_LEN: usize = 13;
 /// The longest frame: MAVLink 2, 255 payload bytes, signed.
 pub const MAX_FRAME: usize = 10 + 255 + 2 + SIGNATURE_LEN;
 
@@ -37,12 +36,24 @@ pub struct Counts {
     /// UDP datagrams from another address than the one the vehicle's first heartbeat came
     /// from: never decoded, never acted on (anyone can send to a `udpin` port).
     pub forged_datagrams: u64,
+    /// With a signing key: frames without a signature, with one that is not the key's,
+    /// and signed frames not newer than their stream's last (replays). Never acted on.
+    pub unsigned: u64,
+    pub bad_signature: u64,
+    pub replayed: u64,
 }
 
 impl Counts {
     /// Everything received that was not acted on (frames; forged datagrams apart).
     pub fn ignored(&self) -> u64 {
-        self.bad_crc + self.unknown + self.unsupported + self.foreign + self.flood
+        self.bad_crc
+            + self.unknown
+            + self.unsupported
+            + self.foreign
+            + self.flood
+            + self.unsigned
+            + self.bad_signature
+            + self.replayed
     }
 }
 
@@ -59,6 +70,8 @@ pub struct Decoder {
     buf: [u8; 2 * MAX_FRAME],
     len: usize,
     pub counts: Counts,
+    /// With a signing key: only frames signed with it, and newer than their stream's last.
+    pub verifier: Option<Verifier>,
 }
 
 impl Default for Decoder {
@@ -67,6 +80,7 @@ impl Default for Decoder {
             buf: [0; 2 * MAX_FRAME],
             len: 0,
             counts: Counts::default(),
+            verifier: None,
         }
     }
 }
@@ -170,6 +184,23 @@ impl Decoder {
         if version == MavlinkVersion::V2 && b[2] & !IFLAG_SIGNED != 0 {
             self.counts.unsupported += 1;
             return Scan::Skip(total);
+        }
+        if let Some(v) = self.verifier.as_mut() {
+            let verdict = if version == MavlinkVersion::V2 {
+                v.check(&b[..total])
+            } else {
+                signing::Check::Unsigned
+            };
+            let c = &mut self.counts;
+            match verdict {
+                signing::Check::Good => {}
+                signing::Check::Unsigned => c.unsigned += 1,
+                signing::Check::BadSignature => c.bad_signature += 1,
+                signing::Check::Replayed => c.replayed += 1,
+            }
+            if verdict != signing::Check::Good {
+                return Scan::Skip(total);
+            }
         }
         match MavMessage::parse(version, msgid, &b[header_len..crc_at]) {
             Ok(message) => {

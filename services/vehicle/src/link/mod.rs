@@ -2,6 +2,7 @@
 //! ([`frame`]); a [`Receiver`] for one thread and a [`Sender`] for another.
 
 pub mod frame;
+pub mod signing;
 pub mod transport;
 pub mod url;
 
@@ -47,8 +48,22 @@ pub fn open(url: &LinkUrl, system_id: u8, component_id: u8) -> io::Result<(Recei
             },
             buf: [0; MAX_FRAME],
             sent: 0,
+            signer: None,
         },
     ))
+}
+
+/// Sign what `tx` sends and take only what is signed with `key` on `rx` (MAVLink 2
+/// signing, [`signing`]); the signing timestamps are kept in `store`.
+pub fn sign(
+    rx: &mut Receiver,
+    tx: &mut Sender,
+    key: &signing::Key,
+    link_id: u8,
+    store: Option<std::path::PathBuf>,
+) {
+    rx.decoder.verifier = Some(signing::Verifier::new(key.clone()));
+    tx.signer = Some(signing::Signer::new(key.clone(), link_id, store));
 }
 
 pub struct Receiver {
@@ -145,6 +160,11 @@ impl Receiver {
     pub fn counts(&self) -> Counts {
         self.decoder.counts
     }
+
+    /// Whether it takes only signed frames ([`sign`]).
+    pub fn signed(&self) -> bool {
+        self.decoder.verifier.is_some()
+    }
 }
 
 pub struct Sender {
@@ -152,12 +172,22 @@ pub struct Sender {
     header: MavHeader,
     buf: [u8; MAX_FRAME],
     pub sent: u64,
+    /// Signs every frame, once a key is set ([`sign`]).
+    pub signer: Option<signing::Signer>,
 }
 
 impl Sender {
-    /// Send one message (MAVLink 2). `Ok(false)`: no peer yet.
+    /// Send one message (MAVLink 2; signed with a key). `Ok(false)`: no peer yet.
     pub fn send(&mut self, message: &MavMessage) -> io::Result<bool> {
-        let n = frame::encode(self.header, message, &mut self.buf);
+        use mavlink::Message as _;
+        let mut n = frame::encode(self.header, message, &mut self.buf);
+        if let Some(s) = self.signer.as_mut() {
+            n = s.sign(
+                &mut self.buf,
+                n,
+                MavMessage::extra_crc(message.message_id()),
+            );
+        }
         self.header.sequence = self.header.sequence.wrapping_add(1);
         let sent = self.tx.send(&self.buf[..n])?;
         self.sent += u64::from(sent);

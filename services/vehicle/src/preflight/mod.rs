@@ -151,10 +151,13 @@ pub fn run_on(rx: &mut link::Receiver, tx: &mut link::Sender, url: &LinkUrl) -> 
     Ok(Report::of(url, checks::all(&facts), answers))
 }
 
-/// `auv preflight`: a link of its own, as the ground station's system.
-pub fn run(url: &LinkUrl) -> Result<Report> {
+/// `auv preflight`: a link of its own, as the ground station's system (signed with `key`).
+pub fn run(url: &LinkUrl, key: Option<&link::signing::Key>) -> Result<Report> {
     let (mut rx, mut tx) = link::open(url, crate::ardusub::GCS_SYSID, crate::ardusub::OUR_COMPID)
         .with_context(|| format!("cannot open the MAVLink link {url}"))?;
     rx.pin_to_the_vehicle();
+    if let Some(k) = key {
+        link::sign(&mut rx, &mut tx, k, 0, None);
+    }
     run_on(&mut rx, &mut tx, url)
 }

@@ -134,6 +134,16 @@ fn wait_heartbeat(rx: &mut Receiver, tx: &mut Sender, link: &str) -> Result<(u8,
         (None, Some(t)) => bail!(
             "{link}: the system there is not an ArduSub submarine (its heartbeat says MAV_TYPE {t}); nothing was armed"
         ),
+        (None, None) if rx.counts().bad_signature + rx.counts().unsigned > 0 => bail!(
+            "{link}: no heartbeat signed with our key within {} s ({} frames with another key's signature, {} unsigned: the vehicle signs with another key, or none); nothing was armed",
+            ANSWER_TIMEOUT.as_secs(),
+            rx.counts().bad_signature,
+            rx.counts().unsigned
+        ),
+        (None, None) if rx.signed() => bail!(
+            "{link}: no heartbeat from an ArduSub vehicle within {} s (is it there? On a signed link, a vehicle with another key, or with none, ignores everything we send); nothing was armed",
+            ANSWER_TIMEOUT.as_secs()
+        ),
         (None, None) => bail!(
             "{link}: no heartbeat from an ArduSub vehicle within {} s (is ArduSub or `auv sitl` there?); nothing was armed",
             ANSWER_TIMEOUT.as_secs()

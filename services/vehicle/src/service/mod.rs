@@ -79,6 +79,41 @@ pub struct Options {
     /// flies nothing. `false` (`--skip-preflight`): flown without, and `preflight.json`
     /// says so.
     pub preflight: bool,
+    /// MAVLink 2 signing (`--vehicle-link-key`): every frame signed, only frames signed
+    /// with the key taken.
+    pub signing: Option<Signing>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Signing {
+    pub key: crate::link::signing::Key,
+    /// Where the last signing timestamp is reserved (beside the key file).
+    pub store: Option<std::path::PathBuf>,
+    /// Send the key to the vehicle first (`SETUP_SIGNING`, `--setup-signing`): it
+    /// changes the vehicle, so only when asked.
+    pub setup: bool,
+}
+
+/// Sign the link; with `setup`, give the vehicle the key first (three times: a lost
+/// datagram is no setup). Sent signed: a vehicle without a key takes signed frames too.
+fn sign_link(receiver: &mut link::Receiver, sender: &mut link::Sender, s: &Signing, url: &LinkUrl) {
+    use mavlink::dialects::ardupilotmega::SETUP_SIGNING_DATA;
+    link::sign(receiver, sender, &s.key, 0, s.store.clone());
+    if s.setup {
+        let initial = link::signing::timestamp_now();
+        for _ in 0..3 {
+            let _ = sender.send(
+                &mavlink::dialects::ardupilotmega::MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
+                    initial_timestamp: initial,
+                    target_system: 0,
+                    target_component: 0,
+                    secret_key: s.key.0,
+                }),
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        tracing::info!("{url}: SETUP_SIGNING sent: the vehicle signs with our key from now on");
+    }
 }
 
 /// The preflight failed: nothing was armed or flown (exit [`crate::preflight::EXIT_PREFLIGHT`]).
@@ -393,6 +428,9 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         .with_context(|| format!("cannot open the MAVLink link {}", opts.link))?;
     // The vehicle is whoever sent its first heartbeat: nobody else after (forged frames).
     receiver.pin_to_the_vehicle();
+    if let Some(s) = &opts.signing {
+        sign_link(&mut receiver, &mut sender, s, &opts.link);
+    }
     preflight_first(&mut receiver, &mut sender, opts, join)?;
     let shared = Arc::new(Shared::default());
     let mut threads = LinkThreads {
@@ -619,6 +657,10 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
             flood: counts.flood,
             forged_datagrams: counts.forged_datagrams,
             garbage_bytes: counts.garbage_bytes,
+            signed: opts.signing.is_some(),
+            unsigned: counts.unsigned,
+            bad_signature: counts.bad_signature,
+            replayed: counts.replayed,
             sent: tx.sender.sent,
             overrides: tx.overrides,
             readback: tx.readback.report,
@@ -644,6 +686,12 @@ pub fn run(scenario: &Scenario, stop: &StopFlag, join: Join, opts: &Options) -> 
         );
         if let Some(e) = &r.error {
             tracing::warn!("{}: the link broke during the run: {e}", opts.link);
+        }
+        if r.signed && r.unsigned + r.bad_signature + r.replayed > 0 {
+            tracing::warn!(
+                "{}: refused by the signing: {} unsigned, {} with a bad signature, {} replayed frames (counted in vehicle-link.json, never acted on)",
+                opts.link, r.unsigned, r.bad_signature, r.replayed
+            );
         }
         if let Some(dir) = &opts.out {
             let path = dir.join("vehicle-link.json");

@@ -92,6 +92,12 @@ pub struct LinkReport {
     /// UDP datagrams from another address than the vehicle's (never read).
     pub forged_datagrams: u64,
     pub garbage_bytes: u64,
+    /// MAVLink 2 signing on the link (`--vehicle-link-key`): every frame we sent was
+    /// signed, and these were refused, never acted on.
+    pub signed: bool,
+    pub unsigned: u64,
+    pub bad_signature: u64,
+    pub replayed: u64,
     pub sent: u64,
     /// The overrides sent, by kind.
     pub overrides: Overrides,
