@@ -661,18 +661,6 @@ fn a_second_ground_stations_thrust_is_seen_in_ardusubs_motor_outputs() {
     );
 }
 
-/// `deploy/ardusub/auv.parm`'s parameter lines.
-fn shipped_parameters() -> Vec<String> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/ardusub/auv.parm");
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with('#'))
-        .map(String::from)
-        .collect()
-}
-
 /// `auv preflight --json` through a recording relay: exit status, the report, and what
 /// went to ArduSub.
 fn preflight(sub: &ArduSub) -> (Option<i32>, serde_json::Value, Vec<(Way, ardusub::Seen)>) {
@@ -688,14 +676,6 @@ fn preflight(sub: &ArduSub) -> (Option<i32>, serde_json::Value, Vec<(Way, ardusu
     );
     let report = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
     (out.status.code(), report, proxy.frames())
-}
-
-fn verdict<'a>(report: &'a serde_json::Value, name: &str) -> &'a str {
-    report["checks"]
-        .as_array()
-        .and_then(|c| c.iter().find(|c| c["name"] == name))
-        .and_then(|c| c["verdict"].as_str())
-        .unwrap_or_else(|| panic!("no check {name}: {report}"))
 }
 
 /// The preflight against ArduSub itself. On its defaults it reads every parameter and
@@ -716,20 +696,7 @@ fn the_preflight_names_ardusubs_defaults_and_passes_the_shipped_parameters() {
 
     let (code, report, frames) = preflight(&defaults);
     assert_eq!(code, Some(0), "{report}");
-    assert_eq!(report["outcome"], "warnings", "{report}");
-    for name in [
-        "RC_OVERRIDE_TIME",
-        "FS_PILOT_TIMEOUT",
-        "MAV1_EXTRA1",
-        "MAV1_POSITION",
-    ] {
-        assert_eq!(verdict(&report, name), "warn", "{name}");
-    }
-    for c in report["checks"].as_array().unwrap() {
-        if c["verdict"] != "pass" {
-            assert!(c["fix"].as_str().unwrap().contains("param set"), "{c}");
-        }
-    }
+    assert_ardusub_defaults_named(&report);
     assert!(
         report["checks"][0]["value"]
             .as_str()

@@ -6,7 +6,6 @@
 
 mod common;
 
-use std::path::Path;
 use std::time::{Duration, Instant};
 
 use auv_vehicle::link::{self, LinkUrl};
@@ -26,22 +25,10 @@ fn preflight(sitl: &Sitl) -> (Option<i32>, serde_json::Value, String) {
     (out.status.code(), report, stderr_of(&out))
 }
 
-fn verdict<'a>(report: &'a serde_json::Value, name: &str) -> &'a str {
-    report["checks"]
-        .as_array()
-        .and_then(|c| c.iter().find(|c| c["name"] == name))
-        .and_then(|c| c["verdict"].as_str())
-        .unwrap_or_else(|| panic!("no check {name}: {report}"))
-}
-
 /// The parameters of `deploy/ardusub/auv.parm` as `--param NAME=VALUE` arguments.
 fn recommended() -> Vec<String> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/ardusub/auv.parm");
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+    shipped_parameters()
+        .iter()
         .flat_map(|l| {
             let (n, v) = l.split_once(' ').unwrap();
             ["--param".to_string(), format!("{n}={}", v.trim())]
@@ -55,20 +42,7 @@ fn on_ardusubs_defaults_the_override_time_and_stream_rates_are_named_and_the_shi
     let (code, report, err) = preflight(&sitl);
     sitl.stop();
     assert_eq!(code, Some(0), "{err}");
-    assert_eq!(report["outcome"], "warnings", "{report}");
-    for name in [
-        "RC_OVERRIDE_TIME",
-        "FS_PILOT_TIMEOUT",
-        "MAV1_EXTRA1",
-        "MAV1_POSITION",
-    ] {
-        assert_eq!(verdict(&report, name), "warn", "{name}");
-    }
-    for c in report["checks"].as_array().unwrap() {
-        if c["verdict"] != "pass" {
-            assert!(c["fix"].as_str().unwrap().contains("param set"), "{c}");
-        }
-    }
+    assert_ardusub_defaults_named(&report);
     assert_eq!(report["answers"]["params_missing"], 0, "{report}");
     assert!(err.contains("preflight passed with warnings"), "{err}");
 
@@ -99,23 +73,10 @@ fn each_failing_check_on_its_own_keeps_the_run_from_arming() {
     ] {
         let sitl = Sitl::start(&format!("pf-{check}"), &sitl_args);
         let dir = tmp(&format!("pffail-{check}-{}", sitl.port));
-        let link = sitl.link();
-        let out = output_in(
-            &dir,
-            &[
-                "run",
-                "--no-bridge",
-                "--duration",
-                "2",
-                "--vehicle",
-                &v,
-                "--scenario",
-                "heavy",
-                "--vehicle-link",
-                &link,
-                "--arm",
-            ],
-        );
+        let out = auv()
+            .args(strs(&vehicle_run(&v, &sitl.link(), "2", &dir, &["--arm"])))
+            .output()
+            .unwrap();
         let (ev, _) = sitl.stop();
         let err = stderr_of(&out);
         assert_eq!(out.status.code(), Some(5), "{sitl_args:?}: {err}");

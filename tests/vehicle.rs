@@ -859,7 +859,6 @@ fn a_vehicle_that_falls_silent_is_disarmed_and_never_flown_again_in_that_run() {
 #[test]
 fn a_second_ground_station_flying_the_vehicle_is_seen_counted_and_degrades_the_run() {
     use auv_vehicle::link::{self, LinkUrl};
-    use auv_vehicle::mavlink::dialects::ardupilotmega::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
     let _g = serial();
     let sitl = Sitl::start("gcs2", &[]);
     let v = vehicle("vgcs2");
@@ -868,17 +867,7 @@ fn a_second_ground_station_flying_the_vehicle_is_seen_counted_and_degrades_the_r
     let (run, _) = spawn_then(&args, &sitl, &v, "vehicle", 2);
     let url = LinkUrl::parse(&format!("udpout:127.0.0.1:{}", sitl.port)).unwrap();
     let (_rx, mut gcs) = link::open(&url, 255, 190).unwrap();
-    let reverse = MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
-        target_system: 1,
-        target_component: 1,
-        chan1_raw: 1500,
-        chan2_raw: 1500,
-        chan3_raw: 1500,
-        chan4_raw: 1500,
-        chan5_raw: 1100,
-        chan6_raw: 1500,
-        ..Default::default()
-    });
+    let reverse = full_reverse();
     let from = mono_ns();
     while mono_ns() < from + 2_000_000_000 {
         gcs.send(&reverse).unwrap();
@@ -967,7 +956,6 @@ fn sitl_count(log: &str, what: &str) -> u64 {
 #[test]
 fn on_a_signed_link_the_run_flies_and_a_forged_unsigned_override_moves_nothing() {
     use auv_vehicle::link::{self, LinkUrl};
-    use auv_vehicle::mavlink::dialects::ardupilotmega::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
     let _g = serial();
     let key = key_file("vsigned", 3);
     let k = key.display().to_string();
@@ -984,17 +972,7 @@ fn on_a_signed_link_the_run_flies_and_a_forged_unsigned_override_moves_nothing()
     let (run, _) = spawn_then(&args, &sitl, &v, "vehicle", 2);
     let url = LinkUrl::parse(&format!("udpout:127.0.0.1:{}", sitl.port)).unwrap();
     let (_rx, mut forger) = link::open(&url, 255, 190).unwrap();
-    let reverse = MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
-        target_system: 1,
-        target_component: 1,
-        chan1_raw: 1500,
-        chan2_raw: 1500,
-        chan3_raw: 1500,
-        chan4_raw: 1500,
-        chan5_raw: 1100,
-        chan6_raw: 1500,
-        ..Default::default()
-    });
+    let reverse = full_reverse();
     let (from, mut sent) = (mono_ns(), 0u64);
     while mono_ns() < from + 2_000_000_000 {
         forger.send(&reverse).unwrap();
@@ -1131,4 +1109,21 @@ fn a_vehicle_with_another_key_is_never_armed_and_bad_key_files_are_refused() {
         );
     }
     assert_no_leftovers(&v);
+}
+
+/// What a second ground station sends: full reverse on the forward channel, the others
+/// centred (ArduSub's Heavy: motors 1-2 at 1900 us, 3-4 at 1100).
+fn full_reverse() -> auv_vehicle::mavlink::dialects::ardupilotmega::MavMessage {
+    use auv_vehicle::mavlink::dialects::ardupilotmega::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
+    MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
+        target_system: 1,
+        target_component: 1,
+        chan1_raw: 1500,
+        chan2_raw: 1500,
+        chan3_raw: 1500,
+        chan4_raw: 1500,
+        chan5_raw: 1100,
+        chan6_raw: 1500,
+        ..Default::default()
+    })
 }

@@ -289,3 +289,44 @@ pub fn vehicle_run(v: &str, link: &str, seconds: &str, out: &Path, extra: &[&str
     a.extend(extra.iter().map(|s| s.to_string()));
     a
 }
+
+/// The parameter lines of `deploy/ardusub/auv.parm` (`NAME VALUE`, comments dropped).
+pub fn shipped_parameters() -> Vec<String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/ardusub/auv.parm");
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(String::from)
+        .collect()
+}
+
+/// The verdict of check `name` in a preflight report (`preflight.json`, `--json`).
+pub fn preflight_verdict<'a>(report: &'a serde_json::Value, name: &str) -> &'a str {
+    report["checks"]
+        .as_array()
+        .and_then(|c| c.iter().find(|c| c["name"] == name))
+        .and_then(|c| c["verdict"].as_str())
+        .unwrap_or_else(|| panic!("no check {name}: {report}"))
+}
+
+/// A preflight of ArduSub's defaults (its own SITL's, or `auv sitl`'s): it passes with
+/// warnings, the override time, the pilot timeout and the two stream rates among them,
+/// and every check that is not a pass says the `param set` that fixes it.
+pub fn assert_ardusub_defaults_named(report: &serde_json::Value) {
+    assert_eq!(report["outcome"], "warnings", "{report}");
+    for name in [
+        "RC_OVERRIDE_TIME",
+        "FS_PILOT_TIMEOUT",
+        "MAV1_EXTRA1",
+        "MAV1_POSITION",
+    ] {
+        assert_eq!(preflight_verdict(report, name), "warn", "{name}");
+    }
+    for c in report["checks"].as_array().unwrap() {
+        if c["verdict"] != "pass" {
+            assert!(c["fix"].as_str().unwrap().contains("param set"), "{c}");
+        }
+    }
+}

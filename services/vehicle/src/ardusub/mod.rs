@@ -63,3 +63,19 @@ pub const PILOT_TIMEOUT_S: f64 = 3.0;
 
 /// Time from arming to full output (`MOT_SPOOL_TIME` 0.5 s): the motors sit at 1500 us.
 pub const SPOOL_TIME_S: f64 = 0.5;
+
+/// Our heartbeat: an onboard controller, no autopilot, active (what ArduSub's GCS
+/// failsafe counts as the ground station's, from [`GCS_SYSID`]).
+pub fn gcs_heartbeat() -> mavlink::dialects::ardupilotmega::MavMessage {
+    use mavlink::dialects::ardupilotmega::{
+        MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+    };
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}

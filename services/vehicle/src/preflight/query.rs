@@ -7,8 +7,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Result};
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA,
-    HEARTBEAT_DATA, PARAM_REQUEST_LIST_DATA, PARAM_REQUEST_READ_DATA,
+    MavAutopilot, MavCmd, MavMessage, MavType, COMMAND_LONG_DATA, PARAM_REQUEST_LIST_DATA,
+    PARAM_REQUEST_READ_DATA,
 };
 
 use super::checks::Facts;
@@ -56,14 +56,7 @@ impl Asker<'_> {
     }
 
     fn heartbeat(&mut self) {
-        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        }));
+        self.send(&crate::ardusub::gcs_heartbeat());
     }
 
     fn request_message(&mut self, id: f32) {

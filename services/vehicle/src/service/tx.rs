@@ -8,8 +8,7 @@ use std::sync::Arc;
 use auv_shared::runtime::clock::now_ns;
 use auv_shared::Vector6;
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA,
-    HEARTBEAT_DATA, PARAM_REQUEST_READ_DATA, RC_CHANNELS_OVERRIDE_DATA,
+    MavCmd, MavMessage, COMMAND_LONG_DATA, PARAM_REQUEST_READ_DATA, RC_CHANNELS_OVERRIDE_DATA,
 };
 
 use super::authority::{Authority, Seen, Send, HEARTBEAT_LOST_NS, STATE_LOST_NS};
@@ -80,14 +79,7 @@ impl Tx {
     }
 
     fn heartbeat(&mut self) {
-        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        }));
+        self.send(&crate::ardusub::gcs_heartbeat());
     }
 
     fn command_long(&mut self, command: MavCmd, p: [f32; 7]) {
