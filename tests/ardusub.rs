@@ -725,3 +725,78 @@ fn the_preflight_names_ardusubs_defaults_and_passes_the_shipped_parameters() {
     assert_eq!(out.status.code(), Some(0), "{}", stderr_of(&out));
     assert_eq!(summary(&dir)["preflight"]["outcome"], "passed");
 }
+
+/// Whether ArduSub answers an unsigned `MAV_CMD_REQUEST_MESSAGE` of its version on
+/// SERIAL`serial` (as system 255) within 2 s.
+fn answers_unsigned(sub: &ArduSub, serial: u16) -> bool {
+    use auv_vehicle::mavlink::dialects::ardupilotmega::COMMAND_LONG_DATA;
+    let (mut rx, mut tx) = sub.connect(serial, 255, 190);
+    let until = std::time::Instant::now() + Duration::from_secs(2);
+    let mut asked = std::time::Instant::now() - Duration::from_secs(1);
+    let mut answered = false;
+    while !answered && std::time::Instant::now() < until {
+        if asked.elapsed() > Duration::from_millis(300) {
+            asked = std::time::Instant::now();
+            let _ = tx.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+                param1: 148.0,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }));
+        }
+        let _ = rx.poll(|f| {
+            answered |= matches!(f.message, MavMessage::AUTOPILOT_VERSION(_));
+            true
+        });
+    }
+    answered
+}
+
+/// MAVLink 2 signing with ArduSub itself: `--setup-signing` gives it our key (on SERIAL0),
+/// and from then on it signs with it: the flight completes on a link that takes only
+/// frames signed with the key (thousands verified, none with a bad signature; the few
+/// unsigned ones came before the setup took). ArduSub then refuses an unsigned request on
+/// SERIAL2 and still answers one on SERIAL0, its first channel (the USB exception the
+/// book names).
+#[test]
+fn ardusub_takes_our_key_signs_with_it_and_refuses_unsigned_but_on_its_first_channel() {
+    let Some((sub, _witness)) = boot("signing", 38, &[], true) else {
+        return;
+    };
+    let _g = serial();
+    let key = tmp("ardu-signing.key");
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        let _ = std::fs::remove_file(&key);
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(&key)
+            .unwrap();
+        std::io::Write::write_all(&mut f, &[0x42u8; 32]).unwrap();
+    }
+    assert!(answers_unsigned(&sub, 2), "unsigned refused before any key");
+    let k = key.display().to_string();
+    let (_proxy, dir, out) = fly(
+        &sub,
+        "ardu-signing",
+        "8",
+        &["--ramp", "3", "--vehicle-link-key", &k, "--setup-signing"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr_of(&out));
+    let link = json(&std::fs::read_to_string(dir.join("vehicle-link.json")).unwrap());
+    assert_eq!(link["signed"], true);
+    assert!(link["frames"].as_u64() > Some(1000), "{link}");
+    assert_eq!(link["bad_signature"], 0, "{link}");
+    assert!(link["unsigned"].as_u64() < Some(200), "{link}");
+    assert!(
+        !answers_unsigned(&sub, 2),
+        "an unsigned request answered on SERIAL2"
+    );
+    assert!(
+        answers_unsigned(&sub, 0),
+        "SERIAL0 refused unsigned (not the USB exception?)"
+    );
+}
