@@ -82,13 +82,17 @@ fn a_scaled_bench_has_every_row_column_and_number() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     // A progress line per step on stderr.
-    assert!(stderr.contains("auv bench [1/26] host checks"), "{stderr}");
+    assert!(stderr.contains("auv bench [1/27] host checks"), "{stderr}");
     assert!(
-        stderr.contains("[24/26] realtime normal+bridge+ros2"),
+        stderr.contains("[24/27] realtime normal+bridge+ros2"),
         "{stderr}"
     );
     assert!(
-        stderr.contains("[26/26] vehicle link: auv run --vehicle-link against auv sitl"),
+        stderr.contains("[26/27] vehicle link: auv run --vehicle-link against auv sitl"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("[27/27] vehicle link: the same on a signed link"),
         "{stderr}"
     );
 
@@ -141,6 +145,7 @@ fn a_scaled_bench_has_every_row_column_and_number() {
     assert_eq!(targets.len(), 2 + 2 * VARIANTS.len() + 4 + 1 + 2, "{md}");
     assert!(has("vehicle link: command age"), "{md}");
     assert!(has("vehicle link: state age"), "{md}");
+    assert!(has("vehicle link, signed: command age"), "{md}");
     assert!(targets.iter().any(|r| r[3] == "<= 2000us"), "{md}");
     assert!(
         has("realtime normal+bridge+ros2: ROS 2 samples received by a subscriber"),
@@ -185,6 +190,10 @@ fn a_scaled_bench_has_every_row_column_and_number() {
     assert_eq!(r["vehicle"]["status"], "ok", "{}", r["vehicle"]);
     assert!(number(r, "vehicle/link/command_age/p99_us") > 0.0);
     assert!(number(r, "vehicle/link/state_age/p99_us") > 0.0);
+    // The signed run beside it: signed, and nothing refused on loopback.
+    assert_eq!(r["vehicle"]["signed"]["signed"], true, "{}", r["vehicle"]);
+    assert_eq!(r["vehicle"]["signed"]["bad_signature"], 0);
+    assert!(number(r, "vehicle/signed/command_age/p99_us") > 0.0);
     let realtime = r["realtime"].as_array().unwrap();
     assert_eq!(realtime.len(), VARIANTS.len());
     for (i, rt) in realtime.iter().enumerate() {

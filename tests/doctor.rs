@@ -10,7 +10,7 @@ use std::process::Command;
 use serde_json::Value;
 
 /// The checks the README documents; a check dropped or renamed fails here.
-const CHECKS: [&str; 14] = [
+const CHECKS: [&str; 15] = [
     "preemption",
     "cpuidle_driver",
     "cpuidle_states",
@@ -25,6 +25,7 @@ const CHECKS: [&str; 14] = [
     "cores",
     "timer_slack",
     "rt_throttling",
+    "rt_tasks",
 ];
 
 fn doctor(args: &[&str]) -> Value {
