@@ -690,8 +690,8 @@ fn preflight(sub: &ArduSub) -> (Option<i32>, serde_json::Value, Vec<(Way, ardusu
 fn the_preflight_names_ardusubs_defaults_and_passes_the_shipped_parameters() {
     let Some(bin) = ardusub::binary() else { return };
     let shipped = shipped_parameters();
-    let defaults = ArduSub::start(&bin, "pf-defaults", 36, &[]);
-    let good = ArduSub::start(&bin, "pf-good", 37, &strs(&shipped));
+    let defaults = ArduSub::start(&bin, "pf-defaults", 40, &[]);
+    let good = ArduSub::start(&bin, "pf-good", 41, &strs(&shipped));
     let (wd, wg) = (Witness::start(&defaults), Witness::start(&good));
     wd.wait_ready(true, Duration::from_secs(60));
     wg.wait_ready(true, Duration::from_secs(60));
@@ -764,7 +764,7 @@ fn answers_unsigned(sub: &ArduSub, serial: u16) -> bool {
 /// book names).
 #[test]
 fn ardusub_takes_our_key_signs_with_it_and_refuses_unsigned_but_on_its_first_channel() {
-    let Some((sub, _witness)) = boot("signing", 38, &[], true) else {
+    let Some((sub, _witness)) = boot("signing", 42, &[], true) else {
         return;
     };
     let _g = serial();
