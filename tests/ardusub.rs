@@ -768,18 +768,7 @@ fn ardusub_takes_our_key_signs_with_it_and_refuses_unsigned_but_on_its_first_cha
         return;
     };
     let _g = serial();
-    let key = tmp("ardu-signing.key");
-    {
-        use std::os::unix::fs::OpenOptionsExt;
-        let _ = std::fs::remove_file(&key);
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .mode(0o600)
-            .open(&key)
-            .unwrap();
-        std::io::Write::write_all(&mut f, &[0x42u8; 32]).unwrap();
-    }
+    let key = key_file("ardu-signing", &[0x42u8; 32]);
     assert!(answers_unsigned(&sub, 2), "unsigned refused before any key");
     let k = key.display().to_string();
     let (_proxy, dir, out) = fly(

@@ -65,20 +65,6 @@ fn report(out: std::process::Output) -> serde_json::Value {
     json(text.lines().last().unwrap_or(""))
 }
 
-/// The count after `what ` in the sitl's last line.
-fn count(line: &str, what: &str) -> u64 {
-    let at = line
-        .find(what)
-        .unwrap_or_else(|| panic!("no {what:?} in {line}"));
-    line[at + what.len()..]
-        .trim_start()
-        .split(|c: char| !c.is_ascii_digit())
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap()
-}
-
 #[test]
 fn pymavlink_finds_an_ardusub_in_the_sitl_and_cannot_move_it_with_garbage() {
     let Some(py) = pymavlink() else { return };
@@ -142,10 +128,10 @@ fn pymavlink_finds_an_ardusub_in_the_sitl_and_cannot_move_it_with_garbage() {
     // ... and each counted.
     let last = sitl_log.lines().last().unwrap();
     let sent = r["bad_crc_sent"].as_u64().unwrap();
-    assert!(count(last, "bad CRC") >= sent, "{last}");
-    assert!(count(last, "not for us") >= sent / 2, "{last}");
+    assert!(count_after(last, "bad CRC") >= sent, "{last}");
+    assert!(count_after(last, "not for us") >= sent / 2, "{last}");
     assert!(
-        count(last, "ignored") > 0 && last.contains("garbage bytes"),
+        count_after(last, "ignored") > 0 && last.contains("garbage bytes"),
         "{last}"
     );
 }
@@ -231,18 +217,7 @@ fn a_heartbeat_from_something_else_than_a_submarine_is_refused_and_nothing_armed
 fn pymavlink_verifies_our_signatures_and_we_verify_its() {
     let Some(py) = pymavlink() else { return };
     let key: Vec<u8> = (0u8..32).map(|i| i.wrapping_mul(37) ^ 0x5a).collect();
-    let key_path = tmp("pymav-signing.key");
-    {
-        use std::os::unix::fs::OpenOptionsExt;
-        let _ = std::fs::remove_file(&key_path);
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .mode(0o600)
-            .open(&key_path)
-            .unwrap();
-        std::io::Write::write_all(&mut f, &key).unwrap();
-    }
+    let key_path = key_file("pymav-signing", &key);
     let port = free_udp_port();
     let log = tmp("pymav-signed-sitl.log");
     let mut sitl = auv()
@@ -271,7 +246,7 @@ fn pymavlink_verifies_our_signatures_and_we_verify_its() {
         "an unsigned request was answered"
     );
     assert!(
-        count(sitl_log.lines().last().unwrap(), "unsigned") >= 1,
+        count_after(sitl_log.lines().last().unwrap(), "unsigned") >= 1,
         "{sitl_log}"
     );
 }

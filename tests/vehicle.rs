@@ -917,36 +917,17 @@ fn a_second_ground_station_flying_the_vehicle_is_seen_counted_and_degrades_the_r
     assert_no_leftovers(&v);
 }
 
-/// A signing key file of 32 random-looking bytes, mode 600 (`seed` tells keys apart).
-fn key_file(name: &str, seed: u8) -> std::path::PathBuf {
-    use std::os::unix::fs::OpenOptionsExt;
-    let path = tmp(&format!("{name}.key"));
-    let _ = std::fs::remove_file(&path);
+/// A signing key file of 32 random-looking bytes (`seed` tells keys apart).
+fn seeded_key(name: &str, seed: u8) -> std::path::PathBuf {
     let key: Vec<u8> = (0u8..32)
         .map(|i| i.wrapping_mul(29).wrapping_add(seed))
         .collect();
-    let mut f = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .mode(0o600)
-        .open(&path)
-        .unwrap();
-    std::io::Write::write_all(&mut f, &key).unwrap();
-    path
+    key_file(name, &key)
 }
 
 /// The count after `what` on the sitl's last line.
 fn sitl_count(log: &str, what: &str) -> u64 {
-    let last = log.lines().last().unwrap_or("");
-    let at = last
-        .find(what)
-        .unwrap_or_else(|| panic!("no {what:?} in {last}"));
-    last[at + what.len()..]
-        .trim_start()
-        .split(|c: char| !c.is_ascii_digit())
-        .next()
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no count after {what:?} in {last}"))
+    count_after(log.lines().last().unwrap_or(""), what)
 }
 
 /// A signed link (MAVLink 2 signing, the sitl as ArduSub once signing is set up): the run
@@ -957,7 +938,7 @@ fn sitl_count(log: &str, what: &str) -> u64 {
 fn on_a_signed_link_the_run_flies_and_a_forged_unsigned_override_moves_nothing() {
     use auv_vehicle::link::{self, LinkUrl};
     let _g = serial();
-    let key = key_file("vsigned", 3);
+    let key = seeded_key("vsigned", 3);
     let k = key.display().to_string();
     let sitl = Sitl::start("signed", &["--signing-key", &k]);
     let v = vehicle("vsigned");
@@ -1009,7 +990,7 @@ fn a_replayed_signed_frame_and_another_keys_frame_are_refused() {
     use auv_vehicle::link::signing::{load_key, Signer};
     use auv_vehicle::mavlink::dialects::ardupilotmega::{MavMessage, HEARTBEAT_DATA};
     use auv_vehicle::mavlink::{MavHeader, Message};
-    let key = key_file("vreplay", 5);
+    let key = seeded_key("vreplay", 5);
     let k = key.display().to_string();
     let sitl = Sitl::start("replay", &["--signing-key", &k]);
     let frame = |key: &std::path::Path, seq: u8| {
@@ -1032,7 +1013,7 @@ fn a_replayed_signed_frame_and_another_keys_frame_are_refused() {
         socket.send_to(&good, to).unwrap();
         std::thread::sleep(Duration::from_millis(30));
     }
-    let other = frame(&key_file("vreplay-other", 77), 2);
+    let other = frame(&seeded_key("vreplay-other", 77), 2);
     for _ in 0..3 {
         socket.send_to(&other, to).unwrap();
         std::thread::sleep(Duration::from_millis(30));
@@ -1050,8 +1031,8 @@ fn a_replayed_signed_frame_and_another_keys_frame_are_refused() {
 #[test]
 fn a_vehicle_with_another_key_is_never_armed_and_bad_key_files_are_refused() {
     use std::os::unix::fs::PermissionsExt;
-    let theirs = key_file("vkey-theirs", 11);
-    let ours = key_file("vkey-ours", 12);
+    let theirs = seeded_key("vkey-theirs", 11);
+    let ours = seeded_key("vkey-ours", 12);
     let sitl = Sitl::start(
         "otherkey",
         &["--signing-key", &theirs.display().to_string()],
@@ -1078,7 +1059,7 @@ fn a_vehicle_with_another_key_is_never_armed_and_bad_key_files_are_refused() {
     let short = tmp("vkey-short.key");
     std::fs::write(&short, [1u8; 31]).unwrap();
     std::fs::set_permissions(&short, std::fs::Permissions::from_mode(0o600)).unwrap();
-    let open = key_file("vkey-open", 13);
+    let open = seeded_key("vkey-open", 13);
     std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o644)).unwrap();
     let link = tmp("vkey-link.key");
     let _ = std::fs::remove_file(&link);

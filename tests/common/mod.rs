@@ -330,3 +330,32 @@ pub fn assert_ardusub_defaults_named(report: &serde_json::Value) {
         }
     }
 }
+
+/// A signing key file holding `key`, mode 600 (as a key file must be), in the tests'
+/// scratch directory.
+pub fn key_file(name: &str, key: &[u8]) -> PathBuf {
+    use std::os::unix::fs::OpenOptionsExt;
+    let path = tmp(&format!("{name}.key"));
+    let _ = std::fs::remove_file(&path);
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(&path)
+        .unwrap();
+    std::io::Write::write_all(&mut f, key).unwrap();
+    path
+}
+
+/// The count after `what` in `line` (the sitl's last line says what it ignored).
+pub fn count_after(line: &str, what: &str) -> u64 {
+    let at = line
+        .find(what)
+        .unwrap_or_else(|| panic!("no {what:?} in {line}"));
+    line[at + what.len()..]
+        .trim_start()
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count after {what:?} in {line}"))
+}
