@@ -43,6 +43,9 @@ pub enum Command {
     Monitor(MonitorArgs),
     /// Serve a browser dashboard of the vehicles seen over Zenoh (read-only).
     Dashboard(DashboardArgs),
+    /// The BlueOS extension's entry (the container's first process): checks auv.env,
+    /// serves the dashboard to BlueOS, runs the stack on the vehicle once.
+    Blueos(crate::command::blueos::BlueosArgs),
     /// List the built-in scenarios.
     Scenarios,
     /// Make a vehicle's signing key pair (secret for the bridge, public for monitors).

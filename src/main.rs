@@ -44,6 +44,7 @@ fn main() -> ExitCode {
         Command::Preflight(args) => command::preflight::run(args),
         Command::Monitor(args) => command::monitor::run(args),
         Command::Dashboard(args) => command::dashboard::run(args),
+        Command::Blueos(args) => command::blueos::run(args),
         Command::Start(args) => command::start::run(args),
         Command::Scenarios => command::scenarios::run(),
         Command::Keygen(args) => command::keygen::run(args),

@@ -27,6 +27,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("auv-vehicle", 3),
     ("auv-sitl", 4),
     ("auv-supervisor", 4),
+    ("auv-blueos", 4),
     ("auv-studies", 5),
     ("auv-bench", 5),
     ("auv", 6),

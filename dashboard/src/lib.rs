@@ -15,6 +15,8 @@
 //! - [`hub`]: the Zenoh thread: feed -> fleet -> frames (broadcast, never blocked).
 //! - [`server`]: the page and the WebSocket, one task per client, drops counted.
 //! - [`clients`]: the cap on pages (503 past it); [`priority`]: its threads at nice 10.
+//! - [`runs`]: the runs kept on the vehicle, a tarball each; [`register`]: BlueOS's
+//!   `/register_service` (the page as a BlueOS extension).
 //!
 //! Read-only by construction: it declares no publisher or queryable on Zenoh (only
 //! subscribers and `info` queries), and its HTTP side has GET routes only; what a browser
@@ -32,6 +34,8 @@ pub mod fleet;
 pub mod history;
 pub mod hub;
 pub mod priority;
+pub mod register;
+pub mod runs;
 pub mod server;
 
 pub struct Options {
@@ -43,6 +47,8 @@ pub struct Options {
     pub max_clients: usize,
     /// The nice value of its threads ([`priority`]; 0: as started).
     pub nice: i32,
+    /// The run directories offered for download ([`runs`]), if any.
+    pub runs: Option<std::path::PathBuf>,
 }
 
 /// The kernel's send buffer of each page's connection. Small, so that a page that stalls
@@ -87,6 +93,11 @@ pub fn run(o: Options) -> Result<()> {
         .build()?;
     rt.block_on(async move {
         let listener = tokio::net::TcpListener::from_std(listener)?;
-        server::serve(listener, hub, clients::Clients::new(o.max_clients)).await
+        let shared = server::Shared {
+            hub,
+            clients: clients::Clients::new(o.max_clients),
+            runs: o.runs.map(std::sync::Arc::from),
+        };
+        server::serve(listener, shared).await
     })
 }

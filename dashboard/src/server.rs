@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use anyhow::Result;
 use axum::extract::ws::{Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
-use axum::extract::State;
+use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -42,7 +42,15 @@ fn asset(kind: &'static str, body: &'static str) -> impl IntoResponse {
     )
 }
 
-pub fn router(hub: Hub, clients: Clients) -> Router {
+/// What the routes share: the feed, the seats, the runs folder.
+#[derive(Clone)]
+pub struct Shared {
+    pub hub: Hub,
+    pub clients: Clients,
+    pub runs: Option<std::sync::Arc<std::path::Path>>,
+}
+
+pub fn router(shared: Shared) -> Router {
     Router::new()
         .route(
             "/",
@@ -65,23 +73,43 @@ pub fn router(hub: Hub, clients: Clients) -> Router {
             "/uPlot.LICENSE",
             get(|| async { asset("text/plain", UPLOT_LICENSE) }),
         )
+        .route(
+            "/register_service",
+            get(|| async {
+                let body =
+                    serde_json::to_string(&crate::register::REGISTRATION).unwrap_or_default();
+                ([(header::CONTENT_TYPE, "application/json")], body)
+            }),
+        )
+        .route(
+            "/runs",
+            get(|State(s): State<Shared>| async move { crate::runs::page(s.runs.as_deref()) }),
+        )
+        .route(
+            "/runs/{file}",
+            get(
+                |State(s): State<Shared>, Path(file): Path<String>| async move {
+                    crate::runs::tarball(s.runs.as_deref(), &file)
+                },
+            ),
+        )
         .route("/ws", get(ws))
-        .with_state((hub, clients))
+        .with_state(shared)
 }
 
-pub async fn serve(listener: tokio::net::TcpListener, hub: Hub, clients: Clients) -> Result<()> {
+pub async fn serve(listener: tokio::net::TcpListener, shared: Shared) -> Result<()> {
     use axum::serve::ListenerExt;
     // Each frame out at once: with Nagle a small frame waits for the page's delayed ACK
     // (measured: the publish-to-frame delay's median went from 12 to 35 ms with 5 pages).
     let listener = listener.tap_io(|tcp| {
         let _ = tcp.set_nodelay(true);
     });
-    axum::serve(listener, router(hub, clients)).await?;
+    axum::serve(listener, router(shared)).await?;
     Ok(())
 }
 
 /// A page's WebSocket, if there is a seat for it ([`Clients`]); else 503 and why.
-async fn ws(up: WebSocketUpgrade, State((hub, clients)): State<(Hub, Clients)>) -> Response {
+async fn ws(up: WebSocketUpgrade, State(Shared { hub, clients, .. }): State<Shared>) -> Response {
     let Some(seat) = clients.enter() else {
         return (
             StatusCode::SERVICE_UNAVAILABLE,

@@ -39,6 +39,23 @@ pub struct ServiceStats {
     /// supervisor reaped it, the largest over its restarts). Not in a heartbeat.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_rss_kib: Option<u64>,
+    /// The real time the service ran with ([`real_time`]): `granted` (SCHED_FIFO and
+    /// mlockall, and its CPU if one was asked), `refused` (asked, not granted: normal
+    /// priority), `not asked`. Absent in summaries written before it was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub real_time: Option<String>,
+}
+
+/// What a heartbeat's status says of the real time its service runs with.
+pub fn real_time(status: u32) -> &'static str {
+    use crate::messages::heartbeat_status::{RT_DEGRADED, RT_GRANTED};
+    if status & RT_GRANTED != 0 {
+        "granted"
+    } else if status & RT_DEGRADED != 0 {
+        "refused"
+    } else {
+        "not asked"
+    }
 }
 
 impl ServiceStats {
@@ -62,6 +79,7 @@ impl ServiceStats {
             loop_latency_p99_us: (hb.loop_latency_p99_ns > 0)
                 .then(|| hb.loop_latency_p99_ns as f64 / 1e3),
             max_rss_kib: None,
+            real_time: Some(real_time(hb.status).to_string()),
         }
     }
 }

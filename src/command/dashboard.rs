@@ -36,6 +36,10 @@ pub struct DashboardArgs {
     /// they never take a core from the 1 kHz services (0: as started).
     #[arg(long, default_value_t = auv_dashboard::priority::DEFAULT_NICE)]
     pub nice: i32,
+    /// Offer the run directories in DIR for download, one tarball each, at /runs (a
+    /// vehicle's runs folder: /var/lib/auv/runs, or the BlueOS extension's).
+    #[arg(long, value_name = "DIR")]
+    pub runs: Option<PathBuf>,
 }
 
 pub fn run(args: DashboardArgs) -> Result<ExitCode> {
@@ -52,6 +56,7 @@ pub fn run(args: DashboardArgs) -> Result<ExitCode> {
         trust: (!trust.is_empty()).then_some(trust),
         max_clients: args.max_clients,
         nice: args.nice,
+        runs: args.runs,
     })?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,6 +1,7 @@
 //! One file per `auv` subcommand, each with its own Args type (`main.rs` only dispatches).
 
 pub mod bench;
+pub mod blueos;
 pub mod common;
 pub mod compare;
 pub mod dashboard;

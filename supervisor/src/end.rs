@@ -217,6 +217,9 @@ pub(crate) fn report(
             100.0 * cpu / sum.wall_s
         );
     }
+    if let Some(line) = real_time_line(&sum) {
+        println!("{line}");
+    }
     match &sum.incomplete_reason {
         None => println!("wrote {}", out.display()),
         Some(why) => println!(
@@ -601,4 +604,31 @@ pub(crate) fn input_warnings(sum: &RunSummary) {
             e.longest_s
         );
     }
+}
+
+/// One line of the real time each 1 kHz service ran with (from its last heartbeat).
+pub fn real_time_line(sum: &RunSummary) -> Option<String> {
+    let services = sum.services.as_ref()?;
+    let mut by: std::collections::BTreeMap<&str, Vec<&str>> = Default::default();
+    for (name, st) in services {
+        if name == "bridge" {
+            continue;
+        }
+        if let Some(rt) = st.real_time.as_deref() {
+            by.entry(rt).or_default().push(name);
+        }
+    }
+    if by.is_empty() {
+        return None;
+    }
+    let part = |k: &str, what: &str| by.get(k).map(|v| format!("{what} {}", v.join(", ")));
+    let parts: Vec<String> = [
+        part("granted", "SCHED_FIFO and mlockall granted to"),
+        part("refused", "refused to (normal priority)"),
+        part("not asked", "not asked by"),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    Some(format!("real time: {}", parts.join("; ")))
 }

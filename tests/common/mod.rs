@@ -359,3 +359,17 @@ pub fn count_after(line: &str, what: &str) -> u64 {
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no count after {what:?} in {line}"))
 }
+
+/// Whether `pattern` is in `path` within `timeout` (polled).
+pub fn wait_for_text(path: &Path, pattern: &str, timeout: Duration) -> bool {
+    let until = Instant::now() + timeout;
+    loop {
+        if std::fs::read_to_string(path).is_ok_and(|t| t.contains(pattern)) {
+            return true;
+        }
+        if Instant::now() >= until {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}

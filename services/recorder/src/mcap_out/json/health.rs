@@ -106,6 +106,9 @@ impl JsonRecording {
         };
         let mut msg = serde_json::to_value(ServiceStats::from_heartbeat(hb))?;
         if let Some(o) = msg.as_object_mut() {
+            // The channel's fields are numbers (its schema); the real time is in the
+            // summary, from the same heartbeat's status.
+            o.remove("real_time");
             o.insert("t".into(), serde_json::json!(hb.tick as f64 * DT));
             o.insert("tick".into(), serde_json::json!(hb.tick));
             o.insert("phase".into(), serde_json::json!(hb.phase));
