@@ -415,6 +415,75 @@ fn without_its_capabilities_it_runs_says_real_time_is_refused_and_never_arms() {
     assert!(events.iter().all(|e| !e.armed), "armed without real time");
 }
 
+/// Stopped mid-flight (BlueOS's stop: SIGTERM to the entry), the run ends as `auv run`
+/// ends: we disarm the vehicle (not its failsafe), and the summary says the run did not
+/// complete. Killed mid-flight (SIGKILL: nothing of ours is left to say anything), the
+/// vehicle's own pilot-input failsafe disarms it. Judged by the vehicle's record.
+#[test]
+fn stopped_mid_flight_it_disarms_and_killed_the_vehicles_failsafe_does() {
+    let Some(built) = docker::image() else {
+        return;
+    };
+    let labels = docker::labels();
+    let p: serde_json::Value =
+        serde_json::from_str(labels["permissions"].as_str().unwrap()).unwrap();
+    for (how, signal) in [("stop", "SIGTERM"), ("kill", "SIGKILL")] {
+        let _g = serial();
+        let sitl = Sitl::start(&format!("blueos-{how}"), &["--pilot-timeout", "0.3"]);
+        let dir = docker::folder(how);
+        std::fs::write(
+            dir.join("auv.env"),
+            format!(
+                "AUV_VEHICLE_LINK={}\nAUV_ARM=--arm\nAUV_SCENARIO=heavy-current\nAUV_DURATION=30\nAUV_VEHICLE={}\n",
+                sitl.link(),
+                vehicle(&format!("bd-{how}"))
+            ),
+        )
+        .unwrap();
+        let mut flags = docker::flags(&p, &dir, built.drop_ulimits);
+        flags.extend(built.extra.iter().cloned());
+        let port = free_port();
+        let c = Container::run(
+            &format!("auv-test-{how}"),
+            &flags,
+            &["--port", &port.to_string()],
+        );
+        let until = Instant::now() + Duration::from_secs(30);
+        while !sitl.flown() {
+            assert!(Instant::now() < until, "never flown: {}", c.logs());
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        std::thread::sleep(Duration::from_secs(2));
+        let sent = mono_ns();
+        let out = docker::docker(&["kill", "-s", signal, &c.0]);
+        assert!(out.status.success(), "{out:?}");
+        let _ = c.wait();
+        std::thread::sleep(Duration::from_millis(800));
+        let logs = c.logs();
+        let (events, _) = sitl.stop();
+        let disarmed = events
+            .iter()
+            .find(|e| e.t_ns > sent && !e.armed)
+            .unwrap_or_else(|| panic!("{how}: left armed: {logs}"));
+        let ms = (disarmed.t_ns - sent) as f64 / 1e6;
+        eprintln!(
+            "{how}: disarmed {ms:.0} ms after {signal} (failsafe: {})",
+            disarmed.failsafe
+        );
+        match how {
+            "stop" => {
+                assert!(!disarmed.failsafe, "stop: the failsafe, not us: {logs}");
+                let s = summary(&the_run(&dir));
+                assert_eq!(s["complete"], false, "a stopped run said complete: {logs}");
+            }
+            _ => {
+                assert!(disarmed.failsafe, "kill: {disarmed:?}");
+                assert!(ms < 1500.0, "kill: the failsafe after {ms} ms");
+            }
+        }
+    }
+}
+
 /// Run the extension detached with the label's flags and `--exit-after-run`, scan it as
 /// BlueOS does while it flies, and wait: (exit code, its logs, register_service).
 fn fly(built: &docker::Built, name: &str, dir: &Path) -> (i32, String, serde_json::Value) {

@@ -95,10 +95,26 @@ pub fn example() -> String {
     s
 }
 
+/// The most of a file read: an auv.env is a few hundred bytes.
+const MOST: u64 = 64 * 1024;
+
 /// Read and check `dir/auv.env`.
 pub fn load(dir: &Path) -> Result<Config, EnvError> {
+    use std::io::Read;
     let path = dir.join(FILE);
-    match std::fs::read(&path) {
+    let read = std::fs::File::open(&path).and_then(|f| {
+        let mut bytes = Vec::new();
+        f.take(MOST + 1).read_to_end(&mut bytes).map(|_| bytes)
+    });
+    if read.as_ref().is_ok_and(|b| b.len() as u64 > MOST) {
+        return Err(EnvError {
+            path,
+            line: 0,
+            key: "-".into(),
+            why: format!("over {MOST} bytes: not an auv.env"),
+        });
+    }
+    match read {
         Ok(bytes) => match String::from_utf8(bytes) {
             Ok(text) => parse(&text, &path, dir),
             Err(_) => Err(EnvError {
@@ -326,6 +342,18 @@ mod tests {
         assert!(c.arm);
         assert_eq!(c.duration, Some(20.0));
         assert_eq!(c.vehicle_link, "udpout:127.0.0.1:14660");
+    }
+
+    #[test]
+    fn a_file_written_on_windows_parses_and_a_huge_one_is_refused() {
+        let c = p("AUV_VEHICLE_LINK=udpout:127.0.0.1:14660\r\nAUV_ARM=--arm\r\n").unwrap();
+        assert!(c.arm);
+        let dir = std::env::temp_dir().join(format!("auv-env-huge-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(FILE), vec![b'#'; 1 << 20]).unwrap();
+        let e = load(&dir).unwrap_err();
+        assert!(e.why.contains("not an auv.env"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

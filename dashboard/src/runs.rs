@@ -7,7 +7,7 @@
 //! chunks, so a run of any size takes bounded memory, and a page that stops reading stops
 //! the writer. Symbolic links inside a run are archived as links, never followed.
 
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
@@ -174,13 +174,47 @@ pub fn tarball(dir: Option<&Path>, file: &str) -> Response {
         .unwrap_or_else(|_| StatusCode::INTERNAL_SERVER_ERROR.into_response())
 }
 
-/// The run directory `path` as `top/...` in a tar stream.
+/// The run directory `path` as `top/...` in a tar stream. A file is archived at the size
+/// it had when its header was written, whatever it does meanwhile (a run in progress
+/// appends to its CSV files: copied as it grew, the archive would be corrupt from that
+/// file on); a file gone meanwhile is left out.
 pub fn write_tar(out: &mut impl Write, path: &Path, top: &str) -> std::io::Result<()> {
     let mut b = tar::Builder::new(out);
     b.follow_symlinks(false);
     b.mode(tar::HeaderMode::Deterministic);
-    b.append_dir_all(PathBuf::from(top), path)?;
+    add(&mut b, path, &PathBuf::from(top))?;
     b.finish()
+}
+
+fn add<W: Write>(b: &mut tar::Builder<W>, src: &Path, name: &Path) -> std::io::Result<()> {
+    let meta = match std::fs::symlink_metadata(src) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e),
+    };
+    if meta.is_file() {
+        let file = match std::fs::File::open(src) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+            Err(e) => return Err(e),
+        };
+        let len = meta.len();
+        let mut h = tar::Header::new_gnu();
+        h.set_metadata_in_mode(&meta, tar::HeaderMode::Deterministic);
+        h.set_size(len);
+        // Exactly len bytes: what is there, then zeros if it shrank.
+        let data = file.take(len).chain(std::io::repeat(0)).take(len);
+        return b.append_data(&mut h, name, data);
+    }
+    b.append_path_with_name(src, name)?;
+    if meta.is_dir() {
+        let mut entries: Vec<_> = std::fs::read_dir(src)?.flatten().collect();
+        entries.sort_by_key(|e| e.file_name());
+        for e in entries {
+            add(b, &e.path(), &name.join(e.file_name()))?;
+        }
+    }
+    Ok(())
 }
 
 /// Bytes into the channel, a chunk at a time; a closed channel (the page went) ends it.
@@ -255,6 +289,57 @@ mod tests {
         let runs = list(&dir).unwrap();
         assert_eq!(runs.len(), 1);
         assert_eq!(runs[0].bytes, 2 + 4);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_file_growing_while_it_is_archived_leaves_the_archive_whole() {
+        let dir = std::env::temp_dir().join(format!("auv-runs-grow-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let csv = dir.join("a.csv");
+        std::fs::write(&csv, vec![b'x'; 1 << 20]).unwrap();
+        std::fs::write(dir.join("z.json"), b"{}").unwrap();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let grower = {
+            let (csv, stop) = (csv.clone(), stop.clone());
+            std::thread::spawn(move || {
+                let mut f = std::fs::OpenOptions::new().append(true).open(csv).unwrap();
+                // Up to 32 MiB, as a run's CSV grows (bounded: each archive is in memory).
+                for _ in 0..(31 << 8) {
+                    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        break;
+                    }
+                    f.write_all(&[b'y'; 4096]).unwrap();
+                    std::thread::sleep(std::time::Duration::from_micros(20));
+                }
+            })
+        };
+        let mut archived = 0;
+        while !grower.is_finished() || archived < 3 {
+            archived += 1;
+            let mut bytes = Vec::new();
+            write_tar(&mut bytes, &dir, "r").unwrap();
+            let mut a = tar::Archive::new(&bytes[..]);
+            let names: Vec<String> = a
+                .entries()
+                .unwrap()
+                .map(|e| {
+                    let mut e = e.unwrap();
+                    let mut body = Vec::new();
+                    e.read_to_end(&mut body).unwrap();
+                    assert_eq!(body.len() as u64, e.header().size().unwrap());
+                    e.path().unwrap().display().to_string()
+                })
+                .collect();
+            assert_eq!(
+                names,
+                ["r", "r/a.csv", "r/z.json"],
+                "every entry after the growing one"
+            );
+        }
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        grower.join().unwrap();
         let _ = std::fs::remove_dir_all(&dir);
     }
 
