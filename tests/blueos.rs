@@ -290,6 +290,10 @@ fn the_extension_flies_heavy_current_from_inside_against_auv_sitl() {
     .unwrap();
     let (code, logs, reg) = fly(built, "auv-test-sitl", &dir);
     assert_eq!(code, 0, "{logs}");
+    assert!(
+        logs.contains("real time here: SCHED_FIFO and mlockall permitted"),
+        "{logs}"
+    );
     assert_eq!(reg["name"], "auv");
     let run = the_run(&dir);
     let s = summary(&run);
@@ -347,9 +351,10 @@ fn the_extension_flies_ardusub_itself_from_inside() {
     );
 }
 
-/// Started without the capabilities: the container runs; with no auv.env it says which
-/// key is missing and waits; `auv doctor` inside says SCHED_FIFO is refused; an armed run
-/// refuses to start (exit 5) and the vehicle is never armed.
+/// Started without the capabilities: the container runs and its first lines say SCHED_FIFO
+/// is refused here; with no auv.env it says which key is missing and waits; `auv doctor`
+/// inside says SCHED_FIFO is refused; an armed run refuses to start (exit 5) and the
+/// vehicle is never armed.
 #[test]
 fn without_its_capabilities_it_runs_says_real_time_is_refused_and_never_arms() {
     let Some(_) = docker::image() else {
@@ -375,6 +380,11 @@ fn without_its_capabilities_it_runs_says_real_time_is_refused_and_never_arms() {
     }
     blueos_scan(port);
     assert!(c.running(), "{}", c.logs());
+    assert!(
+        c.logs().contains("real time here: SCHED_FIFO refused"),
+        "{}",
+        c.logs()
+    );
     drop(c);
     let doctor = docker::docker(&[
         "run",

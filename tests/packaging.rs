@@ -119,6 +119,10 @@ fn dpkg_installs_it_the_units_verify_and_purge_takes_it_away() {
         );
         return;
     }
+    assert!(
+        Path::new("/usr/bin/systemd-analyze").exists(),
+        "AUV_REQUIRE_DEB=1 and no systemd-analyze (Debian: apt-get install systemd)"
+    );
     let deb = deb().unwrap();
     let (ok, out) = sh(Command::new("dpkg").arg("-i").arg(&deb));
     assert!(ok, "dpkg -i: {out}");

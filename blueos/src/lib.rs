@@ -70,6 +70,7 @@ pub fn run(o: Options) -> Result<ExitCode> {
     if !example.exists() {
         let _ = std::fs::write(&example, env::example());
     }
+    say(real_time_here());
     let mut kids = children::Children::new(&o, &runs);
     kids.dashboard()?;
     say(format!(
@@ -116,4 +117,23 @@ pub fn run(o: Options) -> Result<ExitCode> {
     }
     kids.stop_all();
     Ok(ExitCode::from(code))
+}
+
+/// One line: whether this container grants what an armed run insists on (`--rt strict`).
+fn real_time_here() -> String {
+    use auv_shared::runtime::rt_setup::{try_fifo, try_mlockall};
+    match (try_fifo(80), try_mlockall()) {
+        (Ok(()), Ok(())) => "real time here: SCHED_FIFO and mlockall permitted".into(),
+        (fifo, lock) => {
+            let said = |what: &str, r: std::io::Result<()>| match r {
+                Ok(()) => format!("{what} permitted"),
+                Err(e) => format!("{what} refused ({e})"),
+            };
+            format!(
+                "real time here: {}, {}: an armed run will refuse to start (--rt strict); grant SYS_NICE and IPC_LOCK (the image's permissions label) and, on a kernel with RT group scheduling, CpuRealtimeRuntime",
+                said("SCHED_FIFO", fifo),
+                said("mlockall", lock)
+            )
+        }
+    }
 }

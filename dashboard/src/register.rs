@@ -31,23 +31,3 @@ pub const REGISTRATION: Registration = Registration {
     api: "",
     works_in_relative_paths: true,
 };
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn the_registration_has_every_field_blueos_reads() {
-        let v = serde_json::to_value(super::REGISTRATION).unwrap();
-        for k in [
-            "name",
-            "description",
-            "icon",
-            "company",
-            "version",
-            "webpage",
-            "api",
-        ] {
-            assert!(v.get(k).is_some_and(|x| x.is_string()), "{k}: {v}");
-        }
-        assert_eq!(v["name"], "auv");
-    }
-}

@@ -13,6 +13,8 @@ use std::sync::OnceLock;
 use serde_json::Value;
 
 pub const IMAGE: &str = "auv-blueos:test";
+/// The most a container of these tests runs (a 20 s flight takes about 30 s).
+pub const WAIT: std::time::Duration = std::time::Duration::from_secs(120);
 /// Where BlueOS binds the extension's folder (host side and container side alike).
 pub const BLUEOS_DIR: &str = "/usr/blueos/extensions/auv";
 
@@ -210,9 +212,18 @@ impl Container {
         Container(name.to_string())
     }
 
-    /// Its exit status, waiting for it.
+    /// Its exit status, waiting for it at most `WAIT` (then killed: a failure).
     pub fn wait(&self) -> i32 {
-        let out = docker(&["wait", &self.0]);
+        let until = std::time::Instant::now() + WAIT;
+        while self.running() {
+            if std::time::Instant::now() > until {
+                let logs = self.logs();
+                let _ = docker(&["kill", &self.0]);
+                panic!("{}: still running after {WAIT:?}: {logs}", self.0);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(200));
+        }
+        let out = docker(&["inspect", "-f", "{{.State.ExitCode}}", &self.0]);
         String::from_utf8_lossy(&out.stdout).trim().parse().unwrap()
     }
 

@@ -314,24 +314,7 @@ fn pm_qos_check() -> Check {
     )
 }
 
-/// Try SCHED_FIFO at `priority` on a short-lived thread (so this one is never changed).
-fn try_fifo(priority: i32) -> Result<(), std::io::Error> {
-    std::thread::spawn(move || {
-        let p = libc::sched_param {
-            sched_priority: priority,
-        };
-        // SAFETY: valid sched_param; pid 0 is this (short-lived) thread.
-        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) } != 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        let back = libc::sched_param { sched_priority: 0 };
-        // SAFETY: as above; going back to SCHED_OTHER is always permitted.
-        unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &back) };
-        Ok(())
-    })
-    .join()
-    .unwrap_or_else(|_| Err(std::io::Error::other("the trial thread panicked")))
-}
+use auv_shared::runtime::rt_setup::{try_fifo, try_mlockall};
 
 /// Whether SCHED_FIFO at `priority` is permitted (tried on a thread of its own).
 pub fn fifo_permitted(priority: i32) -> bool {
@@ -362,19 +345,15 @@ fn sched_fifo() -> Check {
 }
 
 fn mlockall() -> Check {
-    // SAFETY: plain syscalls; munlockall undoes mlockall for this short-lived process.
-    let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
-    let (value, meaning) = if r == 0 {
-        unsafe { libc::munlockall() };
-        (
+    let (value, meaning) = match try_mlockall() {
+        Ok(()) => (
             "permitted".to_string(),
             "pages can be locked: no page faults on the tick".to_string(),
-        )
-    } else {
-        (
-            format!("refused ({})", std::io::Error::last_os_error()),
+        ),
+        Err(e) => (
+            format!("refused ({e})"),
             "a service asking to lock memory may take page faults on the tick".to_string(),
-        )
+        ),
     };
     check(
         "mlockall",

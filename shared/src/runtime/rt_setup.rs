@@ -8,6 +8,37 @@ use crate::runtime::clock::set_timer_slack_1ns;
 use crate::runtime::cpus;
 use crate::scenario::RuntimeSection;
 
+/// Try SCHED_FIFO at `priority` on a short-lived thread (so the caller's is never
+/// changed): what `auv doctor` and the BlueOS extension's entry report.
+pub fn try_fifo(priority: i32) -> std::io::Result<()> {
+    std::thread::spawn(move || {
+        let p = libc::sched_param {
+            sched_priority: priority,
+        };
+        // SAFETY: valid sched_param; pid 0 is this (short-lived) thread.
+        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) } != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        let back = libc::sched_param { sched_priority: 0 };
+        // SAFETY: as above; going back to SCHED_OTHER is always permitted.
+        unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &back) };
+        Ok(())
+    })
+    .join()
+    .unwrap_or_else(|_| Err(std::io::Error::other("the trial thread panicked")))
+}
+
+/// Try mlockall of this process (current and future pages), undone at once.
+pub fn try_mlockall() -> std::io::Result<()> {
+    // SAFETY: plain syscalls; munlockall undoes mlockall.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: as above.
+    unsafe { libc::munlockall() };
+    Ok(())
+}
+
 /// How much real time a run insists on (`--rt`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RtPolicy {
