@@ -98,6 +98,16 @@ fn a_bad_auv_env_is_named_and_waited_on_and_a_right_one_starts_the_run() {
     );
     let reg = blueos_scan(port);
     assert_eq!(reg["name"], "auv");
+    // The dashboard killed: started again (at most every 5 s), the page back.
+    let kids = std::fs::read_to_string(format!("/proc/{0}/task/{0}/children", e.id())).unwrap();
+    let dashboard: i32 = kids.split_whitespace().next().unwrap().parse().unwrap();
+    signal(dashboard, libc::SIGKILL);
+    assert!(
+        wait_for_text(&log, "the dashboard ended", Duration::from_secs(10)),
+        "{}",
+        std::fs::read_to_string(&log).unwrap()
+    );
+    blueos_scan(port);
     std::thread::sleep(Duration::from_secs(3));
     let text = std::fs::read_to_string(&log).unwrap();
     assert!(running(&mut e), "{text}");

@@ -19,8 +19,14 @@ pub struct Children {
     runs: PathBuf,
     port: u16,
     dashboard: Option<Child>,
+    /// When the dashboard was last started (one restart per [`RESTART_EVERY`] at most).
+    started: Instant,
     run: Option<Child>,
 }
+
+/// The least time between two starts of the dashboard (a dashboard that cannot run is
+/// retried, and said, this often, not on every poll).
+const RESTART_EVERY: Duration = Duration::from_secs(5);
 
 impl Children {
     pub fn new(o: &Options, runs: &Path) -> Self {
@@ -30,6 +36,7 @@ impl Children {
             runs: runs.to_path_buf(),
             port: o.port,
             dashboard: None,
+            started: Instant::now(),
             run: None,
         }
     }
@@ -47,6 +54,7 @@ impl Children {
             .spawn()
             .context("starting the dashboard")?;
         self.dashboard = Some(child);
+        self.started = Instant::now();
         Ok(())
     }
 
@@ -59,10 +67,13 @@ impl Children {
             Some(Ok(None)) => None,
         };
         if let Some(why) = ended {
-            say(format!("the dashboard ended ({why}); starting it again"));
-            if let Err(e) = self.dashboard() {
-                say(format!("{e:#}"));
-                self.dashboard = None;
+            if self.started.elapsed() >= RESTART_EVERY {
+                say(format!("the dashboard ended ({why}); starting it again"));
+                if let Err(e) = self.dashboard() {
+                    say(format!("{e:#}"));
+                    self.dashboard = None;
+                    self.started = Instant::now();
+                }
             }
         }
         reap_orphans(&[&self.dashboard, &self.run]);
