@@ -888,8 +888,12 @@ fn a_second_ground_station_flying_the_vehicle_is_seen_counted_and_degrades_the_r
         .collect();
     let flown_s = spans.iter().map(|s| (s.1 - s.0) as f64 * 1e-9).sum::<f64>();
     eprintln!("the sitl flew the second station's pulses for {flown_s:.2} s");
+    // The sitl flies whichever override came last: theirs at 1 kHz from this test's
+    // thread at normal priority, ours at 400 Hz, so their share of the 2 s is what the
+    // test thread's sleeps allow on a loaded host (seen: 0.88 to 1.4 s). Half a second
+    // is far more than any one override of ours could hold.
     assert!(
-        flown_s > 1.0,
+        flown_s > 0.5,
         "the sitl flew the second station's pulses {flown_s} s"
     );
     assert!(
