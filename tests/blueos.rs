@@ -29,6 +29,7 @@ fn entry(dir: &Path, port: u16, log: &Path, extra: &[&str]) -> Child {
         .arg("--dir")
         .arg(dir)
         .args(["--port", &port.to_string()])
+        .args(["--zenoh-listen", &endpoint(free_port())])
         .args(extra)
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(log).unwrap())
@@ -381,7 +382,12 @@ fn without_its_capabilities_it_runs_says_real_time_is_refused_and_never_arms() {
     let c = Container::run(
         "auv-test-nocaps-wait",
         &bind,
-        &["--port", &port.to_string()],
+        &[
+            "--port",
+            &port.to_string(),
+            "--zenoh-listen",
+            &endpoint(free_port()),
+        ],
     );
     let until = Instant::now() + Duration::from_secs(20);
     while !c.logs().contains("auv.env: key AUV_VEHICLE_LINK") {
@@ -425,7 +431,13 @@ fn without_its_capabilities_it_runs_says_real_time_is_refused_and_never_arms() {
     let c = Container::run(
         "auv-test-nocaps-arm",
         &bind,
-        &["--port", &port.to_string(), "--exit-after-run"],
+        &[
+            "--port",
+            &port.to_string(),
+            "--zenoh-listen",
+            &endpoint(free_port()),
+            "--exit-after-run",
+        ],
     );
     let code = c.wait();
     let logs = c.logs();
@@ -466,7 +478,12 @@ fn stopped_mid_flight_it_disarms_and_killed_the_vehicles_failsafe_does() {
         let c = Container::run(
             &format!("auv-test-{how}"),
             &flags,
-            &["--port", &port.to_string()],
+            &[
+                "--port",
+                &port.to_string(),
+                "--zenoh-listen",
+                &endpoint(free_port()),
+            ],
         );
         let until = Instant::now() + Duration::from_secs(30);
         while !sitl.flown() {
@@ -516,7 +533,13 @@ fn fly(built: &docker::Built, name: &str, dir: &Path) -> (i32, String, serde_jso
     let c = Container::run(
         name,
         &flags,
-        &["--port", &port.to_string(), "--exit-after-run"],
+        &[
+            "--port",
+            &port.to_string(),
+            "--zenoh-listen",
+            &endpoint(free_port()),
+            "--exit-after-run",
+        ],
     );
     let reg = blueos_scan(port);
     let code = c.wait();

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 
 use crate::env::Config;
-use crate::{say, Options, ZENOH_LISTEN};
+use crate::{say, Options};
 
 /// How long the run gets to stop (disarm, write its summary) after SIGINT.
 const RUN_GRACE: Duration = Duration::from_secs(20);
@@ -18,6 +18,7 @@ pub struct Children {
     dir: PathBuf,
     runs: PathBuf,
     port: u16,
+    zenoh_listen: String,
     dashboard: Option<Child>,
     /// When the dashboard was last started (one restart per [`RESTART_EVERY`] at most).
     started: Instant,
@@ -35,6 +36,7 @@ impl Children {
             dir: o.dir.clone(),
             runs: runs.to_path_buf(),
             port: o.port,
+            zenoh_listen: o.zenoh_listen.clone(),
             dashboard: None,
             started: Instant::now(),
             run: None,
@@ -47,7 +49,7 @@ impl Children {
             .arg("--listen")
             .arg(format!("0.0.0.0:{}", self.port))
             .arg("--connect")
-            .arg(ZENOH_LISTEN)
+            .arg(&self.zenoh_listen)
             .arg("--runs")
             .arg(&self.runs)
             .stdin(Stdio::null())
@@ -86,7 +88,7 @@ impl Children {
             .stdin(Stdio::null())
             .args(["run", "--scenario", &c.scenario, "--vehicle", &c.vehicle])
             .args(["--vehicle-link", &c.vehicle_link])
-            .args(["--zenoh-listen", ZENOH_LISTEN]);
+            .args(["--zenoh-listen", &self.zenoh_listen]);
         if c.arm {
             cmd.arg("--arm");
         }

@@ -43,6 +43,8 @@ pub const POLL: Duration = Duration::from_secs(2);
 pub struct Options {
     pub dir: PathBuf,
     pub port: u16,
+    /// The bridge's Zenoh listener, which the dashboard connects to ([`ZENOH_LISTEN`]).
+    pub zenoh_listen: String,
     pub exit_after_run: bool,
     /// The `auv` binary the children are (this one).
     pub exe: PathBuf,

@@ -40,8 +40,9 @@ pub struct ServiceStats {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_rss_kib: Option<u64>,
     /// The real time the service ran with ([`real_time`]): `granted` (SCHED_FIFO and
-    /// mlockall, and its CPU if one was asked), `refused` (asked, not granted: normal
-    /// priority), `not asked`. Absent in summaries written before it was kept.
+    /// mlockall, and its CPU if one was asked), `degraded` (something of what it asked
+    /// was refused: its warning says what), `not asked`. Absent in summaries written
+    /// before it was kept.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub real_time: Option<String>,
 }
@@ -52,7 +53,7 @@ pub fn real_time(status: u32) -> &'static str {
     if status & RT_GRANTED != 0 {
         "granted"
     } else if status & RT_DEGRADED != 0 {
-        "refused"
+        "degraded"
     } else {
         "not asked"
     }
@@ -354,6 +355,16 @@ pub fn read_summary(dir: &std::path::Path) -> anyhow::Result<RunSummary> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_real_time_word_is_the_heartbeats_bits() {
+        use crate::messages::heartbeat_status::{RT_DEGRADED, RT_GRANTED, STATE_MISSING};
+        assert_eq!(real_time(RT_GRANTED), "granted");
+        assert_eq!(real_time(RT_GRANTED | STATE_MISSING), "granted");
+        assert_eq!(real_time(RT_DEGRADED), "degraded");
+        assert_eq!(real_time(0), "not asked");
+        assert_eq!(real_time(STATE_MISSING), "not asked");
+    }
 
     #[test]
     fn publish_failures_come_from_the_heartbeat_and_default_to_zero_in_old_summaries() {

@@ -624,7 +624,10 @@ pub fn real_time_line(sum: &RunSummary) -> Option<String> {
     let part = |k: &str, what: &str| by.get(k).map(|v| format!("{what} {}", v.join(", ")));
     let parts: Vec<String> = [
         part("granted", "SCHED_FIFO and mlockall granted to"),
-        part("refused", "refused to (normal priority)"),
+        part(
+            "degraded",
+            "not all granted to (each one's warning says what)",
+        ),
         part("not asked", "not asked by"),
     ]
     .into_iter()
